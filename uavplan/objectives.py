@@ -1,0 +1,198 @@
+"""Objectives f1..f5 (eq. 3-9) and constraint violations (eq. 10-17) of candidate trajectories, for a whole
+swarm in one vectorised evaluation.
+
+The decision vector of a candidate is its N intermediate waypoints (x, y [, z] [, yaw] each, as the problem
+frees them) followed by t_f (s). Start and goal are fixed knots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ParameterError
+from .flatness import state_components
+from .problem import MissionProblem
+from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, compose
+
+Array = NDArray[np.float64]
+VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Figures of B candidates.
+
+    objectives : (B, 5) f1 length m, f2 harshness, f3 t_f s, f4 energy N^2 m^2 s, f5 aging (life fraction).
+    relaxed : (B, 5) the same with z1 = f1 (1 + beta <v_t>).
+    violation : (B,) <v_t> (eq. 17); exactly 0 for a candidate that meets every sampled constraint.
+    parts : (B, 7) the mean violations in the order of ``VIOLATIONS``.
+    body_torque_integral : (B,) integral of |M|^2 dt over the three body torques (N^2 m^2 s).
+    shaft_energy_j : (B,) integral of the four rotors' shaft power (J).
+    min_clearance_m : (B,) smallest sampled obstacle distance minus the safety radius.
+    """
+
+    objectives: Array
+    relaxed: Array
+    violation: Array
+    parts: Array
+    body_torque_integral: Array
+    shaft_energy_j: Array
+    min_clearance_m: Array
+
+    @property
+    def feasible(self) -> NDArray[np.bool_]:
+        return self.violation == 0.0
+
+    def __len__(self) -> int:
+        return int(self.objectives.shape[0])
+
+
+class DecisionSpace:
+    """Maps decision vectors (B, n) to knot values (B, N + 2, 4) and t_f (B,)."""
+
+    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float) -> None:
+        self.problem, self.n_waypoints = problem, n_waypoints
+        s, g = np.asarray(problem.start), np.asarray(problem.goal)
+        frac = np.linspace(0.0, 1.0, n_waypoints + 2)
+        # the default knot values: the straight line, yaw by the shortest turn
+        dyaw = (g[3] - s[3] + np.pi) % (2 * np.pi) - np.pi
+        base = s[None, :] + frac[:, None] * np.append(g[:3] - s[:3], dyaw)[None, :]
+        self.base = base
+        free_axes = [0, 1] + ([] if problem.fixed_altitude else [2]) + ([3] if problem.optimise_yaw else [])
+        self.free_axes = np.array(free_axes)
+        lo3, hi3 = problem.waypoint_bounds()
+        lo4 = np.append(lo3, -np.pi)
+        hi4 = np.append(hi3, np.pi)
+        self.lower = np.concatenate([np.tile(lo4[self.free_axes], n_waypoints), [t_f_min_s]])
+        self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), [float(problem.t_max_s)]])
+        if self.lower[-1] >= self.upper[-1]:
+            raise ParameterError(
+                f"t_max_s = {problem.t_max_s:g} s leaves no room: this time law needs t_f >= {t_f_min_s:.3f} s "
+                f"to cover the straight line at v_max"
+            )
+
+    @property
+    def n_dims(self) -> int:
+        return self.lower.size
+
+    def knots(self, x: ArrayLike) -> tuple[Array, Array]:
+        """(B, N + 2, 4) knot values and (B,) t_f of decision vectors x (B, n)."""
+        xa = np.atleast_2d(np.asarray(x, float))
+        b = xa.shape[0]
+        vals = np.broadcast_to(self.base, (b,) + self.base.shape).copy()
+        wp = xa[:, :-1].reshape(b, self.n_waypoints, self.free_axes.size)
+        vals[:, 1:-1, self.free_axes] = wp
+        return vals, xa[:, -1].copy()
+
+    def encode(self, waypoints: ArrayLike, t_f: float) -> Array:
+        """Decision vector from intermediate waypoints (N, 4) (or (N, 3)) and t_f."""
+        w = np.asarray(waypoints, float)
+        return np.concatenate([w[:, self.free_axes].ravel(), [t_f]])
+
+
+class Evaluator:
+    """Evaluates candidates of ``problem`` flown as ``path`` composed with ``time_law`` on a fixed grid.
+
+    Parameters
+    ----------
+    n_samples : int, default 96. Samples per trajectory for the objectives and (margined) constraints.
+    clearance_margin_m : float, default 0.02. Extra clearance asked of the sampled trajectory, so that the
+        dense certification between samples passes.
+    limit_margin : float, default 0.01. Fraction by which the sampled speed and torque limits are tightened.
+    """
+
+    def __init__(self, problem: MissionProblem, path: PathModel, time_law: TimeLaw, *, n_waypoints: int,
+                 n_samples: int = 96, clearance_margin_m: float = 0.02, limit_margin: float = 0.01) -> None:
+        self.problem, self.path, self.time_law = problem, path, time_law
+        self.n_samples = n_samples
+        self.clearance_margin_m, self.limit_margin = clearance_margin_m, limit_margin
+        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s)
+        self.tau = np.linspace(0.0, 1.0, n_samples)
+        self.law = time_law.derivatives(self.tau)
+        w = np.full(n_samples, 1.0 / (n_samples - 1))
+        w[[0, -1]] *= 0.5
+        self.quad = w  # trapezoid weights on tau; integral over t = t_f * sum(w g)
+        self._weights = np.stack([path.weights(self.law[0], k) for k in range(5)])  # (5, M, n_knots)
+        af = problem.airframe
+        self._v_lim = np.asarray(problem.v_max_mps) * (1.0 - limit_margin)
+        self._tau_hi = af.tau_max_nm * (1.0 - limit_margin)
+        self._tau_lo = af.tau_max_nm * limit_margin
+        self._r = np.asarray(problem.torque_weights)
+        self._omega = problem.weighting.omega.as_array()
+        self._scales = problem.world.scales_m + problem.safety_radius_m
+        self.evaluations = 0
+
+    @property
+    def t_f_floor_s(self) -> float:
+        """Shortest t_f worth searching: the straight line at v_max with this time law's peak rate."""
+        return self.problem.min_time_s * self.time_law.peak_rate
+
+    def derivatives(self, x: ArrayLike) -> tuple[Array, Array]:
+        """(5, 4, B, M) time derivatives of (x, y, z, yaw) on the grid, and t_f (B,)."""
+        vals, t_f = self.space.knots(x)
+        if isinstance(self.path, SVRPath) and not np.all(
+                self.path.engine.is_linear_for(np.moveaxis(vals, 1, 2).reshape(-1, vals.shape[1]))):
+            p = self.path.evaluate(vals, self.law[0])
+        else:
+            p = apply_weights(self._weights, vals)
+        return compose(p, self.law, t_f), t_f
+
+    def evaluate(self, x: ArrayLike) -> Evaluation:
+        d, t_f = self.derivatives(x)
+        prob, af = self.problem, self.problem.airframe
+        pos, vel, acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d)
+        st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
+        dt = t_f[:, None] * self.quad[None, :]  # (B, M) quadrature weights in s
+        b = t_f.size
+        self.evaluations += b
+
+        speed = np.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
+        length = np.sum(speed * dt, axis=-1)
+        jerk4 = np.sqrt(jerk[0] ** 2 + jerk[1] ** 2 + jerk[2] ** 2 + d[3, 3] ** 2)
+        harsh = np.sum(jerk4 * dt, axis=-1)
+        k = af.torque_ratio_m
+        tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
+        energy = np.sum(np.tensordot(self._r, tau**2, axes=1) * dt, axis=-1)
+        thrusts = tau / k
+        aging = prob.aging.life_fraction(thrusts, dt, af)
+        objectives = np.stack((length, harsh, t_f, energy, aging), axis=-1)
+
+        parts = np.zeros((b, len(VIOLATIONS)))
+        if prob.world.obstacles:
+            sd = np.stack([o.distance_xyz(*pos) for o in prob.world.obstacles])  # (n_obs, B, M)
+            pen = np.maximum(prob.safety_radius_m + self.clearance_margin_m - sd, 0.0) / self._scales[:, None, None]
+            parts[:, 0] = pen.sum(axis=0).mean(axis=-1)
+            min_clear = sd.min(axis=(0, 2)) - prob.safety_radius_m
+        else:
+            min_clear = np.full(b, np.inf)
+        for i in range(3):
+            parts[:, 1 + i] = np.maximum(np.abs(vel[i]) * (1.0 / self._v_lim[i]) - 1.0, 0.0).mean(axis=-1)
+        tv = np.maximum(tau * (1.0 / self._tau_hi) - 1.0, 0.0) + np.maximum(
+            (self._tau_lo - tau) * (1.0 / af.tau_max_nm), 0.0)
+        parts[:, 4] = tv.sum(axis=0).mean(axis=-1)
+        if prob.world.bounded:
+            parts[:, 5] = prob.world.bounds_excess_xyz(*pos).mean(axis=-1)
+        start, goal = np.asarray(prob.start), np.asarray(prob.goal)
+        bnd = np.abs(d[0, :, :, 0].T - start).sum(-1) + np.abs(d[0, :, :, -1].T - goal).sum(-1)
+        parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
+        violation = parts @ self._omega
+        relaxed = objectives.copy()
+        relaxed[:, 0] *= 1.0 + prob.weighting.beta * violation
+        m_sq = st.torques[0] ** 2 + st.torques[1] ** 2 + st.torques[2] ** 2
+        speeds = np.sqrt(np.maximum(thrusts, 0.0) / af.thrust_coef_ns2)
+        return Evaluation(
+            objectives=objectives,
+            relaxed=relaxed,
+            violation=violation,
+            parts=parts,
+            body_torque_integral=np.sum(m_sq * dt, axis=-1),
+            shaft_energy_j=np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1),
+            min_clearance_m=min_clear,
+        )
+
+    def trajectory(self, x: ArrayLike) -> Trajectory:
+        vals, t_f = self.space.knots(x)
+        return Trajectory(self.path, self.time_law, vals[0], float(t_f[0]))

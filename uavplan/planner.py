@@ -1,0 +1,260 @@
+"""Plan one vehicle: decomposition-based PSO over waypoints and t_f, SVR (or B-spline) trajectories,
+worst-case decomposition (eq. 19-21), dense certification of the selected plan.
+
+    result = minimize(problem, DecompositionPSO(n_particles=48, n_subproblems=8), MaxIterations(120), seed=7)
+    result.success, result.status, result.message, result.pareto_set, result.selected
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import Interval, Options, check_params
+from .certify import Certificate, certify
+from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weights
+from .errors import InfeasibleError
+from .objectives import VIOLATIONS, Evaluator
+from .problem import OBJECTIVES, MissionProblem, Weighting
+from .pso import DecompositionPSO, History, MaxIterations, Termination
+from .seeding import inflated_sections, resample_polyline, visibility_shortest_path
+from .trajectory import BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """How trajectories are represented and sampled.
+
+    method : "svr" (the paper) or "bspline" (the earlier method [2]).
+    time_law : "cruise" (rest to rest, default) or "linear" (paper-faithful: SVR directly in time).
+    n_waypoints : intermediate waypoints N, default 3.
+    accel_fraction : share of t_f spent accelerating (cruise law), default 0.3.
+    svr_C, svr_epsilon, svr_sigma_rel : SVR box constraint, tube (m) and kernel width (x knot spacing).
+    n_samples : samples per candidate trajectory in the swarm.
+    clearance_margin_m, limit_margin : tightening of the sampled constraints (see :class:`Evaluator`).
+    """
+
+    method: str = "svr"
+    time_law: str = "cruise"
+    n_waypoints: int = 3
+    accel_fraction: float = 0.3
+    svr_C: float = 1e3
+    svr_epsilon: float = 0.0
+    svr_sigma_rel: float = 1.0
+    n_samples: int = 96
+    clearance_margin_m: float = 0.02
+    limit_margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        check_params("PlannerSettings", asdict(self), {
+            "method": Options(("svr", "bspline")), "time_law": Options(("cruise", "linear")),
+            "n_waypoints": Interval(int, 1, 50), "accel_fraction": Interval(float, 0.0, 0.5, closed="right"),
+            "svr_C": Interval(float, 0.0, None, closed="neither"),
+            "svr_epsilon": Interval(float, 0.0, None, closed="left"),
+            "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
+            "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
+            "limit_margin": Interval(float, 0.0, 0.5)})
+
+    def path_model(self) -> PathModel:
+        from .trajectory import SVRPath
+
+        if self.method == "svr":
+            return SVRPath(self.n_waypoints, C=self.svr_C, epsilon=self.svr_epsilon, sigma_rel=self.svr_sigma_rel)
+        return BSplinePath(self.n_waypoints)
+
+    def law(self) -> TimeLaw:
+        return CruiseTimeLaw(self.accel_fraction) if self.time_law == "cruise" else LinearTimeLaw()
+
+
+class Status(enum.Enum):
+    CERTIFIED = 0
+    INFEASIBLE = 1  # no candidate met every sampled constraint
+    NOT_CERTIFIED = 2  # feasible candidates, but none passed the dense certification
+
+    @property
+    def message(self) -> str:
+        return {
+            Status.CERTIFIED: "plan certified: every constraint holds on a dense sampling",
+            Status.INFEASIBLE: "no candidate met every constraint",
+            Status.NOT_CERTIFIED: "feasible candidates failed the dense certification",
+        }[self]
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One trajectory of the approximate Pareto set, with all five objectives and its constraint figures."""
+
+    x: Array
+    objectives: dict[str, float]
+    violation: float
+    violation_parts: dict[str, float]
+    body_torque_integral: float
+    shaft_energy_j: float
+    trajectory: Trajectory
+    weights: tuple[float, ...] | None = None
+    certificate: Certificate | None = None
+
+    @property
+    def feasible(self) -> bool:
+        return self.violation == 0.0
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.objectives)
+        out.update(violation=self.violation, body_torque_integral=self.body_torque_integral,
+                   shaft_energy_j=self.shaft_energy_j, certified=None if self.certificate is None
+                   else self.certificate.ok)
+        return out
+
+
+@dataclass
+class PlanResult:
+    """scipy-style result of :func:`minimize`."""
+
+    success: bool
+    status: Status
+    message: str
+    pareto_set: list[Solution]
+    selected: Solution | None
+    history: History
+    seed: int
+    settings: dict[str, Any]
+    n_evaluations: int
+    wall_time_s: float
+    ideal: Array
+    nadir: Array
+    problem: MissionProblem = field(repr=False)
+    decomposition: WorstCaseDecomposition = field(repr=False)
+
+    def select(self, weighting: Weighting | None = None, *, certified: bool = True) -> Solution:
+        """The Pareto-set member best for ``weighting`` (default: the problem's), feasible first; with
+        ``certified`` the first in that order that passes the dense certification. Raises InfeasibleError."""
+        lam = np.asarray((weighting or self.problem.weighting).preference)
+        dec = self.decomposition
+        norm = Normaliser(len(OBJECTIVES))
+        norm.ideal, norm.nadir = self.ideal, self.nadir
+        f = np.array([[s.objectives[k] for k in OBJECTIVES] for s in self.pareto_set])
+        g = dec(norm(f), lam)
+        viol = np.array([s.violation for s in self.pareto_set])
+        order = np.lexsort((g, viol > 0))
+        for i in order:
+            sol = self.pareto_set[i]
+            if not sol.feasible:
+                break
+            if not certified:
+                return sol
+            if sol.certificate is None:
+                sol = _with_certificate(sol, self.problem)
+                self.pareto_set[i] = sol
+            if sol.certificate is not None and sol.certificate.ok:
+                return sol
+        raise InfeasibleError(f"{self.problem.name}: no member of the Pareto set for weighting {tuple(lam.round(3))}"
+                              f" is {'certified' if certified else 'feasible'}")
+
+
+def _with_certificate(sol: Solution, problem: MissionProblem) -> Solution:
+    from dataclasses import replace
+
+    return replace(sol, certificate=certify(sol.trajectory, problem))
+
+
+class MissionSwarmProblem:
+    """Adapts a MissionProblem + Evaluator to the swarm's interface (objectives are the relaxed z)."""
+
+    def __init__(self, problem: MissionProblem, evaluator: Evaluator) -> None:
+        self.problem, self.evaluator = problem, evaluator
+        self.lower, self.upper = evaluator.space.lower, evaluator.space.upper
+
+    def evaluate_batch(self, x: Array) -> tuple[Array, Array]:
+        ev = self.evaluator.evaluate(x)
+        return ev.relaxed, ev.violation
+
+    def initial_guesses(self) -> Array:
+        return initial_guesses(self.problem, self.evaluator)
+
+
+def initial_guesses(problem: MissionProblem, evaluator: Evaluator) -> Array:
+    """Decision vectors from the visibility-graph shortest path (at the mean altitude of start and goal)
+    and the straight line, each at a few t_f."""
+    space = evaluator.space
+    n = space.n_waypoints
+    s, g = np.asarray(problem.start), np.asarray(problem.goal)
+    frac = np.linspace(0.0, 1.0, n + 2)[1:-1]
+    z = 0.5 * (s[2] + g[2])
+    polys = inflated_sections(problem.world, z, problem.safety_radius_m + evaluator.clearance_margin_m)
+    paths = []
+    poly, length = visibility_shortest_path(polys, s[:2], g[:2])
+    if np.isfinite(length) and poly.shape[0] > 2:
+        paths.append((poly, length))
+    paths.append((np.stack([s[:2], g[:2]]), float(np.linalg.norm(g[:2] - s[:2]))))
+    out = []
+    v_xy = min(problem.v_max_mps[0], problem.v_max_mps[1])
+    for poly, length in paths:
+        xy = resample_polyline(poly, frac)
+        wp = np.column_stack([xy, s[2] + frac * (g[2] - s[2]), space.base[1:-1, 3]])
+        t_nom = max(length, 1e-3) * evaluator.time_law.peak_rate / v_xy
+        for factor in (1.15, 1.4, 2.0):
+            t_f = float(np.clip(t_nom * factor, space.lower[-1], space.upper[-1]))
+            out.append(np.clip(space.encode(wp, t_f), space.lower, space.upper))
+    return np.asarray(out)
+
+
+def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
+             termination: Termination | None = None, *, seed: int = 0,
+             planner: PlannerSettings | None = None) -> PlanResult:
+    """Plan ``problem``: returns the approximate Pareto set, the solution selected for the problem's weighting
+    (certified on a dense grid), the convergence history, the seed and settings. Same seed, same plan."""
+    t0 = time.perf_counter()
+    algorithm = algorithm or DecompositionPSO()
+    termination = termination or MaxIterations(100)
+    planner = planner or PlannerSettings()
+    check_params("minimize", {"seed": seed}, {"seed": Interval(int, 0, None)})
+    path, law = planner.path_model(), planner.law()
+    evaluator = Evaluator(problem, path, law, n_waypoints=planner.n_waypoints, n_samples=planner.n_samples,
+                          clearance_margin_m=planner.clearance_margin_m, limit_margin=planner.limit_margin)
+    swarm_problem = MissionSwarmProblem(problem, evaluator)
+    weights = subproblem_weights(algorithm.n_subproblems, problem.weighting.preference)
+    decomposition = WorstCaseDecomposition(problem.weighting.alpha)
+    rng = np.random.default_rng(seed)
+    outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
+
+    ev = evaluator.evaluate(outcome.x)
+    pareto = []
+    for i in range(len(ev)):
+        pareto.append(Solution(
+            x=outcome.x[i].copy(),
+            objectives={k: float(ev.objectives[i, j]) for j, k in enumerate(OBJECTIVES)},
+            violation=float(ev.violation[i]),
+            violation_parts={k: float(ev.parts[i, j]) for j, k in enumerate(VIOLATIONS)},
+            body_torque_integral=float(ev.body_torque_integral[i]),
+            shaft_energy_j=float(ev.shaft_energy_j[i]),
+            trajectory=evaluator.trajectory(outcome.x[i]),
+            weights=tuple(float(w) for w in weights[i]),
+        ))
+    settings = {"algorithm": algorithm.settings(), "termination": asdict(termination),  # type: ignore[call-overload]
+                "planner": asdict(planner), "path": path.settings(), "weights": weights.tolist(),
+                "alpha": decomposition.alpha, "aging": problem.aging.settings()}
+    result = PlanResult(
+        success=False, status=Status.INFEASIBLE, message="", pareto_set=pareto, selected=None,
+        history=outcome.history, seed=seed, settings=settings, n_evaluations=evaluator.evaluations,
+        wall_time_s=0.0, ideal=outcome.ideal, nadir=outcome.nadir, problem=problem, decomposition=decomposition,
+    )
+    if any(s.feasible for s in pareto):
+        try:
+            result.selected = result.select()
+            result.success, result.status = True, Status.CERTIFIED
+        except InfeasibleError:
+            result.status = Status.NOT_CERTIFIED
+    result.message = result.status.message
+    if not result.success:
+        worst = min(pareto, key=lambda s: s.violation)
+        parts = ", ".join(f"{k} {v:.3g}" for k, v in worst.violation_parts.items() if v > 0)
+        result.message += f" (least-violating candidate: {parts or 'failed dense certification'})"
+    result.wall_time_s = time.perf_counter() - t0
+    return result

@@ -1,0 +1,184 @@
+"""A single-vehicle mission: where from, where to, through what, with which limits and preferences."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import Interval, check_params
+from .aging import AgingModel, ExposureAging
+from .airframe import TABLE1, Airframe
+from .errors import MissionError, ParameterError
+from .obstacles import World
+
+Array = NDArray[np.float64]
+OBJECTIVES = ("length", "harshness", "time", "energy", "aging")
+"""Objective order everywhere: f1 length (m), f2 harshness (integral of |F'''|), f3 t_f (s),
+f4 energy (integral of tau^T R tau, N^2 m^2 s), f5 aging (life fraction)."""
+
+
+@dataclass(frozen=True)
+class ViolationWeights:
+    """omega of eq. 17 (extended): weights of the mean violations in <v_t>."""
+
+    obstacle: float = 1.0
+    velocity_x: float = 1.0
+    velocity_y: float = 1.0
+    velocity_z: float = 1.0
+    torque: float = 1.0
+    bounds: float = 1.0
+    boundary: float = 1.0
+
+    def __post_init__(self) -> None:
+        nonneg = Interval(float, 0.0, None, closed="left")
+        check_params("ViolationWeights", vars(self), {k: nonneg for k in vars(self)})
+
+    def as_array(self) -> Array:
+        return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
+                         self.bounds, self.boundary])
+
+
+@dataclass(frozen=True)
+class Weighting:
+    """A vehicle's preference: lambda over the five objectives (normalised to sum 1), the policy
+    coefficient alpha of eq. 19, the relaxation multiplier beta (z1 = f1 (1 + beta <v_t>)) and omega."""
+
+    preference: tuple[float, float, float, float, float] = (0.2, 0.2, 0.2, 0.2, 0.2)
+    alpha: float = 0.5
+    beta: float = 100.0
+    omega: ViolationWeights = field(default_factory=ViolationWeights)
+
+    def __post_init__(self) -> None:
+        lam = np.asarray(self.preference, float)
+        if lam.shape != (5,) or np.any(~np.isfinite(lam)) or np.any(lam < 0) or lam.sum() <= 0:
+            raise ParameterError(
+                f"The 'preference' parameter of Weighting must be 5 non-negative numbers with a positive sum "
+                f"(length, harshness, time, energy, aging). Got {self.preference!r} instead."
+            )
+        object.__setattr__(self, "preference", tuple(float(x) for x in lam / lam.sum()))
+        check_params("Weighting", {"alpha": self.alpha, "beta": self.beta},
+                     {"alpha": Interval(float, 0.0, 1.0), "beta": Interval(float, 0.0, None, closed="left")})
+
+    @classmethod
+    def favouring(cls, objective: str, share: float = 0.96, **kw: Any) -> Weighting:
+        """A weighting with ``share`` on one objective and the rest spread evenly."""
+        if objective not in OBJECTIVES:
+            raise ParameterError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        lam = np.full(5, (1.0 - share) / 4.0)
+        lam[OBJECTIVES.index(objective)] = share
+        return cls(preference=tuple(lam), **kw)  # type: ignore[arg-type]
+
+
+def _pose(name: str, value: Any) -> tuple[float, float, float, float]:
+    a = np.asarray(value, float)
+    if a.shape == (3,):
+        a = np.append(a, 0.0)
+    if a.shape != (4,) or not np.all(np.isfinite(a)):
+        raise ParameterError(f"{name} must be (x, y, z) m or (x, y, z, yaw) m/rad, finite; got {value!r}")
+    return tuple(float(x) for x in a)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class MissionProblem:
+    """One vehicle from ``start`` to ``goal`` (x, y, z m ENU, yaw rad) through ``world``, hover to hover.
+
+    Parameters
+    ----------
+    start, goal : (x, y, z) or (x, y, z, yaw)
+    world : World, obstacles and flight volume.
+    airframe : Airframe, default Table 1.
+    safety_radius_m : float, default 0.3. Radius of the sphere around the vehicle that must stay clear.
+    v_max_mps : (3,) per-axis speed limits (eq. 12-14), default 2 m/s each.
+    t_max_s : float or None. Largest allowed t_f; None means 4 x the straight-line time plus 5 s.
+    fixed_altitude : bool. Keep every waypoint at the start altitude (the paper's z = 2 m case).
+    optimise_yaw : bool. Let the waypoints' yaw vary; otherwise yaw runs from start to goal yaw.
+    torque_weights : (4,) diagonal of R (eq. 7).
+    weighting : Weighting, the preference used to select the plan.
+    aging : AgingModel for f5.
+    """
+
+    start: tuple[float, float, float, float]
+    goal: tuple[float, float, float, float]
+    world: World = field(default_factory=World)
+    airframe: Airframe = TABLE1
+    safety_radius_m: float = 0.3
+    v_max_mps: tuple[float, float, float] = (2.0, 2.0, 2.0)
+    t_max_s: float | None = None
+    fixed_altitude: bool = False
+    optimise_yaw: bool = False
+    torque_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    weighting: Weighting = field(default_factory=Weighting)
+    aging: AgingModel = field(default_factory=ExposureAging)
+    name: str = "mission"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _pose("start", self.start))
+        object.__setattr__(self, "goal", _pose("goal", self.goal))
+        check_params("MissionProblem", {"safety_radius_m": self.safety_radius_m},
+                     {"safety_radius_m": Interval(float, 0.0, None, closed="left")})
+        v = np.asarray(self.v_max_mps, float)
+        if v.shape != (3,) or np.any(~(v > 0)) or np.any(~np.isfinite(v)):
+            raise ParameterError(f"v_max_mps must be 3 finite speeds > 0 m/s (x, y, z); got {self.v_max_mps!r}")
+        object.__setattr__(self, "v_max_mps", tuple(float(x) for x in v))
+        r = np.asarray(self.torque_weights, float)
+        if r.shape != (4,) or np.any(r < 0) or np.any(~np.isfinite(r)):
+            raise ParameterError(f"torque_weights must be 4 non-negative numbers (R diagonal); got {r.tolist()}")
+        if self.fixed_altitude and self.start[2] != self.goal[2]:
+            raise MissionError(
+                f"fixed_altitude needs start and goal at one altitude, got z = {self.start[2]} m and "
+                f"{self.goal[2]} m"
+            )
+        for label, pose in (("start", self.start), ("goal", self.goal)):
+            p = np.asarray(pose[:3])
+            if self.world.bounds_excess(p) > 0:
+                raise MissionError(
+                    f"{label} {tuple(round(x, 3) for x in pose[:3])} lies outside the flight volume "
+                    f"{self.world.bounds_min_m} .. {self.world.bounds_max_m}"
+                )
+            if self.world.obstacles:
+                d = self.world.signed_distances(p)
+                i = int(np.argmin(d))
+                if d[i] < self.safety_radius_m:
+                    raise MissionError(
+                        f"{label} {tuple(round(x, 3) for x in pose[:3])} lies inside obstacle "
+                        f"{self.world.obstacles[i].name!r} (clearance {d[i] - self.safety_radius_m:.2f} m with "
+                        f"safety radius {self.safety_radius_m} m)"
+                    )
+        t_min = self.min_time_s
+        if self.t_max_s is None:
+            object.__setattr__(self, "t_max_s", 4.0 * t_min + 5.0)
+        elif not (self.t_max_s > 0 and math.isfinite(self.t_max_s)):
+            raise ParameterError(f"t_max_s must be a finite time > 0 s, got {self.t_max_s!r}")
+        elif self.t_max_s < t_min:
+            d = np.abs(np.subtract(self.goal[:3], self.start[:3]))
+            raise MissionError(
+                f"t_max_s = {self.t_max_s:g} s is too short: covering {np.linalg.norm(d):.3f} m "
+                f"(per axis {tuple(round(x, 3) for x in d)} m) at v_max_mps {self.v_max_mps} needs at least "
+                f"{t_min:.3f} s"
+            )
+
+    @property
+    def min_time_s(self) -> float:
+        """A lower bound on t_f: the straight line flown at the per-axis speed limits (s)."""
+        d = np.abs(np.subtract(self.goal[:3], self.start[:3]))
+        return float(np.max(d / np.asarray(self.v_max_mps)))
+
+    @property
+    def straight_distance_m(self) -> float:
+        return float(np.linalg.norm(np.subtract(self.goal[:3], self.start[:3])))
+
+    def waypoint_bounds(self) -> tuple[Array, Array]:
+        """Search box (3,), (3,) for intermediate waypoints: the flight volume, or where it is unbounded, the
+        start-goal box grown by half the distance plus 2 m."""
+        s, g = np.asarray(self.start[:3]), np.asarray(self.goal[:3])
+        grow = 0.5 * self.straight_distance_m + 2.0
+        lo = np.minimum(s, g) - grow
+        hi = np.maximum(s, g) + grow
+        wlo, whi = np.asarray(self.world.bounds_min_m), np.asarray(self.world.bounds_max_m)
+        lo = np.where(np.isfinite(wlo), wlo, lo)
+        hi = np.where(np.isfinite(whi), whi, hi)
+        return lo, hi
