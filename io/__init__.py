@@ -1,0 +1,1 @@
+"""uavplan.io: everything that leaves the planner (Zenoh, MAVLink, MCAP)."""

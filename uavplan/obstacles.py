@@ -33,6 +33,14 @@ def _vec(owner: str, name: str, value: ArrayLike, n: int) -> tuple[float, ...]:
     return tuple(float(x) for x in a)
 
 
+_DISC_QUAD_SEGS = 64  # 256-gon
+
+
+def _disc(center: tuple[float, ...], radius: float, outer: bool) -> shapely.Geometry:
+    grow = 1.0 / math.cos(math.pi / (4 * _DISC_QUAD_SEGS)) if outer else 1.0
+    return shapely.Point(center[:2]).buffer(radius * grow, quad_segs=_DISC_QUAD_SEGS)
+
+
 class Obstacle(ABC):
     """A static obstacle. ``scale_m`` is its characteristic radius, used to normalise penetration (eq. 11)."""
 
@@ -49,8 +57,11 @@ class Obstacle(ABC):
         """Signed distance (m) of points given as coordinate arrays of one shape."""
 
     @abstractmethod
-    def cross_section(self, z_m: float) -> shapely.Geometry | None:
-        """The obstacle's horizontal section at altitude z_m as a shapely (multi)polygon, or None."""
+    def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
+        """The obstacle's horizontal section at altitude z_m as a shapely (multi)polygon, or None.
+
+        Curved boundaries are polygons with vertices on the curve (inside the true section); with ``outer``
+        their edges are tangent to it instead (the polygon contains the true section)."""
 
 
 @dataclass(frozen=True)
@@ -71,12 +82,11 @@ class Sphere(Obstacle):
         cx, cy, cz = self.center_m
         return np.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) - self.radius_m
 
-    def cross_section(self, z_m: float) -> shapely.Geometry | None:
+    def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         dz = z_m - self.center_m[2]
         if abs(dz) >= self.radius_m:
             return None
-        r = math.sqrt(self.radius_m**2 - dz**2)
-        return shapely.Point(self.center_m[:2]).buffer(r, quad_segs=64)
+        return _disc(self.center_m[:2], math.sqrt(self.radius_m**2 - dz**2), outer)
 
 
 @dataclass(frozen=True)
@@ -111,10 +121,10 @@ class VerticalCylinder(Obstacle):
         outside = np.sqrt(np.maximum(radial, 0.0) ** 2 + np.maximum(axial, 0.0) ** 2)
         return outside + np.minimum(np.maximum(radial, axial), 0.0)
 
-    def cross_section(self, z_m: float) -> shapely.Geometry | None:
+    def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         if not self.z_min_m <= z_m <= self.z_max_m:
             return None
-        return shapely.Point(self.center_xy_m).buffer(self.radius_m, quad_segs=64)
+        return _disc(self.center_xy_m, self.radius_m, outer)
 
 
 @dataclass(frozen=True)
@@ -146,7 +156,7 @@ class Box(Obstacle):
         outside = np.sqrt(np.maximum(qx, 0.0) ** 2 + np.maximum(qy, 0.0) ** 2 + np.maximum(qz, 0.0) ** 2)
         return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
 
-    def cross_section(self, z_m: float) -> shapely.Geometry | None:
+    def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         if abs(z_m - self.center_m[2]) > 0.5 * self.size_m[2]:
             return None
         hx, hy = 0.5 * self.size_m[0], 0.5 * self.size_m[1]

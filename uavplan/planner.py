@@ -45,9 +45,9 @@ class PlannerSettings:
     time_law: str = "cruise"
     n_waypoints: int = 3
     accel_fraction: float = 0.3
-    svr_C: float = 1e3
+    svr_C: float = 1e6
     svr_epsilon: float = 0.0
-    svr_sigma_rel: float = 1.0
+    svr_sigma_rel: float = 2.0
     n_samples: int = 96
     clearance_margin_m: float = 0.02
     limit_margin: float = 0.01

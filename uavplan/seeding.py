@@ -88,21 +88,40 @@ def visibility_shortest_path(polygons: Sequence[shapely.Geometry], start_xy: Arr
 
 
 def inflated_sections(world: World, z_m: float, inflate_m: float, *, quad_segs: int = 3,
-                      circumscribe: bool = True) -> list[shapely.Geometry]:
-    """Obstacle sections at altitude z_m grown by ``inflate_m``; with ``circumscribe`` the polygon's edges
-    lie outside the true inflated boundary (grown by 1 / cos(pi / (4 quad_segs)))."""
-    grow = inflate_m / np.cos(np.pi / (4 * quad_segs)) if circumscribe else inflate_m
+                      circumscribe: bool = True, margin: float = 0.02) -> list[shapely.Geometry]:
+    """Obstacle sections at altitude z_m grown by ``inflate_m`` (the Minkowski sum with a disc).
+
+    circumscribe=False: vertices on the true boundary, so each polygon lies inside the true inflated
+    section (a path around them is a lower bound). circumscribe=True: each polygon contains the true
+    inflated section (edges outside it), grown further by ``margin`` x the obstacle's scale and simplified
+    to few vertices: a coarse, safe outline for seeding.
+    """
     out = []
     for o in world.obstacles:
-        sec = o.cross_section(z_m)
-        if sec is not None:
-            if circumscribe:  # coarse on purpose (few graph nodes): simplify, then stay outside by tol
-                tol = 0.02 * max(o.scale_m, 0.1)
-                sec = sec.buffer(grow + tol, quad_segs=quad_segs).simplify(tol)
-            else:
-                sec = sec.buffer(inflate_m, quad_segs=quad_segs)
-            out.append(sec)
+        sec = o.cross_section(z_m, outer=circumscribe)
+        if sec is None:
+            continue
+        if circumscribe:
+            tol = margin * max(o.scale_m, 0.1)
+            grow = inflate_m / np.cos(np.pi / (4 * quad_segs)) + 2.0 * tol
+            sec = sec.buffer(grow, quad_segs=quad_segs)
+            if tol > 0:
+                sec = sec.simplify(tol)  # Douglas-Peucker moves the boundary by at most tol < 2 tol grown
+        else:
+            sec = sec.buffer(inflate_m, quad_segs=quad_segs)
+        out.append(sec)
     return out
+
+
+def shortest_path_bounds(world: World, start_xy: ArrayLike, goal_xy: ArrayLike, z_m: float, inflate_m: float,
+                         *, quad_segs: int = 32) -> tuple[float, float]:
+    """Lower and upper bound (m) on the shortest 2-D path at altitude z_m around the obstacles inflated by
+    ``inflate_m``: the visibility-graph shortest path around inscribed and around circumscribed polygons."""
+    lower = visibility_shortest_path(inflated_sections(world, z_m, inflate_m, quad_segs=quad_segs,
+                                                       circumscribe=False), start_xy, goal_xy)[1]
+    upper = visibility_shortest_path(inflated_sections(world, z_m, inflate_m, quad_segs=quad_segs,
+                                                       circumscribe=True, margin=0.0), start_xy, goal_xy)[1]
+    return lower, upper
 
 
 def resample_polyline(poly: Array, fractions: Array) -> Array:

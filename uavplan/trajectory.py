@@ -176,7 +176,7 @@ class SVRPath(PathModel):
 
     name = "svr"
 
-    def __init__(self, n_waypoints: int = 3, *, C: float = 1e3, epsilon: float = 0.0, sigma_rel: float = 1.0):
+    def __init__(self, n_waypoints: int = 3, *, C: float = 1e6, epsilon: float = 0.0, sigma_rel: float = 2.0):
         check_params("SVRPath", {"n_waypoints": n_waypoints, "C": C, "epsilon": epsilon, "sigma_rel": sigma_rel},
                      {"n_waypoints": Interval(int, 1, 50), "C": Interval(float, 0.0, None, closed="neither"),
                       "epsilon": Interval(float, 0.0, None, closed="left"),
