@@ -7,6 +7,7 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from typing import NoReturn
 
 from uavplan import __version__
 from uavplan.errors import UavplanError
@@ -15,7 +16,7 @@ EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse exits 2 too; keep its one-line form
+    def error(self, message: str) -> NoReturn:  # argparse exits 2 too; keep its one-line form
         self.print_usage(sys.stderr)
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)

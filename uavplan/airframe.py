@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
@@ -110,10 +111,10 @@ class Airframe:
             [[1.0, 1.0, 1.0, 1.0], [0.0, lv, 0.0, -lv], [-lv, 0.0, lv, 0.0], [k, -k, k, -k]]
         )
 
-    @property
+    @functools.cached_property
     def mixer_inverse(self) -> NDArray[np.float64]:
         """A^-1: rotor thrusts from [T, Mx, My, Mz], (4, 4)."""
-        return np.linalg.inv(self.mixer)
+        return np.asarray(np.linalg.inv(self.mixer), dtype=np.float64)
 
     def check_hover(self) -> None:
         """Raise ParameterError if the airframe cannot hover within tau_max."""

@@ -91,7 +91,7 @@ def _cross(a: V3, b: V3) -> V3:
 
 def _axpy(*terms: tuple[Array | float, V3]) -> V3:
     """sum_k c_k v_k for scalar-field coefficients c_k and vectors v_k."""
-    out = [0.0, 0.0, 0.0]
+    out: list[Array | float] = [0.0, 0.0, 0.0]
     for c, v in terms:
         for i in range(3):
             out[i] = out[i] + c * v[i]

@@ -7,12 +7,13 @@ frees them) followed by t_f (s). Start and goal are fixed knots.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError
+from .errors import MissionError
 from .flatness import state_components
 from .problem import MissionProblem
 from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, compose
@@ -53,7 +54,7 @@ class Evaluation:
 class DecisionSpace:
     """Maps decision vectors (B, n) to knot values (B, N + 2, 4) and t_f (B,)."""
 
-    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float) -> None:
+    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0) -> None:
         self.problem, self.n_waypoints = problem, n_waypoints
         s, g = np.asarray(problem.start), np.asarray(problem.goal)
         frac = np.linspace(0.0, 1.0, n_waypoints + 2)
@@ -67,11 +68,12 @@ class DecisionSpace:
         lo4 = np.append(lo3, -np.pi)
         hi4 = np.append(hi3, np.pi)
         self.lower = np.concatenate([np.tile(lo4[self.free_axes], n_waypoints), [t_f_min_s]])
-        self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), [float(problem.t_max_s)]])
+        self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), [float(problem.t_max_s or np.inf)]])
         if self.lower[-1] >= self.upper[-1]:
-            raise ParameterError(
-                f"t_max_s = {problem.t_max_s:g} s leaves no room: this time law needs t_f >= {t_f_min_s:.3f} s "
-                f"to cover the straight line at v_max"
+            raise MissionError(
+                f"{problem.name}: t_max_s = {problem.t_max_s:g} s is too short: with its peak speed at "
+                f"{peak_rate:.3f} x the mean, the time law needs t_f >= {t_f_min_s:.3f} s to cover the straight "
+                f"line at v_max"
             )
 
     @property
@@ -109,7 +111,7 @@ class Evaluator:
         self.problem, self.path, self.time_law = problem, path, time_law
         self.n_samples = n_samples
         self.clearance_margin_m, self.limit_margin = clearance_margin_m, limit_margin
-        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s)
+        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate)
         self.tau = np.linspace(0.0, 1.0, n_samples)
         self.law = time_law.derivatives(self.tau)
         w = np.full(n_samples, 1.0 / (n_samples - 1))
@@ -124,6 +126,7 @@ class Evaluator:
         self._omega = problem.weighting.omega.as_array()
         self._scales = problem.world.scales_m + problem.safety_radius_m
         self.evaluations = 0
+        self.eval_time_s = 0.0
 
     @property
     def t_f_floor_s(self) -> float:
@@ -141,6 +144,13 @@ class Evaluator:
         return compose(p, self.law, t_f), t_f
 
     def evaluate(self, x: ArrayLike) -> Evaluation:
+        t0 = time.perf_counter()
+        try:
+            return self._evaluate(x)
+        finally:
+            self.eval_time_s += time.perf_counter() - t0
+
+    def _evaluate(self, x: ArrayLike) -> Evaluation:
         d, t_f = self.derivatives(x)
         prob, af = self.problem, self.problem.airframe
         pos, vel, acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d)

@@ -131,6 +131,8 @@ class PlanResult:
     nadir: Array
     problem: MissionProblem = field(repr=False)
     decomposition: WorstCaseDecomposition = field(repr=False)
+    timings_s: dict[str, float] = field(default_factory=dict)
+    """Wall time by phase: setup, seeding, swarm (of which evaluation), selection (dense certification)."""
 
     def select(self, weighting: Weighting | None = None, *, certified: bool = True) -> Solution:
         """The Pareto-set member best for ``weighting`` (default: the problem's), feasible first; with
@@ -222,7 +224,13 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     weights = subproblem_weights(algorithm.n_subproblems, problem.weighting.preference)
     decomposition = WorstCaseDecomposition(problem.weighting.alpha)
     rng = np.random.default_rng(seed)
+    t1 = time.perf_counter()
+    guesses = initial_guesses(problem, evaluator)
+    swarm_problem.initial_guesses = lambda: guesses  # type: ignore[method-assign]
+    t2 = time.perf_counter()
     outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
+    t3 = time.perf_counter()
+    swarm_eval = evaluator.eval_time_s
 
     ev = evaluator.evaluate(outcome.x)
     pareto = []
@@ -251,10 +259,13 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
             result.success, result.status = True, Status.CERTIFIED
         except InfeasibleError:
             result.status = Status.NOT_CERTIFIED
+    t4 = time.perf_counter()
     result.message = result.status.message
     if not result.success:
         worst = min(pareto, key=lambda s: s.violation)
         parts = ", ".join(f"{k} {v:.3g}" for k, v in worst.violation_parts.items() if v > 0)
         result.message += f" (least-violating candidate: {parts or 'failed dense certification'})"
     result.wall_time_s = time.perf_counter() - t0
+    result.timings_s = {"setup": t1 - t0, "seeding": t2 - t1, "swarm": t3 - t2, "swarm_evaluation": swarm_eval,
+                        "selection_certification": t4 - t3}
     return result
