@@ -27,7 +27,7 @@ class Interval:
         elif isinstance(value, bool) or not isinstance(value, Real):
             return False
         v = float(value)  # type: ignore[arg-type]
-        if math.isnan(v):
+        if not math.isfinite(v):  # no parameter of ours is meaningful at nan or +-inf
             return False
         if self.left is not None:
             if v < self.left or (v == self.left and self.closed in ("right", "neither")):

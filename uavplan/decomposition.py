@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import Interval, check_params
+from .errors import ParameterError
 
 Array = NDArray[np.float64]
 
@@ -47,8 +48,13 @@ def subproblem_weights(n_subproblems: int, preference: ArrayLike, *, corner_shar
     check_params("subproblem_weights", {"n_subproblems": n_subproblems},
                  {"n_subproblems": Interval(int, 1, 1000)})
     pref = np.asarray(preference, float)
+    if pref.ndim != 1 or pref.size == 0 or not np.all(np.isfinite(pref)) or np.any(pref < 0) or pref.sum() <= 0:
+        raise ParameterError(f"subproblem_weights: preference must be non-negative numbers with a positive sum, "
+                             f"got {np.asarray(preference).tolist()}")
     n = pref.size
     pref = pref / pref.sum()
+    if n == 1:  # one objective: every subproblem is the same scalar problem
+        return np.ones((n_subproblems, 1))
     corners = np.full((n, n), (1.0 - corner_share) / (n - 1))
     np.fill_diagonal(corners, corner_share)
     candidates = [corners, np.full((1, n), 1.0 / n)]

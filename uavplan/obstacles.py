@@ -191,8 +191,9 @@ class World:
     @classmethod
     def of(cls, obstacles: Iterable[Obstacle], bounds_min_m: Sequence[float] | None = None,
            bounds_max_m: Sequence[float] | None = None) -> World:
-        return cls(tuple(obstacles), tuple(bounds_min_m or (-math.inf,) * 3),  # type: ignore[arg-type]
-                   tuple(bounds_max_m or (math.inf,) * 3))  # type: ignore[arg-type]
+        lo = (-math.inf,) * 3 if bounds_min_m is None else tuple(float(v) for v in bounds_min_m)
+        hi = (math.inf,) * 3 if bounds_max_m is None else tuple(float(v) for v in bounds_max_m)
+        return cls(tuple(obstacles), lo, hi)  # type: ignore[arg-type]
 
     def signed_distances(self, points: ArrayLike) -> Array:
         """(..., n_obstacles) signed distances (m)."""

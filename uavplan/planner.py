@@ -156,8 +156,9 @@ class PlanResult:
                 self.pareto_set[i] = sol
             if sol.certificate is not None and sol.certificate.ok:
                 return sol
-        raise InfeasibleError(f"{self.problem.name}: no member of the Pareto set for weighting {tuple(lam.round(3))}"
-                              f" is {'certified' if certified else 'feasible'}")
+        shown = tuple(round(float(v), 3) for v in lam)
+        raise InfeasibleError(f"{self.problem.name}: no member of the Pareto set for weighting {shown} is "
+                              f"{'certified' if certified else 'feasible'}")
 
 
 def _with_certificate(sol: Solution, problem: MissionProblem) -> Solution:

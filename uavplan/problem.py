@@ -136,7 +136,7 @@ class MissionProblem:
             p = np.asarray(pose[:3])
             if self.world.bounds_excess(p) > 0:
                 raise MissionError(
-                    f"{label} {tuple(round(x, 3) for x in pose[:3])} lies outside the flight volume "
+                    f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies outside the flight volume "
                     f"{self.world.bounds_min_m} .. {self.world.bounds_max_m}"
                 )
             if self.world.obstacles:
@@ -144,7 +144,7 @@ class MissionProblem:
                 i = int(np.argmin(d))
                 if d[i] < self.safety_radius_m:
                     raise MissionError(
-                        f"{label} {tuple(round(x, 3) for x in pose[:3])} lies inside obstacle "
+                        f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies inside obstacle "
                         f"{self.world.obstacles[i].name!r} (clearance {d[i] - self.safety_radius_m:.2f} m with "
                         f"safety radius {self.safety_radius_m} m)"
                     )
@@ -157,7 +157,7 @@ class MissionProblem:
             d = np.abs(np.subtract(self.goal[:3], self.start[:3]))
             raise MissionError(
                 f"t_max_s = {self.t_max_s:g} s is too short: covering {np.linalg.norm(d):.3f} m "
-                f"(per axis {tuple(round(x, 3) for x in d)} m) at v_max_mps {self.v_max_mps} needs at least "
+                f"(per axis {tuple(round(float(x), 3) for x in d)} m) at v_max_mps {self.v_max_mps} needs at least "
                 f"{t_min:.3f} s"
             )
 

@@ -125,6 +125,7 @@ def _ss7_integral(u: Array) -> Array:
 
 
 def _cruise_position(t: Array, rho: float) -> Array:
+    t = np.clip(t, 0.0, 1.0)  # at rest before 0 and after 1
     c = 1.0 / (1.0 - rho)
     # int_0^t s' = c * (rho I(t/rho) - [integral of (1 - R((1-x)/rho)) term]) evaluated piecewise
     first = rho * _ss7_integral(t / rho)  # int_0^t R(x/rho) dx (continues with slope 1 past rho)
