@@ -34,6 +34,8 @@ class Certificate:
     boundary_velocity_error_mps: float
     boundary_acceleration_error_mps2: float
     reasons: tuple[str, ...]
+    min_separation_margin_m: float = float("inf")
+    """Smallest centre distance to a moving obstacle minus the separation it requires (>= 0 required)."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -50,7 +52,7 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
     rest = traj.time_law.rest_to_rest if rest_to_rest is None else rest_to_rest
     n = int(np.ceil(traj.t_f / dt_s)) + 1
     t = np.linspace(0.0, traj.t_f, n)
-    min_clear, vmax, tmin, tmax, bex, spacing = np.inf, np.zeros(3), np.inf, -np.inf, 0.0, 0.0
+    min_clear, vmax, tmin, tmax, bex, spacing, sep = np.inf, np.zeros(3), np.inf, -np.inf, 0.0, 0.0, np.inf
     last = None
     for i0 in range(0, n, chunk):
         tt = t[i0:i0 + chunk]
@@ -65,6 +67,9 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         tmin = min(tmin, float(st.rotor_torques_nm.min()))
         tmax = max(tmax, float(st.rotor_torques_nm.max()))
         bex = max(bex, float(problem.world.bounds_excess(flat.pos).max()))
+        for mo in problem.moving_obstacles:
+            d = np.linalg.norm(flat.pos - mo.positions(tt), axis=-1) - mo.separation_m
+            sep = min(sep, float(d.min()))
     if spacing > max_spacing_m:  # too coarse for the speed flown: resample finer
         return certify(traj, problem, dt_s=dt_s * max_spacing_m / spacing / 1.01, max_spacing_m=max_spacing_m,
                        rest_to_rest=rest_to_rest, position_tol_m=position_tol_m,
@@ -74,7 +79,12 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
                   float(np.linalg.norm(ends[0, 1, :3] - problem.goal[:3])))
     vel_err = float(np.max(np.linalg.norm(ends[1, :, :3], axis=-1))) if rest else 0.0
     acc_err = float(np.max(np.linalg.norm(ends[2, :, :3], axis=-1))) if rest else 0.0
+    for mo in problem.moving_obstacles:  # the others' approach to this vehicle hovering at its goal
+        after = float(mo.suffix_min_distance(problem.goal[:3], [traj.t_f])[0]) - mo.separation_m
+        sep = min(sep, after)
     reasons = []
+    if sep < 0:
+        reasons.append(f"separation from another vehicle {sep:.4f} m short of the required distance")
     if min_clear < 0:
         reasons.append(f"clearance {min_clear:.4f} m below the safety radius {problem.safety_radius_m} m")
     for ax, v, lim in zip("xyz", vmax, problem.v_max_mps, strict=True):
@@ -93,5 +103,5 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         min_clearance_m=min_clear, max_speed_mps=tuple(float(v) for v in vmax),  # type: ignore[arg-type]
         min_rotor_torque_nm=tmin, max_rotor_torque_nm=tmax, max_bounds_excess_m=bex,
         boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
-        boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons),
+        boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
     )

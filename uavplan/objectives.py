@@ -19,7 +19,7 @@ from .problem import MissionProblem
 from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, compose
 
 Array = NDArray[np.float64]
-VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary")
+VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation")
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Evaluation:
     objectives : (B, 5) f1 length m, f2 harshness, f3 t_f s, f4 energy N^2 m^2 s, f5 aging (life fraction).
     relaxed : (B, 5) the same with z1 = f1 (1 + beta <v_t>).
     violation : (B,) <v_t> (eq. 17); exactly 0 for a candidate that meets every sampled constraint.
-    parts : (B, 7) the mean violations in the order of ``VIOLATIONS``.
+    parts : (B, 8) the mean violations in the order of ``VIOLATIONS``.
     body_torque_integral : (B,) integral of |M|^2 dt over the three body torques (N^2 m^2 s).
     shaft_energy_j : (B,) integral of the four rotors' shaft power (J).
     min_clearance_m : (B,) smallest sampled obstacle distance minus the safety radius.
@@ -188,6 +188,8 @@ class Evaluator:
         start, goal = np.asarray(prob.start), np.asarray(prob.goal)
         bnd = np.abs(d[0, :, :, 0].T - start).sum(-1) + np.abs(d[0, :, :, -1].T - goal).sum(-1)
         parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
+        if prob.moving_obstacles:
+            parts[:, 7] = self._separation(pos, t_f)
         violation = parts @ self._omega
         relaxed = objectives.copy()
         relaxed[:, 0] *= 1.0 + prob.weighting.beta * violation
@@ -202,6 +204,21 @@ class Evaluator:
             shaft_energy_j=np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1),
             min_clearance_m=min_clear,
         )
+
+    def _separation(self, pos: tuple[Array, Array, Array], t_f: Array) -> Array:
+        """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of
+        the others' closest approach to this vehicle's goal after its own t_f (it hovers there)."""
+        t = t_f[:, None] * self.tau[None, :]  # (B, M) absolute times
+        p = np.stack(pos, axis=-1)  # (B, M, 3)
+        goal = np.asarray(self.problem.goal[:3])
+        total = np.zeros(t_f.size)
+        for mo in self.problem.moving_obstacles:
+            need = mo.separation_m + self.clearance_margin_m
+            d = np.linalg.norm(p - mo.positions(t), axis=-1)
+            total += np.maximum(need - d, 0.0).mean(axis=-1) / mo.separation_m
+            after = mo.suffix_min_distance(goal, t_f)
+            total += np.maximum(need - after, 0.0) / mo.separation_m
+        return total
 
     def trajectory(self, x: ArrayLike) -> Trajectory:
         vals, t_f = self.space.knots(x)

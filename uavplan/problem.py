@@ -7,13 +7,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import Interval, check_params
 from .aging import AgingModel, ExposureAging
 from .airframe import TABLE1, Airframe
 from .errors import MissionError, ParameterError
 from .obstacles import World
+from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
 OBJECTIVES = ("length", "harshness", "time", "energy", "aging")
@@ -32,6 +33,7 @@ class ViolationWeights:
     torque: float = 1.0
     bounds: float = 1.0
     boundary: float = 1.0
+    separation: float = 1.0
 
     def __post_init__(self) -> None:
         nonneg = Interval(float, 0.0, None, closed="left")
@@ -39,7 +41,7 @@ class ViolationWeights:
 
     def as_array(self) -> Array:
         return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
-                         self.bounds, self.boundary])
+                         self.bounds, self.boundary, self.separation])
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,33 @@ class Weighting:
         lam = np.full(5, (1.0 - share) / 4.0)
         lam[OBJECTIVES.index(objective)] = share
         return cls(preference=tuple(lam), **kw)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class MovingObstacle:
+    """Another vehicle's planned trajectory, which this one must keep ``separation_m`` from (centre to centre,
+    at every common instant; both trajectories start at t = 0 and hover at their goals after t_f)."""
+
+    name: str
+    trajectory: Trajectory
+    separation_m: float
+
+    def __post_init__(self) -> None:
+        if not (self.separation_m > 0 and math.isfinite(self.separation_m)):
+            raise ParameterError(f"moving obstacle {self.name!r}: separation_m must be > 0, got {self.separation_m}")
+
+    def positions(self, t_s: ArrayLike) -> Array:
+        """(..., 3) positions (m) at times t_s (s), held at the ends outside [0, t_f]."""
+        return self.trajectory.positions(t_s)
+
+    def suffix_min_distance(self, point_m: ArrayLike, t_s: ArrayLike) -> Array:
+        """min over t' >= t of |position(t') - point| for each t in t_s (s): how close this vehicle comes to a
+        point from time t on (the other vehicle hovering there after its own t_f)."""
+        grid = np.linspace(0.0, self.trajectory.t_f, max(64, int(self.trajectory.t_f / 0.01)))
+        d = np.linalg.norm(self.positions(grid) - np.asarray(point_m, float), axis=-1)
+        suffix = np.minimum.accumulate(d[::-1])[::-1]
+        idx = np.clip(np.searchsorted(grid, np.asarray(t_s, float)), 0, grid.size - 1)
+        return suffix[idx]
 
 
 def _pose(name: str, value: Any) -> tuple[float, float, float, float]:
@@ -114,6 +143,7 @@ class MissionProblem:
     weighting: Weighting = field(default_factory=Weighting)
     aging: AgingModel = field(default_factory=ExposureAging)
     name: str = "mission"
+    moving_obstacles: tuple[MovingObstacle, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose("start", self.start))

@@ -285,6 +285,14 @@ class Trajectory:
         p = self.path.evaluate(self.values[None], law[0])  # (5, 4, 1, M)
         return np.moveaxis(compose(p, law, np.array([self.t_f]))[:, :, 0, :], 1, 2)
 
+    def positions(self, t: ArrayLike) -> Array:
+        """(..., 3) positions (m) at times t (s) of any shape, held at the ends outside [0, t_f]."""
+        ta = np.asarray(t, float)
+        tau = np.clip(ta.ravel() / self.t_f, 0.0, 1.0)
+        s = self.time_law.derivatives(tau)[0]
+        p = self.path.evaluate(self.values[None, :, :3], s, orders=1)[0, :, 0, :]  # (3, n)
+        return p.T.reshape(ta.shape + (3,))
+
     def flat_outputs(self, t: ArrayLike) -> FlatOutputs:
         """Flat outputs at times t (s), arrays of shape (M, 3) / (M,)."""
         return flat_from_derivatives(self.derivatives(t))
