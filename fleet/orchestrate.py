@@ -1,0 +1,324 @@
+"""Plan a whole fleet: one decomposition-PSO plan per vehicle, certified with FCL, deconflicted.
+
+Deconfliction (plan, then repair by priority):
+1. Every vehicle is planned on its own, in parallel (a vehicle's plan depends only on the mission, its seed
+   and the plans it must avoid, so results do not depend on the number of workers).
+2. Each plan is certified against the static world with FCL; a plan that the surrogate passed but FCL
+   rejects is replanned with a larger clearance margin, then reported infeasible.
+3. Separation between every pair of vehicles is checked on their time-aligned trajectories (both start at
+   t = 0 and hover at their goals after t_f). Of each conflicting pair, the lower-ranked vehicle (priority,
+   then file order) is replanned with the higher-ranked vehicles' plans as moving obstacles. Rounds repeat up
+   to ``deconfliction.max_rounds``; if conflicts remain, a last pass replans the remaining vehicles one by one
+   in rank order against every higher-ranked plan (classic prioritised planning).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import fcl
+import numpy as np
+import shapely
+
+from uavplan import DecompositionPSO, MaxIterations, PlannerSettings, minimize
+from uavplan.certify import Certificate
+from uavplan.errors import MissionError
+from uavplan.obstacles import World
+from uavplan.problem import MissionProblem, MovingObstacle
+from uavplan.trajectory import Trajectory
+
+from .world import ClearanceReport, FCLWorld, MeshObstacle
+
+Progress = Callable[[str, str], None]  # (vehicle id, event text)
+
+
+@dataclass
+class Site:
+    """What every vehicle's problem shares: the world (primitives and meshes) and its FCL twin."""
+
+    world: World
+    fcl: FCLWorld
+    geofence: shapely.Geometry | None
+    floor_m: float
+    ceiling_m: float
+    surrogate_build_s: float
+    n_triangles: int
+
+
+@dataclass
+class VehicleSpecLite:
+    """The planning inputs of one vehicle, detached from the mission file."""
+
+    id: str
+    index: int
+    priority: int
+    problem: MissionProblem
+    planner: PlannerSettings
+    algorithm: DecompositionPSO
+    iterations: int
+    seed: int
+
+
+@dataclass
+class VehiclePlan:
+    vehicle_id: str
+    success: bool
+    message: str
+    trajectory: Trajectory | None
+    objectives: dict[str, float]
+    certificate: Certificate | None
+    clearance: ClearanceReport | None
+    plan_time_s: float
+    evaluations: int
+    round: int
+    attempts: int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def certified(self) -> bool:
+        return bool(self.success and self.certificate is not None and self.certificate.ok and self.clearance
+                    is not None and self.clearance.ok and self.extra.get("geofence_ok", True))
+
+
+@dataclass
+class FleetResult:
+    site: str
+    plans: dict[str, VehiclePlan]
+    min_separation_m: float  # smallest centre distance minus required separation, over all pairs and times
+    closest_pair: tuple[str, str] | None
+    conflicts_resolved: int
+    rounds: int
+    timings_s: dict[str, float]
+    messages: list[str]
+
+    @property
+    def success(self) -> bool:
+        return all(p.certified for p in self.plans.values()) and self.min_separation_m >= 0.0
+
+
+# ---- one vehicle ---------------------------------------------------------------------------------------------
+_SITE: Site | None = None
+
+
+def _init_worker(site: Site) -> None:
+    global _SITE
+    _SITE = site
+
+
+def _task_seed(seed: int, index: int, round_: int, attempt: int) -> int:
+    return int(np.random.SeedSequence([seed, index, round_, attempt]).generate_state(1)[0])
+
+
+def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, float]], round_: int,
+              site: Site | None = None) -> VehiclePlan:
+    site = site or _SITE
+    assert site is not None
+    problem = replace(spec.problem, moving_obstacles=tuple(MovingObstacle(n, t, s) for n, t, s in moving))
+    t0 = time.perf_counter()
+    planner = spec.planner
+    result = None
+    attempts = 0
+    clearance = None
+    for attempt in range(3):
+        attempts = attempt + 1
+        result = minimize(problem, spec.algorithm, MaxIterations(spec.iterations),
+                          seed=_task_seed(spec.seed, spec.index, round_, attempt), planner=planner)
+        if not result.success or result.selected is None:
+            break
+        pos = _dense_positions(result.selected.trajectory, problem.safety_radius_m)
+        clearance = site.fcl.clearance(pos, problem.safety_radius_m)
+        if clearance.ok:
+            break
+        # the surrogate passed a plan that FCL rejects: ask for more clearance and plan again
+        planner = replace(planner, clearance_margin_m=planner.clearance_margin_m + 0.1 + max(
+            -clearance.min_clearance_m if math.isfinite(clearance.min_clearance_m) else 0.5, 0.0))
+    wall = time.perf_counter() - t0
+    assert result is not None
+    sel = result.selected
+    ok = bool(result.success and sel is not None and clearance is not None and clearance.ok)
+    if result.success and clearance is not None and not clearance.ok:
+        msg = (f"FCL certification failed after {attempts} attempts: clearance {clearance.min_clearance_m:.3f} m "
+               f"to obstacle {clearance.nearest_obstacle!r}")
+    else:
+        msg = result.message
+    extra: dict[str, Any] = {"pareto_size": len(result.pareto_set), "timings": result.timings_s}
+    if sel is not None and site.geofence is not None:
+        pos = _dense_positions(sel.trajectory, problem.safety_radius_m)
+        inside = shapely.contains_xy(site.geofence, pos[:, 0], pos[:, 1])
+        gf_ok = bool(np.all(inside) and pos[:, 2].min() >= site.floor_m and pos[:, 2].max() <= site.ceiling_m)
+        extra["geofence_ok"] = gf_ok
+        if not gf_ok:
+            ok, msg = False, "leaves the geofence"
+    return VehiclePlan(
+        vehicle_id=spec.id, success=ok, message=msg, trajectory=sel.trajectory if sel else None,
+        objectives=dict(sel.objectives) if sel else {}, certificate=sel.certificate if sel else None,
+        clearance=clearance, plan_time_s=wall, evaluations=result.n_evaluations, round=round_,
+        attempts=attempts, extra=extra,
+    )
+
+
+def _dense_positions(traj: Trajectory, safety_radius_m: float) -> np.ndarray:
+    """Positions at a spacing no coarser than a quarter of the safety radius (and 5 cm)."""
+    step = min(0.25 * safety_radius_m, 0.05)
+    t = np.linspace(0.0, traj.t_f, 400)
+    p = traj.positions(t)
+    length = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    n = max(2, int(math.ceil(length / step * 1.2)) + 1)
+    p = traj.positions(np.linspace(0.0, traj.t_f, n))
+    while np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)) > step:
+        n *= 2
+        p = traj.positions(np.linspace(0.0, traj.t_f, n))
+    return p
+
+
+# ---- separation ----------------------------------------------------------------------------------------------
+def separation(plans: Sequence[tuple[str, Trajectory, float]], margin_m: float
+               ) -> tuple[float, tuple[str, str] | None, list[tuple[int, int, float]]]:
+    """Time-aligned separation of the fleet, certified with FCL spheres of radius r_i + margin / 2 at every
+    sample (spacing such that no vehicle pair closes in by more than a quarter of the smallest radius).
+
+    Returns (min over pairs and times of centre distance - r_i - r_j - margin, that pair, all conflicting
+    pairs (i, j, worst shortfall))."""
+    if len(plans) < 2:
+        return math.inf, None, []
+    horizon = max(t.t_f for _, t, _ in plans)
+    vmax = max(float(np.max(np.linalg.norm(t.derivatives(np.linspace(0, t.t_f, 400))[1, :, :3], axis=-1)))
+               for _, t, _ in plans)
+    rmin = min(r for _, _, r in plans)
+    dt = max(0.25 * rmin / max(2.0 * vmax, 1e-6), 1e-3)
+    ts = np.linspace(0.0, horizon, int(math.ceil(horizon / dt)) + 1)
+    pos = np.stack([t.positions(ts) for _, t, _ in plans])  # (V, T, 3)
+    radii = np.array([r for _, _, r in plans]) + 0.5 * margin_m
+    objs = [fcl.CollisionObject(fcl.Sphere(float(r)), fcl.Transform()) for r in radii]
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    manager.registerObjects(objs)
+    manager.setup()
+    fcl_min = math.inf
+    # FCL gives the fleet-wide minimum per instant; numpy names the pairs (both exact for spheres)
+    for k in range(ts.size):
+        for o, p in zip(objs, pos[:, k], strict=True):
+            o.setTranslation(p)
+        manager.update()
+        data = fcl.DistanceData()
+        manager.distance(data, fcl.defaultDistanceCallback)
+        d = float(data.result.min_distance)
+        if d < fcl_min:
+            fcl_min = d
+    conflicts = []
+    best, best_pair = math.inf, None
+    for i in range(len(plans)):
+        for j in range(i + 1, len(plans)):
+            d = np.linalg.norm(pos[i] - pos[j], axis=-1) - radii[i] - radii[j]
+            m = float(d.min())
+            if m < best:
+                best, best_pair = m, (plans[i][0], plans[j][0])
+            if m < 0:
+                conflicts.append((i, j, m))
+    # FCL reports -1 on contact: then trust the exact sphere arithmetic for the depth
+    overall = best if fcl_min < 0 or abs(fcl_min - best) < 1e-6 else min(best, fcl_min)
+    return overall, best_pair, conflicts
+
+
+# ---- the fleet -----------------------------------------------------------------------------------------------
+def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margin_m: float, max_rounds: int,
+               workers: int = 1, progress: Progress | None = None, site_name: str = "site") -> FleetResult:
+    t_start = time.perf_counter()
+    rank = sorted(range(len(specs)), key=lambda i: (-specs[i].priority, specs[i].index))
+    order = {specs[i].id: r for r, i in enumerate(rank)}
+    messages: list[str] = []
+    timings = {"surrogate_build": site.surrogate_build_s, "planning": 0.0, "deconfliction": 0.0,
+               "certification": 0.0}
+    pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(site,)) \
+        if workers > 1 else None
+
+    def run(batch: list[tuple[VehicleSpecLite, list[tuple[str, Trajectory, float]]]], round_: int) -> None:
+        for spec, _ in batch:
+            if progress:
+                progress(spec.id, f"planning (round {round_})")
+        if pool is None:
+            outs = [_plan_one(spec, mv, round_, site) for spec, mv in batch]
+        else:
+            outs = list(pool.map(_plan_one, [b[0] for b in batch], [b[1] for b in batch], [round_] * len(batch)))
+        for plan in outs:
+            plans[plan.vehicle_id] = plan
+            if progress:
+                progress(plan.vehicle_id, "certified" if plan.certified else f"failed: {plan.message}")
+
+    plans: dict[str, VehiclePlan] = {}
+    try:
+        t0 = time.perf_counter()
+        run([(s, []) for s in specs], 0)
+        timings["planning"] += time.perf_counter() - t0
+        resolved, rounds = 0, 0
+        radius = {s.id: s.problem.safety_radius_m for s in specs}
+        by_id = {s.id: s for s in specs}
+
+        def fleet() -> list[tuple[str, Trajectory, float]]:
+            return [(s.id, plans[s.id].trajectory, radius[s.id]) for s in specs  # type: ignore[misc]
+                    if plans[s.id].trajectory is not None]
+
+        def moving_for(vid: str) -> list[tuple[str, Trajectory, float]]:
+            return [(o, plans[o].trajectory, radius[vid] + radius[o] + separation_margin_m)  # type: ignore[misc]
+                    for o in sorted(order, key=order.get)  # type: ignore[arg-type]
+                    if order[o] < order[vid] and plans[o].trajectory is not None]
+
+        t0 = time.perf_counter()
+        for round_ in range(1, max_rounds + 2):
+            current = fleet()
+            _, _, conflicts = separation(current, separation_margin_m)
+            if not conflicts:
+                break
+            rounds = round_
+            losers = sorted({max(current[i][0], current[j][0], key=order.get) for i, j, _ in conflicts},  # type: ignore
+                            key=order.get)  # type: ignore[arg-type]
+            for i, j, m in conflicts:
+                messages.append(f"round {round_}: {current[i][0]} and {current[j][0]} come {-m:.2f} m too close")
+            if round_ <= max_rounds:
+                run([(by_id[v], moving_for(v)) for v in losers], round_)
+            else:  # last resort: strictly sequential prioritised planning of what still conflicts
+                for v in losers:
+                    run([(by_id[v], moving_for(v))], round_)
+            resolved += len(conflicts)
+        timings["deconfliction"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        min_sep, pair, conflicts = separation(fleet(), separation_margin_m)
+        timings["certification"] = time.perf_counter() - t0 + sum(
+            p.extra.get("timings", {}).get("selection_certification", 0.0) for p in plans.values())
+        if conflicts:
+            resolved -= len(conflicts)
+            for i, j, m in conflicts:
+                cur = fleet()
+                messages.append(f"unresolved: {cur[i][0]} and {cur[j][0]} come {-m:.2f} m too close")
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    timings["total"] = time.perf_counter() - t_start + site.surrogate_build_s
+    return FleetResult(site=site_name, plans=plans, min_separation_m=min_sep, closest_pair=pair,
+                       conflicts_resolved=max(resolved, 0), rounds=rounds, timings_s=timings, messages=messages)
+
+
+def build_site(world: World, geofence: shapely.Geometry | None = None, floor_m: float = -math.inf,
+               ceiling_m: float = math.inf) -> Site:
+    t0 = time.perf_counter()
+    fw = FCLWorld(world)
+    meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
+    build = sum(m.build_time_s for m in meshes) + (time.perf_counter() - t0)
+    if geofence is not None:
+        shapely.prepare(geofence)
+    return Site(world=world, fcl=fw, geofence=geofence, floor_m=floor_m, ceiling_m=ceiling_m,
+                surrogate_build_s=build, n_triangles=sum(m.n_triangles for m in meshes))
+
+
+def check_endpoints(site: Site, vehicle_id: str, label: str, pose: Sequence[float], safety_radius_m: float) -> None:
+    """Start or goal inside (or within the safety radius of) an obstacle is an input error naming both."""
+    rep = site.fcl.clearance(np.asarray([pose[:3]], float), safety_radius_m)
+    if not rep.ok:
+        depth = "inside" if rep.inside or not math.isfinite(rep.min_clearance_m) else "within the safety radius of"
+        clear = "" if not math.isfinite(rep.min_clearance_m) else f" (clearance {rep.min_clearance_m:.2f} m)"
+        raise MissionError(f"vehicle {vehicle_id!r}: {label} {tuple(round(float(x), 3) for x in pose[:3])} lies "
+                           f"{depth} obstacle {rep.nearest_obstacle!r}{clear}")

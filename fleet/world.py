@@ -1,0 +1,305 @@
+"""The site world for fleet planning: mesh obstacles behind the core Obstacle interface (a conservative
+signed-distance grid for the swarm), and exact certification with FCL (python-fcl) of every trajectory.
+
+Surrogate: each mesh is voxelised (trimesh), filled, and turned into a signed distance grid by Euclidean
+distance transforms (scipy); the grid value is lowered by its worst-case error (surface quantisation plus
+trilinear interpolation, 1.74 x pitch), so the surrogate never reports more clearance than there is. Grids
+are cached on disk by content hash. Certification never trusts the surrogate: distances come from FCL on the
+original triangles; the grid only decides inside/outside far from the surface (where FCL's surface distance
+cannot tell).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import fcl
+import numpy as np
+import scipy.ndimage as ndi
+import shapely
+import trimesh
+from numpy.typing import NDArray
+
+from uavplan.errors import MissionError
+from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder, World
+
+Array = NDArray[np.float64]
+SURROGATE_ERROR_FACTOR = math.sqrt(3.0)  # voxel quantisation (sqrt(3)/2 pitch) + interpolation (sqrt(3)/2 pitch)
+
+
+def cache_dir() -> Path:
+    """Where surrogate grids are cached: $UAVPLAN_CACHE, else $XDG_CACHE_HOME/uavplan, else ~/.cache/uavplan."""
+    env = os.environ.get("UAVPLAN_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "uavplan"
+
+
+@dataclass(frozen=True, eq=False)
+class MeshObstacle(Obstacle):
+    """A triangle mesh (world ENU coordinates) with a conservative signed distance grid for the swarm.
+
+    Parameters
+    ----------
+    name : str
+    vertices : (V, 3) m; faces : (F, 3) vertex indices.
+    pitch_m : grid spacing; band_m : how far from the mesh's box the grid extends.
+    """
+
+    name: str
+    vertices: Array
+    faces: NDArray[np.int64]
+    pitch_m: float = 0.15
+    band_m: float = 1.0
+    cache: bool = True
+    _grid: Array = field(init=False, repr=False)
+    _origin: Array = field(init=False, repr=False)
+    _mesh: trimesh.Trimesh = field(init=False, repr=False)
+    build_time_s: float = field(init=False, default=0.0)
+    from_cache: bool = field(init=False, default=False)
+
+    def __post_init__(self) -> None:
+        import time
+
+        t0 = time.perf_counter()
+        mesh = trimesh.Trimesh(np.asarray(self.vertices, float), np.asarray(self.faces, np.int64), process=True)
+        object.__setattr__(self, "_mesh", mesh)
+        grid, origin, cached = self._build_grid(mesh)
+        object.__setattr__(self, "_grid", grid)
+        object.__setattr__(self, "_origin", origin)
+        object.__setattr__(self, "from_cache", cached)
+        object.__setattr__(self, "build_time_s", time.perf_counter() - t0)
+
+    # ---- surrogate --------------------------------------------------------------------------------------------
+    @property
+    def content_hash(self) -> str:
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(self.vertices, np.float64).tobytes())
+        h.update(np.ascontiguousarray(self.faces, np.int64).tobytes())
+        h.update(repr((self.pitch_m, self.band_m, SURROGATE_ERROR_FACTOR, 1)).encode())
+        return h.hexdigest()
+
+    def _build_grid(self, mesh: trimesh.Trimesh) -> tuple[Array, Array, bool]:
+        path = cache_dir() / "sdf" / f"{self.content_hash}.npz"
+        if self.cache and path.exists():
+            try:
+                with np.load(path) as z:
+                    return z["grid"], z["origin"], True
+            except (OSError, ValueError, KeyError):
+                pass  # a damaged cache entry is rebuilt
+        p = self.pitch_m
+        lo, hi = mesh.bounds
+        pad = int(math.ceil(self.band_m / p)) + 2
+        origin = np.floor(lo / p) * p - pad * p  # centre of cell (0, 0, 0)
+        shape = tuple(int(n) for n in np.ceil((hi - origin) / p).astype(int) + pad + 1)
+        occ = occupancy(mesh.vertices, mesh.faces, origin, shape, p)
+        outside = ndi.distance_transform_edt(~occ) * p
+        inside = ndi.distance_transform_edt(occ) * p
+        sd = np.where(occ, -inside, outside) - SURROGATE_ERROR_FACTOR * p
+        grid = sd.astype(np.float32)
+        if self.cache:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+            os.close(fd)
+            try:
+                np.savez(tmp, grid=grid, origin=origin)
+                os.replace(tmp, path)
+            except OSError:
+                Path(tmp).unlink(missing_ok=True)
+        return grid, origin, False
+
+    @property
+    def scale_m(self) -> float:  # type: ignore[override]
+        ext = self._mesh.extents
+        return float(max(0.5 * min(ext[0], ext[1]), 0.1))
+
+    @property
+    def n_triangles(self) -> int:
+        return int(len(self.faces))
+
+    @property
+    def mesh(self) -> trimesh.Trimesh:
+        return self._mesh
+
+    def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
+        """Conservative signed distance (m): trilinear in the grid, a lower bound (the band) outside it."""
+        g = self._grid
+        p = self.pitch_m
+        fx = (np.asarray(x) - self._origin[0]) / p
+        fy = (np.asarray(y) - self._origin[1]) / p
+        fz = (np.asarray(z) - self._origin[2]) / p
+        shape = np.asarray(g.shape) - 1
+        excess = np.maximum.reduce([np.maximum(-fx, fx - shape[0]), np.maximum(-fy, fy - shape[1]),
+                                    np.maximum(-fz, fz - shape[2])])
+        out = np.maximum(excess, 0.0) * p + float(g[0, 0, 0]) * 0.0 + self.band_m
+        inside = excess <= 0
+        if np.any(inside):
+            ix, iy, iz = fx[inside], fy[inside], fz[inside]
+            i0 = np.minimum(np.floor(ix).astype(np.intp), shape[0] - 1)
+            j0 = np.minimum(np.floor(iy).astype(np.intp), shape[1] - 1)
+            k0 = np.minimum(np.floor(iz).astype(np.intp), shape[2] - 1)
+            tx, ty, tz = ix - i0, iy - j0, iz - k0
+            c = 0.0
+            for di, wx in ((0, 1 - tx), (1, tx)):
+                for dj, wy in ((0, 1 - ty), (1, ty)):
+                    for dk, wz in ((0, 1 - tz), (1, tz)):
+                        c = c + wx * wy * wz * g[i0 + di, j0 + dj, k0 + dk]
+            out = out.copy() if out.base is not None else out
+            out[inside] = c
+        return out
+
+    def occupied(self, points: Array) -> NDArray[np.bool_]:
+        """Whether points (N, 3) lie inside the (filled) mesh according to the grid (exact beyond one cell
+        of the surface; nearer the surface FCL's distance decides)."""
+        return self.distance_xyz(points[:, 0], points[:, 1], points[:, 2]) < -SURROGATE_ERROR_FACTOR * self.pitch_m
+
+    def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
+        lo, hi = self._mesh.bounds
+        if not lo[2] < z_m < hi[2]:
+            return None
+        try:
+            sec = self._mesh.section(plane_origin=[0.0, 0.0, z_m], plane_normal=[0.0, 0.0, 1.0])
+            if sec is None:
+                return None
+            planar, to_3d = sec.to_2D()
+            polys = [shapely.affinity.affine_transform(pg, [to_3d[0, 0], to_3d[0, 1], to_3d[1, 0], to_3d[1, 1],
+                                                            to_3d[0, 3], to_3d[1, 3]])
+                     for pg in planar.polygons_full]
+        except Exception:  # noqa: BLE001 - a section is only a seeding aid; fall back to the hull
+            polys = []
+        if not polys:
+            band = self._mesh.vertices[np.abs(self._mesh.vertices[:, 2] - z_m) < hi[2] - lo[2]]
+            polys = [shapely.MultiPoint(band[:, :2]).convex_hull]
+        geom = shapely.union_all(polys)
+        return geom.buffer(1e-3) if outer else geom
+
+
+def occupancy(vertices: Array, faces: NDArray[np.int64], origin: Array, shape: tuple[int, int, int],
+              pitch_m: float) -> NDArray[np.bool_]:
+    """Inside/outside of a closed triangle mesh at the cell centres origin + (i, j, k) pitch, by the parity of
+    vertical ray crossings (one vectorised pass over all triangles and the columns under them)."""
+    nx, ny, nz = shape
+    tri = np.asarray(vertices, float)[np.asarray(faces)]  # (F, 3, 3)
+    # an irrational sub-cell offset keeps rays off shared edges and vertices
+    jx, jy = 1e-6 * math.sqrt(2.0), 1e-6 * math.sqrt(3.0)
+    gx = (tri[..., 0] - origin[0]) / pitch_m - jx
+    gy = (tri[..., 1] - origin[1]) / pitch_m - jy
+    i0 = np.clip(np.ceil(gx.min(axis=1)), 0, nx).astype(np.int64)
+    i1 = np.clip(np.floor(gx.max(axis=1)), -1, nx - 1).astype(np.int64)
+    j0 = np.clip(np.ceil(gy.min(axis=1)), 0, ny).astype(np.int64)
+    j1 = np.clip(np.floor(gy.max(axis=1)), -1, ny - 1).astype(np.int64)
+    ci, cj = np.maximum(i1 - i0 + 1, 0), np.maximum(j1 - j0 + 1, 0)
+    count = ci * cj
+    delta = np.zeros((nx, ny, nz + 1), np.int32)
+    total = int(count.sum())
+    if total:
+        tid = np.repeat(np.arange(len(tri)), count)
+        start = np.repeat(np.cumsum(count) - count, count)
+        local = np.arange(total) - start
+        ii = i0[tid] + local // cj[tid]
+        jj = j0[tid] + local % cj[tid]
+        ax, ay = gx[tid, 0], gy[tid, 0]
+        bx, by = gx[tid, 1], gy[tid, 1]
+        cx, cy = gx[tid, 2], gy[tid, 2]
+        den = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            wb = ((ii - ax) * (cy - ay) - (jj - ay) * (cx - ax)) / den
+            wc = ((bx - ax) * (jj - ay) - (by - ay) * (ii - ax)) / den
+            wa = 1.0 - wb - wc
+            hit = (den != 0) & (wa >= 0) & (wb >= 0) & (wc >= 0)  # nan (vertical triangle) compares False
+        t_h = tid[hit]
+        z = wa[hit] * tri[t_h, 0, 2] + wb[hit] * tri[t_h, 1, 2] + wc[hit] * tri[t_h, 2, 2]
+        kz = np.clip(np.ceil((z - origin[2]) / pitch_m), 0, nz).astype(np.int64)
+        np.add.at(delta, (ii[hit], jj[hit], kz), 1)
+    return (np.cumsum(delta, axis=2)[..., :nz] % 2).astype(bool)
+
+
+# ---- FCL certification ---------------------------------------------------------------------------------------
+def _fcl_object(o: Obstacle, z_span: tuple[float, float]) -> fcl.CollisionObject:
+    if isinstance(o, MeshObstacle):
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(o.vertices), len(o.faces))
+        bvh.addSubModel(np.asarray(o.vertices, float), np.asarray(o.faces, np.int32))
+        bvh.endModel()
+        return fcl.CollisionObject(bvh, fcl.Transform())
+    if isinstance(o, Sphere):
+        return fcl.CollisionObject(fcl.Sphere(o.radius_m), fcl.Transform(np.asarray(o.center_m)))
+    if isinstance(o, Box):
+        c, s = math.cos(o.yaw_rad), math.sin(o.yaw_rad)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return fcl.CollisionObject(fcl.Box(*o.size_m), fcl.Transform(rot, np.asarray(o.center_m)))
+    if isinstance(o, VerticalCylinder):
+        z0 = o.z_min_m if math.isfinite(o.z_min_m) else z_span[0]
+        z1 = o.z_max_m if math.isfinite(o.z_max_m) else z_span[1]
+        return fcl.CollisionObject(fcl.Cylinder(o.radius_m, z1 - z0),
+                                   fcl.Transform(np.array([*o.center_xy_m, 0.5 * (z0 + z1)])))
+    raise MissionError(f"obstacle {o.name!r}: no FCL geometry for {type(o).__name__}")
+
+
+@dataclass
+class ClearanceReport:
+    ok: bool
+    min_clearance_m: float  # exact distance to the nearest obstacle surface minus the safety radius
+    nearest_obstacle: str | None
+    n_samples: int
+    spacing_m: float
+    inside: str | None = None  # name of an obstacle a sample lies inside, if any
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(vars(self))
+
+
+class FCLWorld:
+    """The static obstacles as FCL objects in a broad-phase manager, for exact clearance certification."""
+
+    def __init__(self, world: World) -> None:
+        lo, hi = world.bounds_min_m[2], world.bounds_max_m[2]
+        z_span = (lo - 10.0 if math.isfinite(lo) else -1e4, hi + 10.0 if math.isfinite(hi) else 1e4)
+        self.world = world
+        self.objects = [_fcl_object(o, z_span) for o in world.obstacles]
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        if self.objects:
+            self.manager.registerObjects(self.objects)
+            self.manager.setup()
+        self.meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
+
+    def clearance(self, points: Array, safety_radius_m: float) -> ClearanceReport:
+        """Exact minimum over points (N, 3) of (distance to the nearest obstacle) - safety_radius_m; a point
+        inside a solid counts as -inf."""
+        n = points.shape[0]
+        spacing = float(np.max(np.linalg.norm(np.diff(points, axis=0), axis=1), initial=0.0))
+        if not self.objects:
+            return ClearanceReport(True, math.inf, None, n, spacing)
+        # a point probe: FCL reports the exact distance to the nearest surface (0 on contact)
+        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
+        best, best_i = math.inf, 0
+        for i, p in enumerate(points):
+            probe.setTranslation(p)
+            data = fcl.DistanceData()
+            self.manager.distance(probe, data, fcl.defaultDistanceCallback)
+            d = max(float(data.result.min_distance), 0.0) - safety_radius_m
+            if d < best:
+                best, best_i = d, i
+        probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample
+        per = [fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult()) for obj in self.objects]
+        best_name = self.world.obstacles[int(np.argmin(per))].name
+        inside = None
+        for m in self.meshes:
+            if np.any(m.occupied(points)):
+                inside = m.name
+                break
+        if inside is not None:
+            best, best_name = -math.inf, inside
+        return ClearanceReport(best >= 0.0, best, best_name, n, spacing, inside)
+
+
+def world_with_meshes(primitives: list[Obstacle], meshes: list[MeshObstacle], bounds_min_m: Any,
+                      bounds_max_m: Any) -> World:
+    return World.of([*primitives, *meshes], bounds_min_m, bounds_max_m)
