@@ -38,6 +38,21 @@ def _build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--particles", type=int, default=None, help="swarm size (default 48)")
     paper.add_argument("--iterations", type=int, default=None, help="PSO iterations (default 100)")
     paper.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    plan = sub.add_parser("plan", help="plan, deconflict and certify every vehicle of a mission file",
+                          description="Plan every vehicle of a mission file with the decomposition PSO, "
+                                      "deconflict the fleet, certify every plan with FCL, print a summary and "
+                                      "write summary.json. Exit 0: all certified; 1: infeasible; 2: bad input.")
+    plan.add_argument("file", help="mission file (YAML)")
+    plan.add_argument("-o", "--output", default=None, help="output folder (default: the mission's outputs.dir)")
+    plan.add_argument("--seed", type=int, default=None, help="random seed (default: the mission's planner.seed)")
+    plan.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+
+    val = sub.add_parser("validate", help="check a mission file and exit", description="Check a mission file: "
+                         "exit 0 and one OK line, or exit 2 with one line naming file, line and field.")
+    val.add_argument("file", help="mission file (YAML)")
+    sub.add_parser("schema", help="print the mission file's JSON Schema",
+                   description="Print the JSON Schema of mission files (for editor completion).")
     return parser
 
 
@@ -68,11 +83,105 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return EXIT_OK if result.success else EXIT_INFEASIBLE
 
 
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .fleetplan import finite, run_mission, summary, write_json_atomic
+    from .mission import load_mission
+
+    if args.workers < 1:
+        print(f"uavplan-fleet plan: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.seed is not None and args.seed < 0:
+        print(f"uavplan-fleet plan: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+        return EXIT_USAGE
+    mission = load_mission(args.file)
+    out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
+    tty = sys.stderr.isatty()
+    progress = None
+    live = None
+    if tty:
+        from rich.console import Console
+        from rich.live import Live
+        from rich.table import Table
+
+        state = {v.id: "waiting" for v in mission.vehicles}
+
+        def render() -> Table:
+            t = Table(title=f"planning {mission.site.name}", show_edge=False)
+            t.add_column("vehicle")
+            t.add_column("status")
+            for k, v in state.items():
+                t.add_row(k, v)
+            return t
+
+        live = Live(render(), console=Console(stderr=True), refresh_per_second=8, transient=True)
+        live.start()
+
+        def progress(vid: str, event: str) -> None:
+            state[vid] = event
+            live.update(render())  # type: ignore[union-attr]
+
+    try:
+        run = run_mission(mission, seed=args.seed, workers=args.workers, progress=progress)
+    finally:
+        if live is not None:
+            live.stop()
+    data = finite(summary(run))
+    write_json_atomic(out_dir / "summary.json", data)
+    _print_summary(data)
+    print(f"wrote {out_dir / 'summary.json'}")
+    if not run.result.success:
+        for v in data["vehicles"]:
+            if not v["certified"]:
+                print(f"uavplan-fleet: vehicle {v['id']!r} not certified: {v['message']}", file=sys.stderr)
+        if (data["min_separation_margin_m"] or 0.0) < 0:
+            print(f"uavplan-fleet: vehicles {data['closest_pair']} keep {data['min_separation_margin_m']:.3f} m "
+                  f"less than the required separation", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    return EXIT_OK
+
+
+def _print_summary(data: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    def f(x: float | None, d: int = 3) -> str:
+        return "-" if x is None else f"{x:.{d}f}"
+
+    t = Table(title=f"site {data['site']}: {len(data['vehicles'])} vehicles, seed {data['seed']}")
+    for col in ("vehicle", "length m", "t_f s", "energy", "harshness", "aging", "min clear. m", "plan s",
+                "certified"):
+        t.add_column(col, justify="right" if col != "vehicle" else "left")
+    for v in data["vehicles"]:
+        t.add_row(v["id"], f(v["length_m"], 2), f(v["t_f_s"], 2), f(v["energy"], 4), f(v["harshness"], 2),
+                  "-" if v["aging"] is None else f"{v['aging']:.2e}", f(v["min_clearance_m"]), f(v["plan_time_s"], 2),
+                  "yes" if v["certified"] else "NO")
+    console = Console(width=120)
+    console.print(t)
+    tm = data["timings_s"]
+    clearances = [v["min_clearance_m"] for v in data["vehicles"] if v["min_clearance_m"] is not None]
+    console.print(f"min separation margin {f(data['min_separation_margin_m'])} m "
+                  f"(closest pair {data['closest_pair']}); conflicts resolved {data['conflicts_resolved']} in "
+                  f"{data['deconfliction_rounds']} rounds; min clearance {f(min(clearances, default=None))} m")
+    console.print("time (s): " + ", ".join(f"{k} {v:.2f}" for k, v in tm.items()))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
     try:
         if args.command == "paper":
             return _cmd_paper(args)
+        if args.command == "plan":
+            return _cmd_plan(args)
+        if args.command == "validate":
+            from .mission import validate_command
+
+            return validate_command(args.file)
+        if args.command == "schema":
+            from .mission import schema_command
+
+            return schema_command()
     except UavplanError as exc:
         print(f"uavplan-fleet: {exc}", file=sys.stderr)
         return EXIT_USAGE

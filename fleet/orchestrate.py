@@ -108,6 +108,12 @@ _SITE: Site | None = None
 def _init_worker(site: Site) -> None:
     global _SITE
     _SITE = site
+    try:  # one BLAS thread per worker process: the workers already use every core
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        pass
 
 
 def _task_seed(seed: int, index: int, round_: int, attempt: int) -> int:
@@ -124,16 +130,22 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
     result = None
     attempts = 0
     clearance = None
+    fcl_failures: list[str] = []
     for attempt in range(3):
         attempts = attempt + 1
         result = minimize(problem, spec.algorithm, MaxIterations(spec.iterations),
                           seed=_task_seed(spec.seed, spec.index, round_, attempt), planner=planner)
-        if not result.success or result.selected is None:
+        if result.selected is None:
+            if result.status.name == "NOT_CERTIFIED":  # sampled constraints passed, the dense check did not:
+                planner = replace(planner, n_samples=min(int(planner.n_samples * 1.5), 600),  # sample finer
+                                  clearance_margin_m=planner.clearance_margin_m + 0.05)
+                continue
             break
         pos = _dense_positions(result.selected.trajectory, problem.safety_radius_m)
         clearance = site.fcl.clearance(pos, problem.safety_radius_m)
         if clearance.ok:
             break
+        fcl_failures.append(f"clearance {clearance.min_clearance_m:.3f} m to obstacle {clearance.nearest_obstacle!r}")
         # the surrogate passed a plan that FCL rejects: ask for more clearance and plan again
         planner = replace(planner, clearance_margin_m=planner.clearance_margin_m + 0.1 + max(
             -clearance.min_clearance_m if math.isfinite(clearance.min_clearance_m) else 0.5, 0.0))
@@ -141,9 +153,9 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
     assert result is not None
     sel = result.selected
     ok = bool(result.success and sel is not None and clearance is not None and clearance.ok)
-    if result.success and clearance is not None and not clearance.ok:
-        msg = (f"FCL certification failed after {attempts} attempts: clearance {clearance.min_clearance_m:.3f} m "
-               f"to obstacle {clearance.nearest_obstacle!r}")
+    if fcl_failures and not ok:
+        msg = (f"FCL certification failed ({'; '.join(fcl_failures)}); after {attempts} attempts: "
+               f"{result.message if not result.success else 'still not clear'}")
     else:
         msg = result.message
     extra: dict[str, Any] = {"pareto_size": len(result.pareto_set), "timings": result.timings_s}

@@ -57,7 +57,7 @@ class MeshObstacle(Obstacle):
     vertices: Array
     faces: NDArray[np.int64]
     pitch_m: float = 0.15
-    band_m: float = 1.0
+    band_m: float = 1.5
     cache: bool = True
     _grid: Array = field(init=False, repr=False)
     _origin: Array = field(init=False, repr=False)
@@ -98,7 +98,8 @@ class MeshObstacle(Obstacle):
         lo, hi = mesh.bounds
         pad = int(math.ceil(self.band_m / p)) + 2
         origin = np.floor(lo / p) * p - pad * p  # centre of cell (0, 0, 0)
-        shape = tuple(int(n) for n in np.ceil((hi - origin) / p).astype(int) + pad + 1)
+        nx, ny, nz = (int(n) for n in np.ceil((hi - origin) / p).astype(int) + pad + 1)
+        shape = (nx, ny, nz)
         occ = occupancy(mesh.vertices, mesh.faces, origin, shape, p)
         outside = ndi.distance_transform_edt(~occ) * p
         inside = ndi.distance_transform_edt(occ) * p
@@ -129,30 +130,30 @@ class MeshObstacle(Obstacle):
         return self._mesh
 
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
-        """Conservative signed distance (m): trilinear in the grid, a lower bound (the band) outside it."""
+        """Conservative signed distance (m): trilinear in the grid; outside the grid (which reaches band_m
+        beyond the mesh's box) the lower bound band_m."""
         g = self._grid
         p = self.pitch_m
-        fx = (np.asarray(x) - self._origin[0]) / p
-        fy = (np.asarray(y) - self._origin[1]) / p
-        fz = (np.asarray(z) - self._origin[2]) / p
+        x, y, z = np.asarray(x, float), np.asarray(y, float), np.asarray(z, float)
+        lo, hi = self._origin, self._origin + (np.asarray(g.shape) - 1) * p
+        # outside the grid: band_m plus the distance to the grid's box (L-inf), a lower bound of the distance
+        excess = np.maximum.reduce([lo[0] - x, x - hi[0], lo[1] - y, y - hi[1], lo[2] - z, z - hi[2]])
+        out = self.band_m + np.maximum(excess, 0.0)
+        inside = excess <= 0.0
+        if not inside.any():
+            return out
         shape = np.asarray(g.shape) - 1
-        excess = np.maximum.reduce([np.maximum(-fx, fx - shape[0]), np.maximum(-fy, fy - shape[1]),
-                                    np.maximum(-fz, fz - shape[2])])
-        out = np.maximum(excess, 0.0) * p + float(g[0, 0, 0]) * 0.0 + self.band_m
-        inside = excess <= 0
-        if np.any(inside):
-            ix, iy, iz = fx[inside], fy[inside], fz[inside]
-            i0 = np.minimum(np.floor(ix).astype(np.intp), shape[0] - 1)
-            j0 = np.minimum(np.floor(iy).astype(np.intp), shape[1] - 1)
-            k0 = np.minimum(np.floor(iz).astype(np.intp), shape[2] - 1)
-            tx, ty, tz = ix - i0, iy - j0, iz - k0
-            c = 0.0
-            for di, wx in ((0, 1 - tx), (1, tx)):
-                for dj, wy in ((0, 1 - ty), (1, ty)):
-                    for dk, wz in ((0, 1 - tz), (1, tz)):
-                        c = c + wx * wy * wz * g[i0 + di, j0 + dj, k0 + dk]
-            out = out.copy() if out.base is not None else out
-            out[inside] = c
+        fx, fy, fz = (x[inside] - lo[0]) / p, (y[inside] - lo[1]) / p, (z[inside] - lo[2]) / p
+        i0 = np.minimum(fx.astype(np.intp), shape[0] - 1)
+        j0 = np.minimum(fy.astype(np.intp), shape[1] - 1)
+        k0 = np.minimum(fz.astype(np.intp), shape[2] - 1)
+        tx, ty, tz = fx - i0, fy - j0, fz - k0
+        c = 0.0
+        for di, wx in ((0, 1 - tx), (1, tx)):
+            for dj, wy in ((0, 1 - ty), (1, ty)):
+                wxy = wx * wy
+                c = c + wxy * ((1 - tz) * g[i0 + di, j0 + dj, k0] + tz * g[i0 + di, j0 + dj, k0 + 1])
+        out[inside] = c
         return out
 
     def occupied(self, points: Array) -> NDArray[np.bool_]:

@@ -51,6 +51,7 @@ class PlannerSettings:
     n_samples: int = 96
     clearance_margin_m: float = 0.02
     limit_margin: float = 0.01
+    certify_dt_s: float = 1e-3
 
     def __post_init__(self) -> None:
         check_params("PlannerSettings", asdict(self), {
@@ -60,7 +61,7 @@ class PlannerSettings:
             "svr_epsilon": Interval(float, 0.0, None, closed="left"),
             "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
             "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
-            "limit_margin": Interval(float, 0.0, 0.5)})
+            "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right")})
 
     def path_model(self) -> PathModel:
         from .trajectory import SVRPath
@@ -152,7 +153,7 @@ class PlanResult:
             if not certified:
                 return sol
             if sol.certificate is None:
-                sol = _with_certificate(sol, self.problem)
+                sol = _with_certificate(sol, self.problem, self.settings["planner"]["certify_dt_s"])
                 self.pareto_set[i] = sol
             if sol.certificate is not None and sol.certificate.ok:
                 return sol
@@ -161,10 +162,10 @@ class PlanResult:
                               f"{'certified' if certified else 'feasible'}")
 
 
-def _with_certificate(sol: Solution, problem: MissionProblem) -> Solution:
+def _with_certificate(sol: Solution, problem: MissionProblem, dt_s: float = 1e-3) -> Solution:
     from dataclasses import replace
 
-    return replace(sol, certificate=certify(sol.trajectory, problem))
+    return replace(sol, certificate=certify(sol.trajectory, problem, dt_s=dt_s))
 
 
 class MissionSwarmProblem:
@@ -262,10 +263,13 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
             result.status = Status.NOT_CERTIFIED
     t4 = time.perf_counter()
     result.message = result.status.message
-    if not result.success:
+    if result.status is Status.NOT_CERTIFIED:
+        reasons = sorted({r for s in result.pareto_set if s.certificate is not None for r in s.certificate.reasons})
+        result.message += f" ({'; '.join(reasons)})"
+    elif not result.success:
         worst = min(pareto, key=lambda s: s.violation)
         parts = ", ".join(f"{k} {v:.3g}" for k, v in worst.violation_parts.items() if v > 0)
-        result.message += f" (least-violating candidate: {parts or 'failed dense certification'})"
+        result.message += f" (least-violating candidate: {parts})"
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"setup": t1 - t0, "seeding": t2 - t1, "swarm": t3 - t2, "swarm_evaluation": swarm_eval,
                         "selection_certification": t4 - t3}

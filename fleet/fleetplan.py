@@ -1,0 +1,149 @@
+"""From a mission file to certified fleet plans: build the site, pose every vehicle's problem, plan, report."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
+from uavplan.obstacles import World
+
+from .orchestrate import FleetResult, Progress, Site, VehicleSpecLite, build_site, check_endpoints, plan_fleet
+from .world import MeshObstacle
+
+SAMPLE_SPACING_M = 0.6  # route length per swarm sample; FCL certification catches what falls between samples
+CERTIFY_DT_S = 0.01  # core certificate (speed, torque, boundary) every 10 ms: <= 2 cm at 2 m/s
+
+
+@dataclass
+class FleetRun:
+    mission: Any
+    site: Site
+    specs: list[VehicleSpecLite]
+    result: FleetResult
+    seed: int
+    workers: int
+
+
+def build_mission_site(mission: Any, *, pitch_m: float = 0.15) -> Site:
+    """The site's World (primitives and meshes, each mesh with its surrogate) and its FCL twin."""
+    from .meshes import load_mesh
+
+    obstacles = []
+    for ob in mission.obstacles:
+        if getattr(ob, "mesh", None) is not None:
+            v, f = load_mesh(ob, ob.resolved_path) if _takes_obstacle() else load_mesh(ob.mesh, ob.resolved_path)
+            obstacles.append(MeshObstacle(ob.name, v, f, pitch_m=pitch_m))
+        else:
+            obstacles.append(ob.to_core())
+    b = mission.site.bounds
+    world = World.of(obstacles, tuple(b.min_enu_m), tuple(b.max_enu_m))
+    gf = mission.site.geofence
+    if gf is not None:
+        poly = shapely.Polygon(gf.polygon_enu_m)
+        floor = gf.floor_m if gf.floor_m is not None else -math.inf
+        ceil = gf.ceiling_m if gf.ceiling_m is not None else math.inf
+        return build_site(world, poly, floor, ceil)
+    return build_site(world)
+
+
+def _takes_obstacle() -> bool:
+    import inspect
+
+    from .meshes import load_mesh
+
+    first = next(iter(inspect.signature(load_mesh).parameters))
+    return first in ("obstacle", "ob")
+
+
+def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLite]:
+    pl = mission.planner
+    algo = DecompositionPSO(n_particles=pl.particles, n_subproblems=pl.subproblems)
+    specs = []
+    for i, v in enumerate(mission.vehicles):
+        start, goal = v.start_pose_rad(), v.goal_pose_rad()
+        check_endpoints(site, v.id, "start", start, v.safety_radius_m)
+        check_endpoints(site, v.id, "goal", goal, v.safety_radius_m)
+        dist = float(np.linalg.norm(np.subtract(goal[:3], start[:3])))
+        n_samples = int(np.clip(math.ceil(1.4 * dist / SAMPLE_SPACING_M), 96, 256))
+        planner = PlannerSettings(method=pl.method, time_law=pl.time_law, n_waypoints=pl.waypoints,
+                                  n_samples=n_samples, certify_dt_s=CERTIFY_DT_S)
+        problem = MissionProblem(
+            start=start, goal=goal, world=site.world, airframe=mission.airframe(v.airframe),
+            safety_radius_m=v.safety_radius_m, v_max_mps=tuple(mission.v_max(v.airframe)), t_max_s=v.t_max_s,
+            fixed_altitude=v.fixed_altitude, weighting=v.weighting_core(), name=v.id,
+        )
+        specs.append(VehicleSpecLite(v.id, i, v.priority, problem, planner, algo, pl.iterations, seed))
+    return specs
+
+
+def run_mission(mission: Any, *, seed: int | None = None, workers: int = 1, progress: Progress | None = None
+                ) -> FleetRun:
+    seed = mission.planner.seed if seed is None else seed
+    site = build_mission_site(mission)
+    specs = vehicle_specs(mission, site, seed=seed)
+    dc = mission.deconfliction
+    result = plan_fleet(site, specs, separation_margin_m=dc.separation_margin_m, max_rounds=dc.max_rounds,
+                        workers=workers, progress=progress, site_name=mission.site.name)
+    return FleetRun(mission, site, specs, result, seed, workers)
+
+
+def summary(run: FleetRun) -> dict[str, Any]:
+    r = run.result
+    vehicles = []
+    for spec in run.specs:
+        p = r.plans[spec.id]
+        o = p.objectives
+        vehicles.append({
+            "id": spec.id, "certified": p.certified, "message": p.message,
+            "length_m": o.get("length"), "t_f_s": o.get("time"), "energy": o.get("energy"),
+            "harshness": o.get("harshness"), "aging": o.get("aging"),
+            "min_clearance_m": None if p.clearance is None else p.clearance.min_clearance_m,
+            "nearest_obstacle": None if p.clearance is None else p.clearance.nearest_obstacle,
+            "plan_time_s": p.plan_time_s, "evaluations": p.evaluations, "round": p.round,
+            "attempts": p.attempts,
+        })
+    return {
+        "site": r.site, "success": r.success, "seed": run.seed, "workers": run.workers,
+        "min_separation_margin_m": r.min_separation_m, "closest_pair": r.closest_pair,
+        "conflicts_resolved": r.conflicts_resolved, "deconfliction_rounds": r.rounds,
+        "timings_s": r.timings_s, "triangles": run.site.n_triangles, "messages": r.messages,
+        "vehicles": vehicles,
+    }
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, default=_json_default, allow_nan=False)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def finite(x: Any) -> Any:
+    """JSON has no inf/nan: map them to None, recursively."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [finite(v) for v in x]
+    return x

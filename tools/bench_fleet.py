@@ -1,0 +1,140 @@
+"""Fleet benchmark on generated sites: plan, deconflict and certify N vehicles among mesh obstacles.
+
+    python tools/bench_fleet.py                       # 10 vehicles, 20 meshes of ~5,000 triangles, 3 runs
+    python tools/bench_fleet.py --scaling             # the growth table: 1/10/50 vehicles, 1k/10k/100k triangles
+
+Sites are seeded: buildings (boxes refined to the triangle budget) and trees (icospheres) on a 120 m square,
+vehicles on crossing routes between opposite edges. Times are wall-clock medians with the split by phase.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+import trimesh
+from uavplan.fleet.fleetplan import CERTIFY_DT_S, SAMPLE_SPACING_M
+from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet
+from uavplan.fleet.world import MeshObstacle
+
+from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
+from uavplan.obstacles import World
+
+HALF = 60.0
+
+
+def _mesh_with_triangles(kind: str, size: np.ndarray, n_tri: int) -> trimesh.Trimesh:
+    if kind == "tree":
+        sub = int(np.clip(np.round(np.log(max(n_tri, 20) / 20) / np.log(4)), 1, 7))
+        m = trimesh.creation.icosphere(subdivisions=sub, radius=float(size[0]))
+        m.apply_translation((0, 0, float(size[0]) + 2.0))
+        return m
+    m = trimesh.creation.box(size)
+    m.apply_translation((0, 0, size[2] / 2))
+    while len(m.faces) * 4 <= n_tri:
+        m = m.subdivide()
+    return m
+
+
+def generate_site(seed: int, n_meshes: int, tri_per_mesh: int, pitch_m: float) -> World:
+    rng = np.random.default_rng(seed)
+    obstacles = []
+    centres: list[np.ndarray] = []
+    while len(obstacles) < n_meshes:
+        c = rng.uniform(-HALF + 12, HALF - 12, 2)
+        if any(np.linalg.norm(c - o) < 12.0 for o in centres):
+            continue
+        centres.append(c)
+        kind = "tree" if rng.random() < 0.35 else "building"
+        size = (np.array([rng.uniform(1.5, 3.0)] * 3) if kind == "tree"
+                else np.array([rng.uniform(5, 12), rng.uniform(5, 12), rng.uniform(6, 25)]))
+        m = _mesh_with_triangles(kind, size, tri_per_mesh)
+        m.apply_transform(trimesh.transformations.rotation_matrix(rng.uniform(0, np.pi), (0, 0, 1)))
+        m.apply_translation((c[0], c[1], 0.0))
+        obstacles.append(MeshObstacle(f"{kind}{len(obstacles)}", m.vertices, m.faces, pitch_m=pitch_m))
+    return World.of(obstacles, (-HALF - 5, -HALF - 5, 0.0), (HALF + 5, HALF + 5, 35.0))
+
+
+def generate_vehicles(seed: int, n: int, world: World) -> list[VehicleSpecLite]:
+    rng = np.random.default_rng(seed + 1000)
+    specs = []
+    algo = DecompositionPSO()
+    i = 0
+    while len(specs) < n:
+        side = i % 4
+        u, w = rng.uniform(-HALF + 5, HALF - 5, 2)
+        z0, z1 = rng.uniform(4, 12, 2)
+        pts = [((-HALF, u), (HALF, w)), ((HALF, u), (-HALF, w)), ((u, -HALF), (w, HALF)), ((u, HALF), (w, -HALF))]
+        (sx, sy), (gx, gy) = pts[side]
+        i += 1
+        start, goal = (sx, sy, z0, 0.0), (gx, gy, z1, 0.0)
+        if any(np.linalg.norm(np.subtract(start[:3], s.problem.start[:3])) < 3 or
+               np.linalg.norm(np.subtract(goal[:3], s.problem.goal[:3])) < 3 for s in specs):
+            continue
+        try:
+            prob = MissionProblem(start=start, goal=goal, world=world, name=f"uav{len(specs)}")
+        except Exception:  # noqa: BLE001 - an endpoint inside an obstacle: draw again
+            continue
+        dist = float(np.linalg.norm(np.subtract(goal[:3], start[:3])))
+        n_samples = int(np.clip(np.ceil(1.4 * dist / SAMPLE_SPACING_M), 96, 256))
+        specs.append(VehicleSpecLite(f"uav{len(specs)}", len(specs), 0, prob,
+                                     PlannerSettings(n_waypoints=4, n_samples=n_samples, certify_dt_s=CERTIFY_DT_S),
+                                     algo, 100, seed))
+    return specs
+
+
+def one_run(seed: int, n_vehicles: int, n_meshes: int, tri: int, workers: int, pitch: float) -> dict:
+    t0 = time.perf_counter()
+    world = generate_site(seed, n_meshes, tri, pitch)
+    t_build = time.perf_counter() - t0  # mesh surrogates are built (or read from cache) here
+    site = build_site(world)
+    specs = generate_vehicles(seed, n_vehicles, world)
+    t1 = time.perf_counter()
+    res = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=3, workers=workers)
+    wall = time.perf_counter() - t1 + t_build
+    return {"wall_s": wall, "surrogate_build_s": t_build, **{k: v for k, v in res.timings_s.items()
+                                                              if k != "surrogate_build"},
+            "success": res.success, "certified": sum(p.certified for p in res.plans.values()),
+            "vehicles": n_vehicles, "triangles": site.n_triangles, "conflicts_resolved": res.conflicts_resolved,
+            "min_separation_margin_m": res.min_separation_m}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--vehicles", type=int, default=10)
+    ap.add_argument("--meshes", type=int, default=20)
+    ap.add_argument("--triangles", type=int, default=5000, help="triangles per mesh (about)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--pitch", type=float, default=0.15, help="surrogate grid pitch (m)")
+    ap.add_argument("--scaling", action="store_true")
+    ap.add_argument("--warm-cache", action="store_true", help="keep the surrogate cache between runs")
+    args = ap.parse_args(argv)
+    import os
+
+    if not args.warm_cache:  # cold surrogate builds: a fresh cache folder for this benchmark
+        os.environ["UAVPLAN_CACHE"] = tempfile.mkdtemp(prefix="uavplan-bench-")
+    configs = [(args.vehicles, args.meshes, args.triangles)]
+    if args.scaling:
+        configs = [(1, 20, 5000), (10, 20, 5000), (50, 20, 5000), (10, 20, 50), (10, 20, 500), (10, 20, 5000)]
+    print("vehicles | triangles/site | runs | median wall s | surrogate | planning | deconfl. | certif. | "
+          "certified | conflicts | min sep m")
+    for nv, nm, tri in configs:
+        runs = [one_run(s, nv, nm, tri, args.workers, args.pitch) for s in range(args.runs)]
+        med = {k: statistics.median(r[k] for r in runs) for k in ("wall_s", "surrogate_build_s", "planning",
+                                                                 "deconfliction", "certification")}
+        print(f"{nv:8d} | {runs[0]['triangles']:14,d} | {len(runs):4d} | {med['wall_s']:13.2f} | "
+              f"{med['surrogate_build_s']:9.2f} | {med['planning']:8.2f} | {med['deconfliction']:8.2f} | "
+              f"{med['certification']:7.2f} | {min(r['certified'] for r in runs):4d}/{nv:<4d} | "
+              f"{statistics.median(r['conflicts_resolved'] for r in runs):9.0f} | "
+              f"{min(r['min_separation_margin_m'] for r in runs):.3f}")
+        sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
