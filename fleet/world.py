@@ -222,6 +222,23 @@ def occupancy(vertices: Array, faces: NDArray[np.int64], origin: Array, shape: t
     return (np.cumsum(delta, axis=2)[..., :nz] % 2).astype(bool)
 
 
+def _build_one(args: tuple[str, Array, NDArray[np.int64], float, float]) -> str:
+    name, v, f, pitch, band = args
+    return MeshObstacle(name, v, f, pitch_m=pitch, band_m=band).content_hash
+
+
+def build_meshes(items: list[tuple[str, Array, NDArray[np.int64]]], *, pitch_m: float = 0.15, band_m: float = 1.5,
+                 workers: int = 1) -> list[MeshObstacle]:
+    """MeshObstacles for (name, vertices, faces) items; with workers > 1 the surrogate grids are built in
+    parallel processes into the on-disk cache first, then loaded from it."""
+    if workers > 1 and len(items) > 1:
+        import concurrent.futures as cf
+
+        with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(_build_one, [(n, v, f, pitch_m, band_m) for n, v, f in items]))
+    return [MeshObstacle(n, v, f, pitch_m=pitch_m, band_m=band_m) for n, v, f in items]
+
+
 # ---- FCL certification ---------------------------------------------------------------------------------------
 def _fcl_object(o: Obstacle, z_span: tuple[float, float]) -> fcl.CollisionObject:
     if isinstance(o, MeshObstacle):

@@ -217,3 +217,25 @@ def test_selected_is_the_best_certified_member_for_the_weighting(paper_plan):
             best_g, best = g, sol
     assert best is not None
     np.testing.assert_array_equal(res.selected.x, best.x)
+
+
+def test_via_point_is_passed_through_and_certified():
+    """A via point is a fixed knot of the SVR path: the plan passes through it (exact interpolation)."""
+    import dataclasses
+
+    via = (3.5, 0.5, 2.0, 0.0)
+    prob = dataclasses.replace(paper_problem(), via=(via,))
+    res = minimize(prob, DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(30), seed=0)
+    assert res.success and res.selected.certificate.ok
+    traj = res.selected.trajectory
+    t = np.linspace(0.0, traj.t_f, 200001)
+    gap = np.linalg.norm(traj.positions(t) - np.asarray(via[:3]), axis=-1).min()
+    # the curve passes the knot exactly; the grid spacing (<= 0.1 ms at <= 2 m/s) bounds what sampling misses
+    assert gap <= 2.0 * traj.t_f / 200000 * 2.0
+
+
+def test_via_point_inside_an_obstacle_is_rejected():
+    import dataclasses
+
+    with pytest.raises(MissionError, match=r"via\[0\] .* lies inside obstacle 'cyl_a'"):
+        dataclasses.replace(paper_problem(), via=((1.8, 1.2, 2.0),))

@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 from uavplan.fleet.fleetplan import CERTIFY_DT_S, SAMPLE_SPACING_M
 from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet
-from uavplan.fleet.world import MeshObstacle
+from uavplan.fleet.world import build_meshes
 
 from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
 from uavplan.obstacles import World
@@ -35,14 +35,14 @@ def _mesh_with_triangles(kind: str, size: np.ndarray, n_tri: int) -> trimesh.Tri
         return m
     m = trimesh.creation.box(size)
     m.apply_translation((0, 0, size[2] / 2))
-    while len(m.faces) * 4 <= n_tri:
+    while len(m.faces) * 4 <= 1.5 * n_tri:
         m = m.subdivide()
     return m
 
 
-def generate_site(seed: int, n_meshes: int, tri_per_mesh: int, pitch_m: float) -> World:
+def generate_site(seed: int, n_meshes: int, tri_per_mesh: int, pitch_m: float, workers: int = 1) -> World:
     rng = np.random.default_rng(seed)
-    obstacles = []
+    obstacles: list = []
     centres: list[np.ndarray] = []
     while len(obstacles) < n_meshes:
         c = rng.uniform(-HALF + 12, HALF - 12, 2)
@@ -55,8 +55,9 @@ def generate_site(seed: int, n_meshes: int, tri_per_mesh: int, pitch_m: float) -
         m = _mesh_with_triangles(kind, size, tri_per_mesh)
         m.apply_transform(trimesh.transformations.rotation_matrix(rng.uniform(0, np.pi), (0, 0, 1)))
         m.apply_translation((c[0], c[1], 0.0))
-        obstacles.append(MeshObstacle(f"{kind}{len(obstacles)}", m.vertices, m.faces, pitch_m=pitch_m))
-    return World.of(obstacles, (-HALF - 5, -HALF - 5, 0.0), (HALF + 5, HALF + 5, 35.0))
+        obstacles.append((f"{kind}{len(obstacles)}", m.vertices, m.faces))
+    meshes = build_meshes(obstacles, pitch_m=pitch_m, workers=workers)
+    return World.of(meshes, (-HALF - 5, -HALF - 5, 0.0), (HALF + 5, HALF + 5, 35.0))
 
 
 def generate_vehicles(seed: int, n: int, world: World) -> list[VehicleSpecLite]:
@@ -89,7 +90,7 @@ def generate_vehicles(seed: int, n: int, world: World) -> list[VehicleSpecLite]:
 
 def one_run(seed: int, n_vehicles: int, n_meshes: int, tri: int, workers: int, pitch: float) -> dict:
     t0 = time.perf_counter()
-    world = generate_site(seed, n_meshes, tri, pitch)
+    world = generate_site(seed, n_meshes, tri, pitch, workers)
     t_build = time.perf_counter() - t0  # mesh surrogates are built (or read from cache) here
     site = build_site(world)
     specs = generate_vehicles(seed, n_vehicles, world)

@@ -56,12 +56,22 @@ class DecisionSpace:
 
     def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0) -> None:
         self.problem, self.n_waypoints = problem, n_waypoints
-        s, g = np.asarray(problem.start), np.asarray(problem.goal)
-        frac = np.linspace(0.0, 1.0, n_waypoints + 2)
-        # the default knot values: the straight line, yaw by the shortest turn
-        dyaw = (g[3] - s[3] + np.pi) % (2 * np.pi) - np.pi
-        base = s[None, :] + frac[:, None] * np.append(g[:3] - s[:3], dyaw)[None, :]
-        self.base = base
+        route = problem.route.copy()
+        route[1:, 3] = route[0, 3] + np.cumsum((np.diff(route[:, 3]) + np.pi) % (2 * np.pi) - np.pi)  # unwrap yaw
+        k = len(problem.via)
+        n_knots = n_waypoints + k + 2
+        # via points are fixed knots spread evenly among the free ones
+        self.fixed_index = np.array([0, *(int(round((j + 1) * (n_knots - 1) / (k + 1))) for j in range(k)),
+                                     n_knots - 1])
+        self.free_index = np.setdiff1d(np.arange(n_knots), self.fixed_index)
+        if len(np.unique(self.fixed_index)) != k + 2 or self.free_index.size != n_waypoints:
+            raise MissionError(f"{problem.name}: {k} via points need at least as many free waypoints, "
+                               f"got n_waypoints = {n_waypoints}")
+        # default knot values: along the straight legs, each free knot placed by its knot position
+        base = np.interp(np.arange(n_knots), self.fixed_index, np.arange(k + 2))  # fractional route index
+        seg = np.minimum(base.astype(int), k)
+        w = (base - seg)[:, None]
+        self.base = route[seg] * (1 - w) + route[np.minimum(seg + 1, k + 1)] * w
         free_axes = [0, 1] + ([] if problem.fixed_altitude else [2]) + ([3] if problem.optimise_yaw else [])
         self.free_axes = np.array(free_axes)
         lo3, hi3 = problem.waypoint_bounds()
@@ -77,6 +87,10 @@ class DecisionSpace:
             )
 
     @property
+    def n_knots(self) -> int:
+        return int(self.base.shape[0])
+
+    @property
     def n_dims(self) -> int:
         return self.lower.size
 
@@ -86,7 +100,7 @@ class DecisionSpace:
         b = xa.shape[0]
         vals = np.broadcast_to(self.base, (b,) + self.base.shape).copy()
         wp = xa[:, :-1].reshape(b, self.n_waypoints, self.free_axes.size)
-        vals[:, 1:-1, self.free_axes] = wp
+        vals[:, self.free_index[:, None], self.free_axes[None, :]] = wp
         return vals, xa[:, -1].copy()
 
     def encode(self, waypoints: ArrayLike, t_f: float) -> Array:

@@ -63,12 +63,14 @@ class PlannerSettings:
             "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
             "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right")})
 
-    def path_model(self) -> PathModel:
+    def path_model(self, n_via: int = 0) -> PathModel:
+        """The path model through start, n_waypoints free knots, n_via fixed via knots and goal."""
         from .trajectory import SVRPath
 
+        n = self.n_waypoints + n_via
         if self.method == "svr":
-            return SVRPath(self.n_waypoints, C=self.svr_C, epsilon=self.svr_epsilon, sigma_rel=self.svr_sigma_rel)
-        return BSplinePath(self.n_waypoints)
+            return SVRPath(n, C=self.svr_C, epsilon=self.svr_epsilon, sigma_rel=self.svr_sigma_rel)
+        return BSplinePath(n)
 
     def law(self) -> TimeLaw:
         return CruiseTimeLaw(self.accel_fraction) if self.time_law == "cruise" else LinearTimeLaw()
@@ -184,28 +186,38 @@ class MissionSwarmProblem:
 
 
 def initial_guesses(problem: MissionProblem, evaluator: Evaluator) -> Array:
-    """Decision vectors from the visibility-graph shortest path (at the mean altitude of start and goal)
-    and the straight line, each at a few t_f."""
+    """Decision vectors from the visibility-graph shortest path of each leg (start, via points, goal; at the
+    leg's mean altitude) and from the straight legs, each at a few t_f."""
     space = evaluator.space
-    n = space.n_waypoints
-    s, g = np.asarray(problem.start), np.asarray(problem.goal)
-    frac = np.linspace(0.0, 1.0, n + 2)[1:-1]
-    z = 0.5 * (s[2] + g[2])
-    polys = inflated_sections(problem.world, z, problem.safety_radius_m + evaluator.clearance_margin_m)
-    paths = []
-    poly, length = visibility_shortest_path(polys, s[:2], g[:2])
-    if np.isfinite(length) and poly.shape[0] > 2:
-        paths.append((poly, length))
-    paths.append((np.stack([s[:2], g[:2]]), float(np.linalg.norm(g[:2] - s[:2]))))
+    route = problem.route
+    legs_vis, legs_straight = [], []
+    for a, b in zip(route[:-1], route[1:], strict=True):
+        polys = inflated_sections(problem.world, 0.5 * (a[2] + b[2]),
+                                  problem.safety_radius_m + evaluator.clearance_margin_m)
+        poly, length = visibility_shortest_path(polys, a[:2], b[:2])
+        straight = np.stack([a[:2], b[:2]])
+        legs_vis.append(poly if np.isfinite(length) and poly.shape[0] >= 2 else straight)
+        legs_straight.append(straight)
+    candidates = [legs_straight]
+    if any(p.shape[0] > 2 for p in legs_vis):
+        candidates.insert(0, legs_vis)
     out = []
     v_xy = min(problem.v_max_mps[0], problem.v_max_mps[1])
-    for poly, length in paths:
-        xy = resample_polyline(poly, frac)
-        wp = np.column_stack([xy, s[2] + frac * (g[2] - s[2]), space.base[1:-1, 3]])
+    fixed = space.fixed_index
+    for legs in candidates:
+        wp = space.base.copy()
+        length = 0.0
+        for j, poly in enumerate(legs):  # free knots between fixed knots j and j + 1, evenly along the leg
+            inner = np.arange(fixed[j] + 1, fixed[j + 1])
+            frac = (inner - fixed[j]) / (fixed[j + 1] - fixed[j])
+            if inner.size:
+                wp[inner, :2] = resample_polyline(poly, frac)
+                wp[inner, 2] = route[j, 2] + frac * (route[j + 1, 2] - route[j, 2])
+            length += float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
         t_nom = max(length, 1e-3) * evaluator.time_law.peak_rate / v_xy
         for factor in (1.15, 1.4, 2.0):
             t_f = float(np.clip(t_nom * factor, space.lower[-1], space.upper[-1]))
-            out.append(np.clip(space.encode(wp, t_f), space.lower, space.upper))
+            out.append(np.clip(space.encode(wp[space.free_index], t_f), space.lower, space.upper))
     return np.asarray(out)
 
 
@@ -219,7 +231,7 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     termination = termination or MaxIterations(100)
     planner = planner or PlannerSettings()
     check_params("minimize", {"seed": seed}, {"seed": Interval(int, 0, None)})
-    path, law = planner.path_model(), planner.law()
+    path, law = planner.path_model(len(problem.via)), planner.law()
     evaluator = Evaluator(problem, path, law, n_waypoints=planner.n_waypoints, n_samples=planner.n_samples,
                           clearance_margin_m=planner.clearance_margin_m, limit_margin=planner.limit_margin)
     swarm_problem = MissionSwarmProblem(problem, evaluator)

@@ -144,10 +144,13 @@ class MissionProblem:
     aging: AgingModel = field(default_factory=ExposureAging)
     name: str = "mission"
     moving_obstacles: tuple[MovingObstacle, ...] = ()
+    via: tuple[tuple[float, float, float, float], ...] = ()
+    """Points to pass through (not stop at), in order: (x, y, z) m or (x, y, z, yaw) m/rad each."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose("start", self.start))
         object.__setattr__(self, "goal", _pose("goal", self.goal))
+        object.__setattr__(self, "via", tuple(_pose(f"via[{i}]", v) for i, v in enumerate(self.via)))
         check_params("MissionProblem", {"safety_radius_m": self.safety_radius_m},
                      {"safety_radius_m": Interval(float, 0.0, None, closed="left")})
         v = np.asarray(self.v_max_mps, float)
@@ -157,12 +160,16 @@ class MissionProblem:
         r = np.asarray(self.torque_weights, float)
         if r.shape != (4,) or np.any(r < 0) or np.any(~np.isfinite(r)):
             raise ParameterError(f"torque_weights must be 4 non-negative numbers (R diagonal); got {r.tolist()}")
+        if self.fixed_altitude and any(v[2] != self.start[2] for v in self.via):
+            raise MissionError(f"fixed_altitude needs every via point at the start altitude {self.start[2]} m, got "
+                               f"{[v[2] for v in self.via]}")
         if self.fixed_altitude and self.start[2] != self.goal[2]:
             raise MissionError(
                 f"fixed_altitude needs start and goal at one altitude, got z = {self.start[2]} m and "
                 f"{self.goal[2]} m"
             )
-        for label, pose in (("start", self.start), ("goal", self.goal)):
+        labelled = [("start", self.start), ("goal", self.goal), *((f"via[{i}]", v) for i, v in enumerate(self.via))]
+        for label, pose in labelled:
             p = np.asarray(pose[:3])
             if self.world.bounds_excess(p) > 0:
                 raise MissionError(
@@ -192,10 +199,15 @@ class MissionProblem:
             )
 
     @property
+    def route(self) -> Array:
+        """(K + 2, 4) start, via points and goal."""
+        return np.asarray([self.start, *self.via, self.goal], float)
+
+    @property
     def min_time_s(self) -> float:
-        """A lower bound on t_f: the straight line flown at the per-axis speed limits (s)."""
-        d = np.abs(np.subtract(self.goal[:3], self.start[:3]))
-        return float(np.max(d / np.asarray(self.v_max_mps)))
+        """A lower bound on t_f: the straight legs (start, via points, goal) flown at the per-axis limits (s)."""
+        d = np.abs(np.diff(self.route[:, :3], axis=0))
+        return float(np.sum(np.max(d / np.asarray(self.v_max_mps), axis=1)))
 
     @property
     def straight_distance_m(self) -> float:
@@ -204,10 +216,10 @@ class MissionProblem:
     def waypoint_bounds(self) -> tuple[Array, Array]:
         """Search box (3,), (3,) for intermediate waypoints: the flight volume, or where it is unbounded, the
         start-goal box grown by half the distance plus 2 m."""
-        s, g = np.asarray(self.start[:3]), np.asarray(self.goal[:3])
+        pts = self.route[:, :3]
         grow = 0.5 * self.straight_distance_m + 2.0
-        lo = np.minimum(s, g) - grow
-        hi = np.maximum(s, g) + grow
+        lo = pts.min(axis=0) - grow
+        hi = pts.max(axis=0) + grow
         wlo, whi = np.asarray(self.world.bounds_min_m), np.asarray(self.world.bounds_max_m)
         lo = np.where(np.isfinite(wlo), wlo, lo)
         hi = np.where(np.isfinite(whi), whi, hi)
