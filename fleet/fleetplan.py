@@ -17,7 +17,7 @@ from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
 from uavplan.obstacles import World
 
 from .orchestrate import FleetResult, Progress, Site, VehicleSpecLite, build_site, check_endpoints, plan_fleet
-from .world import MeshObstacle
+from .world import build_meshes
 
 SAMPLE_SPACING_M = 0.6  # route length per swarm sample; FCL certification catches what falls between samples
 CERTIFY_DT_S = 0.01  # core certificate (speed, torque, boundary) every 10 ms: <= 2 cm at 2 m/s
@@ -33,17 +33,13 @@ class FleetRun:
     workers: int
 
 
-def build_mission_site(mission: Any, *, pitch_m: float = 0.15) -> Site:
+def build_mission_site(mission: Any, *, pitch_m: float = 0.15, workers: int = 1) -> Site:
     """The site's World (primitives and meshes, each mesh with its surrogate) and its FCL twin."""
-    from .meshes import load_mesh
-
-    obstacles = []
-    for ob in mission.obstacles:
-        if getattr(ob, "mesh", None) is not None:
-            v, f = load_mesh(ob, ob.resolved_path) if _takes_obstacle() else load_mesh(ob.mesh, ob.resolved_path)
-            obstacles.append(MeshObstacle(ob.name, v, f, pitch_m=pitch_m))
-        else:
-            obstacles.append(ob.to_core())
+    arrays = mission.meshes()  # read and checked once, when the mission was loaded
+    items = [(ob.name, arrays[ob.name][0], arrays[ob.name][1]) for ob in mission.mesh_obstacles()]
+    meshes = {m.name: m for m in build_meshes(items, pitch_m=pitch_m, workers=workers)}
+    primitives = {o.name: o for o in mission.primitive_obstacles()}
+    obstacles = [meshes.get(ob.name) or primitives[ob.name] for ob in mission.obstacles]
     b = mission.site.bounds
     world = World.of(obstacles, tuple(b.min_enu_m), tuple(b.max_enu_m))
     gf = mission.site.geofence
@@ -55,15 +51,6 @@ def build_mission_site(mission: Any, *, pitch_m: float = 0.15) -> Site:
     return build_site(world)
 
 
-def _takes_obstacle() -> bool:
-    import inspect
-
-    from .meshes import load_mesh
-
-    first = next(iter(inspect.signature(load_mesh).parameters))
-    return first in ("obstacle", "ob")
-
-
 def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLite]:
     pl = mission.planner
     algo = DecompositionPSO(n_particles=pl.particles, n_subproblems=pl.subproblems)
@@ -72,6 +59,9 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLit
         start, goal = v.start_pose_rad(), v.goal_pose_rad()
         check_endpoints(site, v.id, "start", start, v.safety_radius_m)
         check_endpoints(site, v.id, "goal", goal, v.safety_radius_m)
+        via = v.via_poses_rad()
+        for k, pose in enumerate(via):
+            check_endpoints(site, v.id, f"via[{k}]", pose, v.safety_radius_m)
         dist = float(np.linalg.norm(np.subtract(goal[:3], start[:3])))
         n_samples = int(np.clip(math.ceil(1.4 * dist / SAMPLE_SPACING_M), 96, 256))
         planner = PlannerSettings(method=pl.method, time_law=pl.time_law, n_waypoints=pl.waypoints,
@@ -79,7 +69,7 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLit
         problem = MissionProblem(
             start=start, goal=goal, world=site.world, airframe=mission.airframe(v.airframe),
             safety_radius_m=v.safety_radius_m, v_max_mps=tuple(mission.v_max(v.airframe)), t_max_s=v.t_max_s,
-            fixed_altitude=v.fixed_altitude, weighting=v.weighting_core(), name=v.id,
+            fixed_altitude=v.fixed_altitude, weighting=v.weighting_core(), name=v.id, via=via,
         )
         specs.append(VehicleSpecLite(v.id, i, v.priority, problem, planner, algo, pl.iterations, seed))
     return specs
@@ -88,7 +78,7 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLit
 def run_mission(mission: Any, *, seed: int | None = None, workers: int = 1, progress: Progress | None = None
                 ) -> FleetRun:
     seed = mission.planner.seed if seed is None else seed
-    site = build_mission_site(mission)
+    site = build_mission_site(mission, workers=workers)
     specs = vehicle_specs(mission, site, seed=seed)
     dc = mission.deconfliction
     result = plan_fleet(site, specs, separation_margin_m=dc.separation_margin_m, max_rounds=dc.max_rounds,

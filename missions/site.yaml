@@ -23,22 +23,22 @@ obstacles:
 vehicles:
   - id: uav1
     start: {position_m: [-38, 0, 8], yaw_deg: 0}
-    goal: {position_m: [38, 3, 8], yaw_deg: 0}
+    goal: {position_m: [38, 0, 8], yaw_deg: 0}
     priority: 2
   - id: uav2
-    start: {position_m: [38, -3, 8], yaw_deg: 180}
-    goal: {position_m: [-38, 1, 9], yaw_deg: 180}
+    start: {position_m: [38, 1, 8], yaw_deg: 180}    # head-on against uav1: forces deconfliction
+    goal: {position_m: [-38, -1, 8], yaw_deg: 180}
     priority: 1
   - id: uav3
     airframe: heavy
     start: {position_m: [1, -38, 6], yaw_deg: 90}
     goal: {position_m: [-1, 38, 7], yaw_deg: 90}
   - id: uav4
-    start: {position_m: [-34, -34, 5], yaw_deg: 45}
-    goal: {position_m: [34, 34, 10], yaw_deg: 45}
+    start: {position_m: [-34, -34, 6], yaw_deg: 45}
+    goal: {position_m: [34, 34, 6], yaw_deg: 45}
     weighting: {preference: {length: 2, harshness: 1, time: 3, energy: 1, aging: 1}}
   - id: uav5
-    start: {position_m: [34, -34, 4], yaw_deg: 135}
+    start: {position_m: [34, -34, 6], yaw_deg: 135}   # crosses uav4 over the yard's centre
     goal: {position_m: [-34, 34, 6], yaw_deg: 135}
     safety_radius_m: 0.4
     weighting: {preference: {length: 1, harshness: 2, time: 1, energy: 3, aging: 1}}

@@ -1,0 +1,135 @@
+"""Mesh obstacles: triangles read with trimesh (STL, OBJ, PLY, GLB/GLTF), checked, and placed in the ENU frame."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from .mission import MeshSpec, MissionFileError, ObstacleSpec
+
+# A face is degenerate when its area is below this fraction of the squared size of the mesh: far below any
+# modelling resolution, yet well above the rounding of float64 cross products.
+_DEGENERATE_AREA_REL = 1e-12
+
+
+class MeshArrays(NamedTuple):
+    """Triangles in world coordinates (ENU, m): vertices (V, 3) float64 and faces (F, 3) int64 indices."""
+
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+
+
+def rpy_matrix(roll_rad: float, pitch_rad: float, yaw_rad: float) -> NDArray[np.float64]:
+    """R = Rz(yaw) Ry(pitch) Rx(roll), (3, 3): roll about x first, then pitch about y, then yaw about z."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
+
+
+def _fail(owner: ObstacleSpec | None, mesh: MeshSpec, what: str) -> MissionFileError:
+    text = f"mesh file {mesh.file} {what}"
+    if owner is None:
+        return MissionFileError(text)
+    text = f"obstacle {owner.name!r}: {text}"
+    if owner._where is None:
+        return MissionFileError(text)
+    source, line, path = owner._where
+    return MissionFileError(text, source=source, line=line, path=path)
+
+
+def _triangles(fail: Callable[[str], MissionFileError], resolved_path: Path
+               ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Every triangle geometry of the file, concatenated, with its scene transform applied."""
+    try:
+        scene = trimesh.load_scene(str(resolved_path), process=False)
+    except Exception as exc:  # noqa: BLE001 - trimesh's parsers raise anything on a malformed file
+        raise fail(f"cannot be read as a mesh ({type(exc).__name__}: {' '.join(str(exc).split())[:200]})"
+                    ) from None
+    verts: list[NDArray[np.float64]] = []
+    faces: list[NDArray[np.int64]] = []
+    offset, other = 0, set()
+    for node in scene.graph.nodes_geometry:
+        transform, name = scene.graph[node]
+        geom = scene.geometry.get(name)
+        if not isinstance(geom, trimesh.Trimesh):
+            other.add(type(geom).__name__)
+            continue
+        v = np.asarray(geom.vertices, dtype=np.float64).reshape(-1, 3)
+        f = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
+        if f.size and (f.min() < 0 or f.max() >= len(v)):
+            raise fail(f"has faces that refer to missing vertices (indices {f.min()}..{f.max()} for "
+                              f"{len(v)} vertices)")
+        finite = np.all(np.isfinite(v), axis=1)
+        if not np.all(finite):
+            bad = int(np.flatnonzero(~finite)[0])
+            raise fail(f"has non-finite vertex coordinates (vertex {offset + bad}: {v[bad].tolist()})")
+        t = np.asarray(transform, dtype=np.float64)
+        with np.errstate(over="ignore", invalid="ignore"):  # checked once placed
+            verts.append(v @ t[:3, :3].T + t[:3, 3])
+        faces.append(f + offset)
+        offset += len(v)
+    if not faces or sum(len(f) for f in faces) == 0:
+        extra = f" (found only {', '.join(sorted(other))})" if other else ""
+        raise fail(f"contains no triangles{extra}")
+    return np.concatenate(verts), np.concatenate(faces)
+
+
+def load_mesh(spec: ObstacleSpec | MeshSpec, resolved_path: Path) -> MeshArrays:
+    """Read a mesh obstacle's triangles and place them: scale, then rotate by rpy, then translate.
+
+    Parameters
+    ----------
+    spec : an obstacle with a ``mesh`` section (or that section itself; messages then cannot name the
+        obstacle and its line).
+    resolved_path : the mesh file (``spec.mesh.resolved_path`` for a loaded mission).
+
+    Returns
+    -------
+    MeshArrays
+        vertices (V, 3) float64 in m, ENU; faces (F, 3) int64, degenerate (zero-area) faces dropped. Scenes
+        (GLB/GLTF) are flattened with each node's transform. Arrays are read-only.
+
+    Raises
+    ------
+    MissionFileError
+        Unreadable file, no triangles, non-finite vertices, a mesh of zero size or only degenerate faces; the
+        message names the obstacle, the file and, for a loaded mission, the obstacle's line.
+    """
+    if isinstance(spec, MeshSpec):
+        owner, mesh = None, spec
+    elif spec.mesh is None:
+        raise MissionFileError(f"obstacle {spec.name!r} is a {spec.kind}, not a mesh")
+    else:
+        owner, mesh = spec, spec.mesh
+
+    def fail(what: str) -> MissionFileError:
+        return _fail(owner, mesh, what)
+
+    v, f = _triangles(fail, resolved_path)
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = (v * np.asarray(mesh.scale)) @ rpy_matrix(*mesh.rpy_rad).T + np.asarray(mesh.position_m)
+    if not np.all(np.isfinite(v)):
+        raise fail("has vertex coordinates that overflow once scaled and placed")
+    used = v[np.unique(f)]
+    size = float(np.max(np.ptp(used, axis=0)))
+    if not size > 0:
+        raise fail(f"is degenerate: all {len(f)} faces collapse to one point (zero size)")
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    keep = area > _DEGENERATE_AREA_REL * size * size
+    if not np.any(keep):
+        raise fail(f"is degenerate: all {len(f)} faces have zero area (total area {area.sum():.3g} m^2)")
+    vertices = np.ascontiguousarray(v, dtype=np.float64)
+    faces = np.ascontiguousarray(f[keep], dtype=np.int64)
+    vertices.flags.writeable = False
+    faces.flags.writeable = False
+    return MeshArrays(vertices, faces)

@@ -1,0 +1,59 @@
+# A mission that uses every section and every optional field.
+version: 1
+site:
+  name: harbour
+  origin: {latitude_deg: 47.0, longitude_deg: 8.5, altitude_amsl_m: 410.0}
+  bounds: {min_enu_m: [-60, -60, 0], max_enu_m: [60, 60, 40]}
+  geofence:
+    polygon_enu_m: [[-50, -50], [50, -50], [50, 50], [-50, 50]]
+    floor_m: 0.0
+    ceiling_m: 35.0
+environment:
+  temperature_c: 21.5
+  relative_humidity_pct: 70.0
+  wind_mps: 3.0
+  corrosivity: C4
+airframes:
+  - name: heavy
+    mass_kg: 0.8
+    ixx_kg_m2: 0.08
+    iyy_kg_m2: 0.08
+    izz_kg_m2: 0.15
+    gravity_mps2: 9.806
+    drag_coef_nms2: 7.5e-7
+    thrust_coef_ns2: 3.13e-5
+    arm_m: 0.25
+    tau_max_nm: 0.07
+    v_max_mps: [2.0, 2.0, 1.0]
+    serial: HV-0001
+obstacles:
+  - name: hangar
+    mesh: {file: meshes/cube.obj, position_m: [10, 5, 0], rpy_deg: [0, 0, 30], scale: [8, 12, 6]}
+  - {name: tower, box: {center_m: [0, 20, 10], size_m: [4, 4, 20], yaw_deg: 15}}
+  - {name: tree, sphere: {center_m: [-20, 5, 3], radius_m: 2}}
+  - {name: pole, cylinder: {center_xy_m: [1, -20], radius_m: 0.3, z_min_m: 0, z_max_m: 12}}
+vehicles:
+  - id: uav1
+    airframe: heavy
+    start: {position_m: [0, 0, 2], yaw_deg: 0}
+    goal: {position_m: [30, 30, 2], yaw_deg: 90}
+    via: [{position_m: [15, -10, 2], yaw_deg: 45}]
+    safety_radius_m: 0.4
+    t_max_s: 120
+    energy_budget_j: 5000
+    fixed_altitude: true
+    priority: 2
+    weighting:
+      preference: {length: 2, harshness: 1, time: 1, energy: 0.5, aging: 0}
+      alpha: 0.3
+      beta: 50.0
+      omega: {obstacle: 2, velocity_x: 1, velocity_y: 1, velocity_z: 1, torque: 1, bounds: 1, boundary: 3, separation: 2}
+  - id: uav2
+    start: {position_m: [5, 0, 2]}
+    goal: {position_m: [-30, 30, 5], yaw_deg: -90}
+planner: {particles: 24, iterations: 10, subproblems: 4, seed: 7, method: bspline, time_law: linear, waypoints: 4}
+deconfliction: {separation_margin_m: 0.8, max_rounds: 5}
+outputs:
+  dir: out/harbour
+  setpoint_rate_hz: 100
+  zenoh: {mode: client, connect: ["tcp/192.168.1.10:7447"], listen: ["tcp/127.0.0.1:0"]}

@@ -1,0 +1,259 @@
+"""Valid mission files: the bundled missions, a round trip through every section, and the core conversions."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import typing
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+from pydantic import BaseModel
+from uavplan.fleet.mission import (
+    Mission,
+    MissionFileError,
+    ObstacleSpec,
+    VehicleSpec,
+    load_mission,
+    schema_command,
+    validate_command,
+    validate_file,
+)
+
+from uavplan import TABLE1, Airframe, Box, MissionProblem, Sphere, VerticalCylinder, Weighting, World
+from uavplan.errors import MissionError
+from uavplan.problem import ViolationWeights
+from uavplan.scenarios import PAPER_OBSTACLES, paper_problem
+
+DATA = Path(__file__).parent / "data"
+REPO = Path(__file__).parents[2]
+
+
+@pytest.fixture
+def full(tmp_path: Path) -> Path:
+    """data/full.yaml (every section and optional field) with its mesh, copied to a scratch folder."""
+    shutil.copytree(DATA, tmp_path / "site")
+    return tmp_path / "site" / "full.yaml"
+
+
+# ---- the bundled missions ---------------------------------------------------------------------------------------
+
+def test_paper_mission_is_the_table2_scenario() -> None:
+    m = load_mission(REPO / "missions" / "paper.yaml")
+    assert m.primitive_obstacles() == PAPER_OBSTACLES  # same names, centres, radii; cylinders infinite in z
+    (v,) = m.vehicles
+    b = m.site.bounds
+    problem = MissionProblem(
+        start=v.start_pose_rad(), goal=v.goal_pose_rad(),
+        world=World.of(m.primitive_obstacles(), b.min_enu_m, b.max_enu_m), airframe=m.airframe(v.airframe),
+        safety_radius_m=v.safety_radius_m, v_max_mps=m.v_max(v.airframe), t_max_s=v.t_max_s,
+        fixed_altitude=v.fixed_altitude, weighting=v.weighting_core(), name="paper")
+    assert problem == paper_problem()
+    assert (m.planner.particles, m.planner.iterations, m.planner.subproblems) == (48, 100, 8)
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "missions").glob("*.yaml")), ids=lambda p: p.name)
+def test_bundled_missions_validate(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert validate_command(str(path)) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"OK: {path}: site '") and out.endswith(" obstacles\n")
+
+
+# ---- round trip -------------------------------------------------------------------------------------------------
+
+def _all_fields(model: type[BaseModel], seen: set[type[BaseModel]] | None = None) -> set[tuple[str, str]]:
+    """(class, field) for every field of ``model`` and the models nested in it."""
+    seen = set() if seen is None else seen
+    if model in seen:
+        return set()
+    seen.add(model)
+    out = {(model.__name__, f) for f in model.model_fields}
+    for field in model.model_fields.values():
+        stack = [field.annotation]
+        while stack:
+            tp = stack.pop()
+            if isinstance(tp, type) and issubclass(tp, BaseModel):
+                out |= _all_fields(tp, seen)
+            else:
+                stack.extend(typing.get_args(tp))
+    return out
+
+
+def _fields_set(obj: object) -> set[tuple[str, str]]:
+    if isinstance(obj, BaseModel):
+        out = {(type(obj).__name__, f) for f in obj.model_fields_set}
+        for f in type(obj).model_fields:
+            out |= _fields_set(getattr(obj, f))
+        return out
+    if isinstance(obj, tuple):
+        return set().union(*(_fields_set(x) for x in obj)) if obj else set()
+    return set()
+
+
+def test_full_example_uses_every_field(full: Path) -> None:
+    m = load_mission(full)
+    assert _fields_set(m) == _all_fields(Mission)
+
+
+def test_round_trip_keeps_every_value(full: Path) -> None:
+    m = load_mission(full)
+    dumped = m.model_dump(mode="json")
+    again_path = full.with_name("again.yaml")
+    again_path.write_text(yaml.safe_dump(dumped, sort_keys=False))
+    again = load_mission(again_path)
+    assert again.model_dump(mode="json") == dumped
+    assert again.model_dump() == m.model_dump()  # tuples, floats and None survive YAML
+    assert again == m and hash(again) == hash(m)  # equal contents; the source file is not part of equality
+    assert Mission.model_validate(dumped, context={"base_dir": full.parent}).model_dump() == m.model_dump()
+    assert again.content_hash() != m.content_hash()  # different text, same meaning
+
+
+# ---- conversions ------------------------------------------------------------------------------------------------
+
+def test_poses_are_converted_to_radians(full: Path) -> None:
+    m = load_mission(full)
+    uav1, uav2 = m.vehicles
+    assert uav1.start_pose_rad() == (0.0, 0.0, 2.0, 0.0)
+    assert uav1.goal_pose_rad() == pytest.approx((30.0, 30.0, 2.0, math.pi / 2), abs=0, rel=1e-15)
+    (via,) = uav1.via_poses_rad()
+    assert via == pytest.approx((15.0, -10.0, 2.0, math.pi / 4), rel=1e-15)
+    assert uav2.start_pose_rad() == (5.0, 0.0, 2.0, 0.0)  # yaw_deg defaults to 0
+    assert uav2.goal_pose_rad()[3] == pytest.approx(-math.pi / 2, rel=1e-15)
+    assert all(isinstance(x, float) for x in uav2.goal_pose_rad())
+
+
+def test_weighting_is_normalised_like_the_core(full: Path) -> None:
+    uav1, uav2 = load_mission(full).vehicles
+    w = uav1.weighting_core()
+    raw = np.array([2.0, 1.0, 1.0, 0.5, 0.0])
+    np.testing.assert_allclose(w.preference, raw / raw.sum(), rtol=1e-15)  # lambda / sum(lambda)
+    assert w == Weighting(preference=(2.0, 1.0, 1.0, 0.5, 0.0), alpha=0.3, beta=50.0,
+                          omega=ViolationWeights(obstacle=2.0, boundary=3.0, separation=2.0))
+    assert uav2.weighting_core() == Weighting()  # every key defaults to 1: the core's equal preference
+
+
+def test_airframes(full: Path) -> None:
+    m = load_mission(full)
+    assert m.airframe("table1") is TABLE1
+    assert m.airframe("heavy") == Airframe(mass_kg=0.8, ixx_kg_m2=0.08, iyy_kg_m2=0.08, izz_kg_m2=0.15,
+                                           arm_m=0.25, tau_max_nm=0.07)
+    assert m.airframe("heavy").name == "heavy"
+    assert m.v_max("heavy") == (2.0, 2.0, 1.0)
+    assert m.v_max("table1") == (2.0, 2.0, 2.0)
+    assert m.airframes[0].serial == "HV-0001"
+    with pytest.raises(MissionError, match=r"^unknown airframe 'light' \(defined: table1, heavy\)$"):
+        m.airframe("light")
+    assert m.vehicle("uav2").airframe == "table1"
+    with pytest.raises(MissionError, match="unknown vehicle 'uav9'"):
+        m.vehicle("uav9")
+
+
+def test_obstacle_primitives(full: Path) -> None:
+    m = load_mission(full)
+    hangar, tower, tree, pole = m.obstacles
+    assert [o.kind for o in m.obstacles] == ["mesh", "box", "sphere", "cylinder"]
+    assert tower.to_core() == Box("tower", (0.0, 20.0, 10.0), (4.0, 4.0, 20.0), math.radians(15))
+    assert tree.to_core() == Sphere("tree", (-20.0, 5.0, 3.0), 2.0)
+    assert pole.to_core() == VerticalCylinder("pole", (1.0, -20.0), 0.3, 0.0, 12.0)
+    assert m.primitive_obstacles() == (tower.to_core(), tree.to_core(), pole.to_core())
+    assert m.mesh_obstacles() == (hangar,)
+    with pytest.raises(MissionError, match="obstacle 'hangar' is a mesh, not a primitive"):
+        hangar.to_core()
+    open_cyl = ObstacleSpec.model_validate({"name": "c", "cylinder": {"center_xy_m": [0, 0], "radius_m": 1}})
+    assert open_cyl.to_core() == VerticalCylinder("c", (0.0, 0.0), 1.0)  # unbounded in z
+
+
+def test_mesh_path_is_resolved_against_the_mission_file(full: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(full.parent.parent)
+    m = load_mission("site/full.yaml")
+    hangar = m.obstacles[0]
+    assert hangar.mesh is not None
+    assert hangar.resolved_path == hangar.mesh.resolved_path == full.parent / "meshes" / "cube.obj"
+    assert hangar.resolved_path.is_absolute()
+    assert m.obstacles[1].resolved_path is None
+    assert set(m.meshes()) == {"hangar"}
+    assert m.location("obstacles", 0) == "site/full.yaml:30: obstacles[0]"
+    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:53: vehicles[1].goal.position_m"
+
+
+def test_source_and_content_hash(full: Path, tmp_path: Path) -> None:
+    m = load_mission(full)
+    assert m.source_path == full
+    assert m.source_text == full.read_text()
+    h = m.content_hash()
+    assert len(h) == 64 and int(h, 16) >= 0
+    assert load_mission(full).content_hash() == h  # stable
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(full.parent, moved)
+    assert load_mission(moved / "full.yaml").content_hash() == h  # content, not location
+
+    mesh = full.parent / "meshes" / "cube.obj"
+    mesh.write_text(mesh.read_text() + "\n# a comment changes the bytes\n")
+    assert load_mission(full).content_hash() != h  # the mesh bytes are part of it
+    full.write_text(full.read_text().replace("# A mission", "#  A mission"))
+    assert load_mission(full).content_hash() not in (h, load_mission(moved / "full.yaml").content_hash())
+
+
+def test_validating_a_mapping_directly() -> None:
+    """Without a file: the same rules apply; semantic errors still name their field."""
+    doc = yaml.safe_load((REPO / "missions" / "paper.yaml").read_text())
+    m = Mission.model_validate(doc)
+    assert m.source_path is None and m.source_text is None
+    assert len(m.content_hash()) == 64
+    doc["vehicles"].append(dict(doc["vehicles"][0]))
+    with pytest.raises(ValueError, match=r"vehicles\[1\]\.id: duplicate vehicle id 'uav1'"):
+        Mission.model_validate(doc)
+
+
+def test_planner_helpers(full: Path) -> None:
+    p = load_mission(full).planner
+    assert (p.settings().method, p.settings().time_law, p.settings().n_waypoints) == ("bspline", "linear", 4)
+    assert (p.algorithm().n_particles, p.algorithm().n_subproblems) == (24, 4)
+    assert p.termination().n == 10
+
+
+def test_models_are_frozen_and_closed(full: Path) -> None:
+    m = load_mission(full)
+    with pytest.raises(ValueError, match="frozen"):
+        m.vehicles[0].safety_radius_m = 1.0  # type: ignore[misc]
+    for model in (Mission, VehicleSpec, ObstacleSpec):
+        assert model.model_config.get("extra") == "forbid" and model.model_config.get("frozen") is True
+
+
+def test_validate_file_is_load_mission(full: Path) -> None:
+    assert validate_file(full).model_dump() == load_mission(full).model_dump()
+    with pytest.raises(MissionFileError):
+        validate_file(full.with_name("absent.yaml"))
+
+
+# ---- the JSON schema --------------------------------------------------------------------------------------------
+
+def test_schema_command(capsys: pytest.CaptureFixture[str]) -> None:
+    assert schema_command() == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert schema["title"] == "uavplan mission file"
+    assert list(schema["properties"]) == list(Mission.model_fields)
+    assert schema["required"] == ["version", "site", "vehicles"]
+    assert schema["additionalProperties"] is False
+    vehicle = schema["$defs"]["VehicleSpec"]["properties"]
+    assert vehicle["safety_radius_m"] == {"default": 0.3, "description": vehicle["safety_radius_m"]["description"],
+                                          "exclusiveMinimum": 0, "maximum": 10, "title": "Safety Radius M",
+                                          "type": "number"}
+    assert ", m, in (0, 10]" in vehicle["safety_radius_m"]["description"]
+    assert schema["properties"]["version"]["const"] == 1
+
+
+def test_readme_example_is_valid(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (REPO / "missions" / "README.md").read_text()
+    example = re.search(r"## Example\n\n```yaml\n(.*?)```", text, re.S)
+    assert example is not None
+    (tmp_path / "meshes").mkdir()
+    trimesh.load(DATA / "meshes" / "cube.obj").export(tmp_path / "meshes" / "hangar.stl")
+    (tmp_path / "example.yaml").write_text(example.group(1))
+    assert validate_command(str(tmp_path / "example.yaml")) == 0, capsys.readouterr().err
