@@ -142,6 +142,9 @@ class Box(Obstacle):
         for s in size:
             _positive(self.name, "size_m", s)
         object.__setattr__(self, "size_m", size)
+        if not math.isfinite(float(self.yaw_rad)):
+            raise ParameterError(f"obstacle {self.name!r}: yaw_rad must be finite, got {self.yaw_rad!r}")
+        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
 
     @property
     def scale_m(self) -> float:  # type: ignore[override]
@@ -181,7 +184,7 @@ class World:
         if dup:
             raise ParameterError(f"World: obstacle names must be unique, {sorted(dup)} appear more than once")
         lo, hi = np.asarray(self.bounds_min_m, float), np.asarray(self.bounds_max_m, float)
-        if lo.shape != (3,) or hi.shape != (3,) or np.any(lo >= hi):
+        if lo.shape != (3,) or hi.shape != (3,) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo >= hi):
             raise ParameterError(
                 f"World: bounds_min_m must be below bounds_max_m on every axis, got {self.bounds_min_m} "
                 f"and {self.bounds_max_m}"

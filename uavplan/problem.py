@@ -56,7 +56,9 @@ class Weighting:
 
     def __post_init__(self) -> None:
         lam = np.asarray(self.preference, float)
-        if lam.shape != (5,) or np.any(~np.isfinite(lam)) or np.any(lam < 0) or lam.sum() <= 0:
+        with np.errstate(over="ignore"):
+            total = float(lam.sum()) if lam.shape == (5,) else float("nan")
+        if lam.shape != (5,) or np.any(~np.isfinite(lam)) or np.any(lam < 0) or not (0 < total < np.inf):
             raise ParameterError(
                 f"The 'preference' parameter of Weighting must be 5 non-negative numbers with a positive sum "
                 f"(length, harshness, time, energy, aging). Got {self.preference!r} instead."

@@ -48,6 +48,9 @@ class Termination(ABC):
 class MaxIterations(Termination):
     n: int = 100
 
+    def __post_init__(self) -> None:
+        check_params("MaxIterations", {"n": self.n}, {"n": Interval(int, 0, None)})
+
     def max_iterations(self, n_particles: int) -> int:
         return self.n
 
@@ -57,6 +60,9 @@ class MaxEvaluations(Termination):
     """Stop after about ``n`` objective evaluations (the initial swarm included)."""
 
     n: int = 10000
+
+    def __post_init__(self) -> None:
+        check_params("MaxEvaluations", {"n": self.n}, {"n": Interval(int, 1, None)})
 
     def max_iterations(self, n_particles: int) -> int:
         return max(0, self.n // n_particles - 1)
