@@ -70,6 +70,7 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLit
             start=start, goal=goal, world=site.world, airframe=mission.airframe(v.airframe),
             safety_radius_m=v.safety_radius_m, v_max_mps=tuple(mission.v_max(v.airframe)), t_max_s=v.t_max_s,
             fixed_altitude=v.fixed_altitude, weighting=v.weighting_core(), name=v.id, via=via,
+            energy_budget_j=v.energy_budget_j,
         )
         specs.append(VehicleSpecLite(v.id, i, v.priority, problem, planner, algo, pl.iterations, seed))
     return specs

@@ -324,6 +324,8 @@ class OmegaSpec(BaseModel):
     """Start and goal boundary error."""
     separation: NonNegative = 1.0
     """Shortfall of separation from other vehicles' plans."""
+    energy_budget: NonNegative = 1.0
+    """Shaft energy above the vehicle's energy_budget_j."""
 
 
 class WeightingSpec(BaseModel):

@@ -239,3 +239,24 @@ def test_via_point_inside_an_obstacle_is_rejected():
 
     with pytest.raises(MissionError, match=r"via\[0\] .* lies inside obstacle 'cyl_a'"):
         dataclasses.replace(paper_problem(), via=((1.8, 1.2, 2.0),))
+
+
+def test_energy_budget_is_enforced_and_certified():
+    """A budget below what the unconstrained plan uses makes the planner find a cheaper one (or none)."""
+    import dataclasses
+
+    algo, term = DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(30)
+    free = minimize(paper_problem(), algo, term, seed=0)
+    used = free.selected.certificate.shaft_energy_j
+    # the certificate's energy is the trapezoid integral of the rotor shaft power; the swarm's is the same
+    # integral on its coarser grid: they agree to the quadrature error
+    assert used == pytest.approx(free.selected.shaft_energy_j, rel=2e-3)
+    tight = dataclasses.replace(paper_problem(), energy_budget_j=0.9 * used)
+    res = minimize(tight, algo, term, seed=0)
+    if res.success:
+        assert res.selected.certificate.shaft_energy_j <= 0.9 * used
+    else:
+        assert res.selected is None
+    hopeless = dataclasses.replace(paper_problem(), energy_budget_j=1.0)  # 1 J: not even one second of hover
+    res = minimize(hopeless, algo, term, seed=0)
+    assert not res.success and "energy_budget" in res.message

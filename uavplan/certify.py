@@ -36,6 +36,8 @@ class Certificate:
     reasons: tuple[str, ...]
     min_separation_margin_m: float = float("inf")
     """Smallest centre distance to a moving obstacle minus the separation it requires (>= 0 required)."""
+    shaft_energy_j: float = float("nan")
+    """Rotor shaft energy of the whole trajectory (J), by the trapezoid rule on the dense grid."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -54,6 +56,7 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
     t = np.linspace(0.0, traj.t_f, n)
     min_clear, vmax, tmin, tmax, bex, spacing, sep = np.inf, np.zeros(3), np.inf, -np.inf, 0.0, 0.0, np.inf
     last = None
+    energy, p_last = 0.0, None
     for i0 in range(0, n, chunk):
         tt = t[i0:i0 + chunk]
         flat = traj.flat_outputs(tt)
@@ -64,6 +67,10 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         if problem.world.obstacles:
             min_clear = min(min_clear, float(problem.world.clearance(flat.pos).min()) - problem.safety_radius_m)
         vmax = np.maximum(vmax, np.abs(flat.vel).max(axis=0))
+        power = st.rotor_power_w.sum(axis=-1)
+        pw = power if p_last is None else np.concatenate([[p_last], power])
+        energy += float(np.sum(0.5 * (pw[1:] + pw[:-1])) * (t[1] - t[0])) if pw.size > 1 else 0.0
+        p_last = float(power[-1])
         tmin = min(tmin, float(st.rotor_torques_nm.min()))
         tmax = max(tmax, float(st.rotor_torques_nm.max()))
         bex = max(bex, float(problem.world.bounds_excess(flat.pos).max()))
@@ -85,6 +92,8 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
     reasons = []
     if sep < 0:
         reasons.append(f"separation from another vehicle {sep:.4f} m short of the required distance")
+    if problem.energy_budget_j is not None and energy > problem.energy_budget_j:
+        reasons.append(f"shaft energy {energy:.1f} J above the budget {problem.energy_budget_j:g} J")
     if min_clear < 0:
         reasons.append(f"clearance {min_clear:.4f} m below the safety radius {problem.safety_radius_m} m")
     for ax, v, lim in zip("xyz", vmax, problem.v_max_mps, strict=True):
@@ -104,4 +113,5 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         min_rotor_torque_nm=tmin, max_rotor_torque_nm=tmax, max_bounds_excess_m=bex,
         boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
         boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
+        shaft_energy_j=energy,
     )

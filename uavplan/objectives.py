@@ -19,7 +19,8 @@ from .problem import MissionProblem
 from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, compose
 
 Array = NDArray[np.float64]
-VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation")
+VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
+              "energy_budget")
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ class Evaluation:
     objectives : (B, 5) f1 length m, f2 harshness, f3 t_f s, f4 energy N^2 m^2 s, f5 aging (life fraction).
     relaxed : (B, 5) the same with z1 = f1 (1 + beta <v_t>).
     violation : (B,) <v_t> (eq. 17); exactly 0 for a candidate that meets every sampled constraint.
-    parts : (B, 8) the mean violations in the order of ``VIOLATIONS``.
+    parts : (B, 9) the mean violations in the order of ``VIOLATIONS``.
     body_torque_integral : (B,) integral of |M|^2 dt over the three body torques (N^2 m^2 s).
     shaft_energy_j : (B,) integral of the four rotors' shaft power (J).
     min_clearance_m : (B,) smallest sampled obstacle distance minus the safety radius.
@@ -204,18 +205,22 @@ class Evaluator:
         parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
         if prob.moving_obstacles:
             parts[:, 7] = self._separation(pos, t_f)
+        speeds = np.sqrt(np.maximum(thrusts, 0.0) / af.thrust_coef_ns2)
+        shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
+        if prob.energy_budget_j is not None:
+            budget = prob.energy_budget_j * (1.0 - self.limit_margin)
+            parts[:, 8] = np.maximum(shaft_energy / budget - 1.0, 0.0)
         violation = parts @ self._omega
         relaxed = objectives.copy()
         relaxed[:, 0] *= 1.0 + prob.weighting.beta * violation
         m_sq = st.torques[0] ** 2 + st.torques[1] ** 2 + st.torques[2] ** 2
-        speeds = np.sqrt(np.maximum(thrusts, 0.0) / af.thrust_coef_ns2)
         return Evaluation(
             objectives=objectives,
             relaxed=relaxed,
             violation=violation,
             parts=parts,
             body_torque_integral=np.sum(m_sq * dt, axis=-1),
-            shaft_energy_j=np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1),
+            shaft_energy_j=shaft_energy,
             min_clearance_m=min_clear,
         )
 

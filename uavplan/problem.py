@@ -34,6 +34,7 @@ class ViolationWeights:
     bounds: float = 1.0
     boundary: float = 1.0
     separation: float = 1.0
+    energy_budget: float = 1.0
 
     def __post_init__(self) -> None:
         nonneg = Interval(float, 0.0, None, closed="left")
@@ -41,7 +42,7 @@ class ViolationWeights:
 
     def as_array(self) -> Array:
         return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
-                         self.bounds, self.boundary, self.separation])
+                         self.bounds, self.boundary, self.separation, self.energy_budget])
 
 
 @dataclass(frozen=True)
@@ -148,6 +149,8 @@ class MissionProblem:
     moving_obstacles: tuple[MovingObstacle, ...] = ()
     via: tuple[tuple[float, float, float, float], ...] = ()
     """Points to pass through (not stop at), in order: (x, y, z) m or (x, y, z, yaw) m/rad each."""
+    energy_budget_j: float | None = None
+    """Largest rotor shaft energy (J) the mission may use (the battery's usable energy), or None."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose("start", self.start))
@@ -155,6 +158,9 @@ class MissionProblem:
         object.__setattr__(self, "via", tuple(_pose(f"via[{i}]", v) for i, v in enumerate(self.via)))
         check_params("MissionProblem", {"safety_radius_m": self.safety_radius_m},
                      {"safety_radius_m": Interval(float, 0.0, None, closed="left")})
+        if self.energy_budget_j is not None:
+            check_params("MissionProblem", {"energy_budget_j": self.energy_budget_j},
+                         {"energy_budget_j": Interval(float, 0.0, None, closed="neither")})
         v = np.asarray(self.v_max_mps, float)
         if v.shape != (3,) or np.any(~(v > 0)) or np.any(~np.isfinite(v)):
             raise ParameterError(f"v_max_mps must be 3 finite speeds > 0 m/s (x, y, z); got {self.v_max_mps!r}")
