@@ -47,7 +47,7 @@ vehicles:
       preference: {length: 2, harshness: 1, time: 1, energy: 0.5, aging: 0}
       alpha: 0.3
       beta: 50.0
-      omega: {obstacle: 2, velocity_x: 1, velocity_y: 1, velocity_z: 1, torque: 1, bounds: 1, boundary: 3, separation: 2}
+      omega: {obstacle: 2, velocity_x: 1, velocity_y: 1, velocity_z: 1, torque: 1, bounds: 1, boundary: 3, separation: 2, energy_budget: 1.5}
   - id: uav2
     start: {position_m: [5, 0, 2]}
     goal: {position_m: [-30, 30, 5], yaw_deg: -90}
