@@ -133,7 +133,7 @@ def test_weighting_is_normalised_like_the_core(full: Path) -> None:
     raw = np.array([2.0, 1.0, 1.0, 0.5, 0.0])
     np.testing.assert_allclose(w.preference, raw / raw.sum(), rtol=1e-15)  # lambda / sum(lambda)
     assert w == Weighting(preference=(2.0, 1.0, 1.0, 0.5, 0.0), alpha=0.3, beta=50.0,
-                          omega=ViolationWeights(obstacle=2.0, boundary=3.0, separation=2.0))
+                          omega=ViolationWeights(obstacle=2.0, boundary=3.0, separation=2.0, energy_budget=1.5))
     assert uav2.weighting_core() == Weighting()  # every key defaults to 1: the core's equal preference
 
 
