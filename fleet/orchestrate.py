@@ -35,6 +35,7 @@ from uavplan.trajectory import Trajectory
 from .world import ClearanceReport, FCLWorld, MeshObstacle
 
 Progress = Callable[[str, str], None]  # (vehicle id, event text)
+CORRIDOR_M = 5.0  # how far a replan may stray from its previous swept box before others count as in reach
 
 
 @dataclass
@@ -189,7 +190,7 @@ def _dense_positions(traj: Trajectory, safety_radius_m: float) -> np.ndarray:
 
 
 # ---- separation ----------------------------------------------------------------------------------------------
-def separation(plans: Sequence[tuple[str, Trajectory, float]], margin_m: float
+def separation(plans: Sequence[tuple[str, Trajectory, float]], margin_m: float, *, with_fcl: bool = True
                ) -> tuple[float, tuple[str, str] | None, list[tuple[int, int, float]]]:
     """Time-aligned separation of the fleet, certified with FCL spheres of radius r_i + margin / 2 at every
     sample (spacing such that no vehicle pair closes in by more than a quarter of the smallest radius).
@@ -206,12 +207,28 @@ def separation(plans: Sequence[tuple[str, Trajectory, float]], margin_m: float
     ts = np.linspace(0.0, horizon, int(math.ceil(horizon / dt)) + 1)
     pos = np.stack([t.positions(ts) for _, t, _ in plans])  # (V, T, 3)
     radii = np.array([r for _, _, r in plans]) + 0.5 * margin_m
+    conflicts = []
+    best, best_pair = math.inf, None
+    lo, hi = pos.min(axis=1), pos.max(axis=1)  # swept boxes: pairs whose boxes stay apart cannot meet
+    for i in range(len(plans)):
+        for j in range(i + 1, len(plans)):
+            gap = float(np.max(np.maximum(lo[j] - hi[i], lo[i] - hi[j])))
+            if gap > radii[i] + radii[j] and gap - radii[i] - radii[j] > best:
+                continue
+            d = np.linalg.norm(pos[i] - pos[j], axis=-1) - radii[i] - radii[j]
+            m = float(d.min())
+            if m < best:
+                best, best_pair = m, (plans[i][0], plans[j][0])
+            if m < 0:
+                conflicts.append((i, j, m))
+    if not with_fcl:
+        return best, best_pair, conflicts
     objs = [fcl.CollisionObject(fcl.Sphere(float(r)), fcl.Transform()) for r in radii]
     manager = fcl.DynamicAABBTreeCollisionManager()
     manager.registerObjects(objs)
     manager.setup()
     fcl_min = math.inf
-    # FCL gives the fleet-wide minimum per instant; numpy names the pairs (both exact for spheres)
+    # certification: FCL's broad phase gives the fleet-wide minimum at every instant
     for k in range(ts.size):
         for o, p in zip(objs, pos[:, k], strict=True):
             o.setTranslation(p)
@@ -221,16 +238,6 @@ def separation(plans: Sequence[tuple[str, Trajectory, float]], margin_m: float
         d = float(data.result.min_distance)
         if d < fcl_min:
             fcl_min = d
-    conflicts = []
-    best, best_pair = math.inf, None
-    for i in range(len(plans)):
-        for j in range(i + 1, len(plans)):
-            d = np.linalg.norm(pos[i] - pos[j], axis=-1) - radii[i] - radii[j]
-            m = float(d.min())
-            if m < best:
-                best, best_pair = m, (plans[i][0], plans[j][0])
-            if m < 0:
-                conflicts.append((i, j, m))
     # FCL reports -1 on contact: then trust the exact sphere arithmetic for the depth
     overall = best if fcl_min < 0 or abs(fcl_min - best) < 1e-6 else min(best, fcl_min)
     return overall, best_pair, conflicts
@@ -274,15 +281,34 @@ def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margi
             return [(s.id, plans[s.id].trajectory, radius[s.id]) for s in specs  # type: ignore[misc]
                     if plans[s.id].trajectory is not None]
 
+        def box(vid: str) -> tuple[np.ndarray, np.ndarray]:
+            traj = plans[vid].trajectory
+            assert traj is not None
+            p = traj.positions(np.linspace(0.0, traj.t_f, 256))
+            return p.min(axis=0), p.max(axis=0)
+
         def moving_for(vid: str) -> list[tuple[str, Trajectory, float]]:
-            return [(o, plans[o].trajectory, radius[vid] + radius[o] + separation_margin_m)  # type: ignore[misc]
-                    for o in sorted(order, key=order.get)  # type: ignore[arg-type]
-                    if order[o] < order[vid] and plans[o].trajectory is not None]
+            """Higher-ranked plans this vehicle must avoid: those whose swept box comes within reach of its
+            current one (grown by the separation and a corridor); a replan that strays further is caught
+            by the next round's check."""
+            mine = box(vid) if plans[vid].trajectory is not None else None
+            out = []
+            for o in sorted(order, key=order.get):  # type: ignore[arg-type]
+                if order[o] >= order[vid] or plans[o].trajectory is None:
+                    continue
+                sep = radius[vid] + radius[o] + separation_margin_m
+                if mine is not None:
+                    olo, ohi = box(o)
+                    reach = sep + CORRIDOR_M
+                    if np.any(olo > mine[1] + reach) or np.any(mine[0] > ohi + reach):
+                        continue
+                out.append((o, plans[o].trajectory, sep))
+            return out  # type: ignore[return-value]
 
         t0 = time.perf_counter()
         for round_ in range(1, max_rounds + 2):
             current = fleet()
-            _, _, conflicts = separation(current, separation_margin_m)
+            _, _, conflicts = separation(current, separation_margin_m, with_fcl=False)
             if not conflicts:
                 break
             rounds = round_

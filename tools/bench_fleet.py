@@ -35,7 +35,7 @@ def _mesh_with_triangles(kind: str, size: np.ndarray, n_tri: int) -> trimesh.Tri
         return m
     m = trimesh.creation.box(size)
     m.apply_translation((0, 0, size[2] / 2))
-    while len(m.faces) * 4 <= 1.5 * n_tri:
+    while abs(len(m.faces) * 4 - n_tri) < abs(len(m.faces) - n_tri):  # the subdivision level nearest n_tri
         m = m.subdivide()
     return m
 
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["UAVPLAN_CACHE"] = tempfile.mkdtemp(prefix="uavplan-bench-")
     configs = [(args.vehicles, args.meshes, args.triangles)]
     if args.scaling:
-        configs = [(1, 20, 5000), (10, 20, 5000), (50, 20, 5000), (10, 20, 50), (10, 20, 500), (10, 20, 5000)]
+        configs = [(1, 20, 5000), (10, 20, 5000), (50, 20, 5000), (10, 20, 50), (10, 20, 500), (10, 20, 20000)]
     print("vehicles | triangles/site | runs | median wall s | surrogate | planning | deconfl. | certif. | "
           "certified | conflicts | min sep m")
     for nv, nm, tri in configs:

@@ -19,6 +19,7 @@ from .problem import MissionProblem
 from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, compose
 
 Array = NDArray[np.float64]
+MOVER_DT_S = 0.02
 VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
               "energy_budget")
 
@@ -142,6 +143,16 @@ class Evaluator:
         self._scales = problem.world.scales_m + problem.safety_radius_m
         self.evaluations = 0
         self.eval_time_s = 0.0
+        # other vehicles' plans, tabulated once: positions every MOVER_DT_S (linear interpolation in
+        # between errs by at most |a| dt^2 / 8 < 1e-3 m for |a| < 20 m/s^2) and their closest approach to
+        # this vehicle's goal from each instant on
+        goal = np.asarray(problem.goal[:3])
+        self._movers = []
+        for mo in problem.moving_obstacles:
+            tg = np.arange(0.0, mo.trajectory.t_f + MOVER_DT_S, MOVER_DT_S)
+            pg = mo.positions(tg)
+            d_goal = np.linalg.norm(pg - goal, axis=-1)
+            self._movers.append((mo.separation_m, tg, pg, np.minimum.accumulate(d_goal[::-1])[::-1]))
 
     @property
     def t_f_floor_s(self) -> float:
@@ -228,15 +239,20 @@ class Evaluator:
         """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of
         the others' closest approach to this vehicle's goal after its own t_f (it hovers there)."""
         t = t_f[:, None] * self.tau[None, :]  # (B, M) absolute times
-        p = np.stack(pos, axis=-1)  # (B, M, 3)
-        goal = np.asarray(self.problem.goal[:3])
         total = np.zeros(t_f.size)
-        for mo in self.problem.moving_obstacles:
-            need = mo.separation_m + self.clearance_margin_m
-            d = np.linalg.norm(p - mo.positions(t), axis=-1)
-            total += np.maximum(need - d, 0.0).mean(axis=-1) / mo.separation_m
-            after = mo.suffix_min_distance(goal, t_f)
-            total += np.maximum(need - after, 0.0) / mo.separation_m
+        for sep, tg, pg, suffix in self._movers:
+            need = sep + self.clearance_margin_m + 1e-3  # + the tabulation's interpolation error
+            f = np.clip(t / MOVER_DT_S, 0.0, tg.size - 1.0)
+            i0 = np.minimum(f.astype(np.intp), tg.size - 2) if tg.size > 1 else np.zeros(f.shape, np.intp)
+            w = f - i0 if tg.size > 1 else np.zeros(f.shape)
+            i1 = np.minimum(i0 + 1, tg.size - 1)
+            d2 = 0.0
+            for k in range(3):
+                q = pg[i0, k] * (1.0 - w) + pg[i1, k] * w
+                d2 = d2 + (pos[k] - q) ** 2
+            total += np.maximum(need - np.sqrt(d2), 0.0).mean(axis=-1) / sep
+            after = suffix[np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, tg.size - 1)]
+            total += np.maximum(need - after, 0.0) / sep
         return total
 
     def trajectory(self, x: ArrayLike) -> Trajectory:
