@@ -142,19 +142,40 @@ class MeshObstacle(Obstacle):
         inside = excess <= 0.0
         if not inside.any():
             return out
+        c = self._interpolate(x[inside], y[inside], z[inside])
+        out[inside] = c
+        return out
+
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float) -> tuple[Array, Array]:
+        """Only points inside the grid can be within need_m (< band_m) of the mesh: interpolate those alone."""
+        if need_m >= self.band_m:
+            return super().penetration_xyz(x, y, z, need_m)
+        g, p = self._grid, self.pitch_m
+        lo, hi = self._origin, self._origin + (np.asarray(g.shape) - 1) * p
+        inside = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
+        pen = np.zeros(np.shape(x))
+        row_min = np.full(np.shape(x)[0], self.band_m)
+        if inside.any():
+            sd = self._interpolate(x[inside], y[inside], z[inside])
+            pen[inside] = np.maximum(need_m - sd, 0.0)
+            rows = np.nonzero(inside)[0]
+            np.minimum.at(row_min, rows, sd)
+        return pen, row_min
+
+    def _interpolate(self, x: Array, y: Array, z: Array) -> Array:
+        g, p = self._grid, self.pitch_m
         shape = np.asarray(g.shape) - 1
-        fx, fy, fz = (x[inside] - lo[0]) / p, (y[inside] - lo[1]) / p, (z[inside] - lo[2]) / p
-        i0 = np.minimum(fx.astype(np.intp), shape[0] - 1)
-        j0 = np.minimum(fy.astype(np.intp), shape[1] - 1)
-        k0 = np.minimum(fz.astype(np.intp), shape[2] - 1)
+        fx, fy, fz = (x - self._origin[0]) / p, (y - self._origin[1]) / p, (z - self._origin[2]) / p
+        i0 = np.clip(fx.astype(np.intp), 0, shape[0] - 1)
+        j0 = np.clip(fy.astype(np.intp), 0, shape[1] - 1)
+        k0 = np.clip(fz.astype(np.intp), 0, shape[2] - 1)
         tx, ty, tz = fx - i0, fy - j0, fz - k0
         c = 0.0
         for di, wx in ((0, 1 - tx), (1, tx)):
             for dj, wy in ((0, 1 - ty), (1, ty)):
                 wxy = wx * wy
                 c = c + wxy * ((1 - tz) * g[i0 + di, j0 + dj, k0] + tz * g[i0 + di, j0 + dj, k0 + 1])
-        out[inside] = c
-        return out
+        return c
 
     def occupied(self, points: Array) -> NDArray[np.bool_]:
         """Whether points (N, 3) lie inside the (filled) mesh according to the grid (exact beyond one cell

@@ -198,10 +198,13 @@ class Evaluator:
 
         parts = np.zeros((b, len(VIOLATIONS)))
         if prob.world.obstacles:
-            sd = np.stack([o.distance_xyz(*pos) for o in prob.world.obstacles])  # (n_obs, B, M)
-            pen = np.maximum(prob.safety_radius_m + self.clearance_margin_m - sd, 0.0) / self._scales[:, None, None]
-            parts[:, 0] = pen.sum(axis=0).mean(axis=-1)
-            min_clear = sd.min(axis=(0, 2)) - prob.safety_radius_m
+            need = prob.safety_radius_m + self.clearance_margin_m
+            min_sd = np.full(b, np.inf)
+            for o, scale in zip(prob.world.obstacles, self._scales, strict=True):
+                pen, o_min = o.penetration_xyz(*pos, need)
+                parts[:, 0] += pen.mean(axis=-1) / scale
+                np.minimum(min_sd, o_min, out=min_sd)
+            min_clear = min_sd - prob.safety_radius_m
         else:
             min_clear = np.full(b, np.inf)
         for i in range(3):

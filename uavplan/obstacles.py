@@ -56,6 +56,12 @@ class Obstacle(ABC):
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         """Signed distance (m) of points given as coordinate arrays of one shape."""
 
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float) -> tuple[Array, Array]:
+        """max(need_m - distance, 0) for points (B, M), and a lower bound of each row's smallest distance (B,).
+        Subclasses may skip points that cannot be within need_m."""
+        sd = self.distance_xyz(x, y, z)
+        return np.maximum(need_m - sd, 0.0), sd.min(axis=-1)
+
     @abstractmethod
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         """The obstacle's horizontal section at altitude z_m as a shapely (multi)polygon, or None.
