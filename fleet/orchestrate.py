@@ -117,6 +117,11 @@ def _init_worker(site: Site) -> None:
         pass
 
 
+def _bare(world: World) -> World:
+    """The world without its obstacles (same flight volume): what a task carries to a worker."""
+    return World.of([], world.bounds_min_m, world.bounds_max_m)
+
+
 def _task_seed(seed: int, index: int, round_: int, attempt: int) -> int:
     return int(np.random.SeedSequence([seed, index, round_, attempt]).generate_state(1)[0])
 
@@ -125,7 +130,9 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
               site: Site | None = None) -> VehiclePlan:
     site = site or _SITE
     assert site is not None
-    problem = replace(spec.problem, moving_obstacles=tuple(MovingObstacle(n, t, s) for n, t, s in moving))
+    # the task travels without the (heavy) world; every worker holds the site's own copy
+    problem = replace(spec.problem, world=site.world,
+                      moving_obstacles=tuple(MovingObstacle(n, t, s) for n, t, s in moving))
     t0 = time.perf_counter()
     planner = spec.planner
     result = None
@@ -262,7 +269,8 @@ def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margi
         if pool is None:
             outs = [_plan_one(spec, mv, round_, site) for spec, mv in batch]
         else:
-            outs = list(pool.map(_plan_one, [b[0] for b in batch], [b[1] for b in batch], [round_] * len(batch)))
+            light = [replace(spec, problem=replace(spec.problem, world=_bare(spec.problem.world))) for spec, _ in batch]
+            outs = list(pool.map(_plan_one, light, [b[1] for b in batch], [round_] * len(batch)))
         for plan in outs:
             plans[plan.vehicle_id] = plan
             if progress:
