@@ -170,11 +170,10 @@ class MeshObstacle(Obstacle):
         j0 = np.clip(fy.astype(np.intp), 0, shape[1] - 1)
         k0 = np.clip(fz.astype(np.intp), 0, shape[2] - 1)
         tx, ty, tz = fx - i0, fy - j0, fz - k0
-        c = 0.0
+        c = np.zeros(np.shape(x))
         for di, wx in ((0, 1 - tx), (1, tx)):
             for dj, wy in ((0, 1 - ty), (1, ty)):
-                wxy = wx * wy
-                c = c + wxy * ((1 - tz) * g[i0 + di, j0 + dj, k0] + tz * g[i0 + di, j0 + dj, k0 + 1])
+                c += wx * wy * ((1 - tz) * g[i0 + di, j0 + dj, k0] + tz * g[i0 + di, j0 + dj, k0 + 1])
         return c
 
     def occupied(self, points: Array) -> NDArray[np.bool_]:
