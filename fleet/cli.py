@@ -128,9 +128,20 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         if live is not None:
             live.stop()
     data = finite(summary(run))
+    if run.result.success:  # only a fleet certified as a whole is exported
+        from uavplan.io.mavlink import Origin, export_vehicle
+
+        o = mission.site.origin
+        origin = Origin(o.latitude_deg, o.longitude_deg, o.altitude_amsl_m)
+        data["exports"] = {}
+        for vid, plan in run.result.plans.items():
+            assert plan.trajectory is not None and plan.certified
+            data["exports"][vid] = export_vehicle(out_dir, vid, plan.trajectory, origin,
+                                                  rate_hz=float(mission.outputs.setpoint_rate_hz))
     write_json_atomic(out_dir / "summary.json", data)
     _print_summary(data)
-    print(f"wrote {out_dir / 'summary.json'}")
+    print(f"wrote {out_dir / 'summary.json'}" + (
+        f" and {len(data.get('exports', {}))} vehicles' .waypoints, .plan and .tlog" if data.get("exports") else ""))
     if not run.result.success:
         for v in data["vehicles"]:
             if not v["certified"]:

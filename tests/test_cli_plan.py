@@ -35,6 +35,9 @@ def test_plan_bundled_site_certifies_every_vehicle(tmp_path):
     assert data["conflicts_resolved"] >= 1  # the bundled site is built to need deconfliction
     for label in ("min separation margin", "min clearance", "certified"):
         assert label in proc.stdout
+    for v in data["vehicles"]:  # every certified vehicle is exported, in the MAVLink formats
+        for ext in ("waypoints", "plan", "tlog"):
+            assert (out / f"{v['id']}.{ext}").stat().st_size > 0
 
 
 def test_plan_same_seed_same_summary_whatever_the_workers(tmp_path):
@@ -71,6 +74,7 @@ def test_plan_infeasible_mission_exits_1_naming_the_vehicle(tmp_path):
     assert "vehicle 'uav1' not certified" in proc.stderr
     data = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert data["success"] is False and data["vehicles"][0]["certified"] is False
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["summary.json"]  # nothing exported
 
 
 def test_plan_bad_input_exits_2_with_one_line(tmp_path):

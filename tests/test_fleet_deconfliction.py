@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet, separation
 
 from uavplan import DecompositionPSO, MissionProblem, PlannerSettings, World, minimize
+from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet, separation
 
 ALGO = DecompositionPSO(n_particles=32, n_subproblems=4)
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import trimesh
 import trimesh.proximity
-from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet
-from uavplan.fleet.world import SURROGATE_ERROR_FACTOR, FCLWorld, MeshObstacle, occupancy
 
 from uavplan import DecompositionPSO, MissionProblem, PlannerSettings, World
+from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet
+from uavplan.fleet.world import SURROGATE_ERROR_FACTOR, FCLWorld, MeshObstacle, occupancy
 
 
 @pytest.fixture(autouse=True)

@@ -17,11 +17,11 @@ import time
 
 import numpy as np
 import trimesh
+
+from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
 from uavplan.fleet.fleetplan import CERTIFY_DT_S, SAMPLE_SPACING_M
 from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet
 from uavplan.fleet.world import build_meshes
-
-from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
 from uavplan.obstacles import World
 
 HALF = 60.0

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
+
 from uavplan.fleet.meshes import load_mesh, rpy_matrix
 from uavplan.fleet.mission import MissionFileError, ObstacleSpec, load_mission
 

@@ -14,6 +14,9 @@ import pytest
 import trimesh
 import yaml
 from pydantic import BaseModel
+
+from uavplan import TABLE1, Airframe, Box, MissionProblem, Sphere, VerticalCylinder, Weighting, World
+from uavplan.errors import MissionError
 from uavplan.fleet.mission import (
     Mission,
     MissionFileError,
@@ -24,9 +27,6 @@ from uavplan.fleet.mission import (
     validate_command,
     validate_file,
 )
-
-from uavplan import TABLE1, Airframe, Box, MissionProblem, Sphere, VerticalCylinder, Weighting, World
-from uavplan.errors import MissionError
 from uavplan.problem import ViolationWeights
 from uavplan.scenarios import PAPER_OBSTACLES, paper_problem
 

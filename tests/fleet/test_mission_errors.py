@@ -6,9 +6,9 @@ import re
 from pathlib import Path
 
 import pytest
-from uavplan.fleet.mission import MissionFileError, load_mission, validate_command
 
 from uavplan.errors import MissionError
+from uavplan.fleet.mission import MissionFileError, load_mission, validate_command
 
 # A valid mission; every case below edits some of its lines (by number, so that the expected line is exact).
 # Replacing a line by "" removes it without moving the others.

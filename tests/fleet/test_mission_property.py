@@ -12,6 +12,7 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from uavplan.fleet.mission import Mission, MissionFileError, load_mission
 
 CUBE = Path(__file__).parent / "data" / "meshes" / "cube.obj"

@@ -1,0 +1,146 @@
+"""MAVLink exports read back by pymavlink's own readers and checked against independent computations."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+
+import numpy as np
+import pytest
+from pymavlink import mavutil, mavwp
+
+from uavplan import DecompositionPSO, MaxIterations, minimize
+from uavplan.io.mavlink import Origin, enu_to_ned, export_vehicle, mission_items, yaw_enu_to_ned
+from uavplan.scenarios import paper_problem
+
+ORIGIN = Origin(46.6167, 14.2650, 446.0)
+A, F = 6378137.0, 1 / 298.257223563  # WGS84
+E2 = F * (2 - F)
+
+
+def enu_to_geodetic_reference(e, n, u, lat0, lon0, h0):
+    """ENU -> ECEF -> geodetic (Bowring-free fixed-point iteration), written from the WGS84 definitions."""
+    la, lo = math.radians(lat0), math.radians(lon0)
+    nn = A / math.sqrt(1 - E2 * math.sin(la) ** 2)
+    x0 = (nn + h0) * math.cos(la) * math.cos(lo)
+    y0 = (nn + h0) * math.cos(la) * math.sin(lo)
+    z0 = (nn * (1 - E2) + h0) * math.sin(la)
+    x = x0 - math.sin(lo) * e - math.sin(la) * math.cos(lo) * n + math.cos(la) * math.cos(lo) * u
+    y = y0 + math.cos(lo) * e - math.sin(la) * math.sin(lo) * n + math.cos(la) * math.sin(lo) * u
+    z = z0 + math.cos(la) * n + math.sin(la) * u
+    lon = math.atan2(y, x)
+    p = math.hypot(x, y)
+    lat = math.atan2(z, p * (1 - E2))
+    for _ in range(10):
+        nn = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
+        h = p / math.cos(lat) - nn
+        lat = math.atan2(z, p * (1 - E2 * nn / (nn + h)))
+    return math.degrees(lat), math.degrees(lon)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    res = minimize(paper_problem(), DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(30), seed=0)
+    assert res.success
+    out = tmp_path_factory.mktemp("mav")
+    info = export_vehicle(out, "uav1", res.selected.trajectory, ORIGIN, tolerance_m=0.1, rate_hz=50.0)
+    return out, res.selected.trajectory, info
+
+
+def test_waypoints_load_with_pymavlink(exported):
+    out, traj, info = exported
+    text = (out / "uav1.waypoints").read_text().splitlines()
+    assert text[0] == "QGC WPL 110" and all(len(r.split("\t")) == 12 for r in text[1:])
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(out / "uav1.waypoints")) == info["mission_items"] + 1  # + home
+    home = loader.wp(0)
+    assert (home.x, home.y, home.z) == pytest.approx((ORIGIN.latitude_deg, ORIGIN.longitude_deg, 446.0), abs=1e-9)
+    nav = [loader.wp(i) for i in range(1, loader.count()) if loader.wp(i).command in (22, 16)]
+    _, kept = mission_items(traj, ORIGIN, tolerance_m=0.1)  # the ENU points the export kept
+    assert len(nav) == len(kept) == info["waypoints"]
+    for wp, q in zip(nav, kept, strict=True):
+        ref = enu_to_geodetic_reference(*q, ORIGIN.latitude_deg, ORIGIN.longitude_deg, ORIGIN.altitude_amsl_m)
+        assert (wp.x, wp.y) == pytest.approx(ref, abs=1e-7)  # degrees (1e-7 deg ~ 1 cm); 8 decimals written
+        assert wp.z == pytest.approx(q[2], abs=1e-3)  # relative altitude = ENU up above home
+    # and the kept points lie on the plan
+    d = np.linalg.norm(traj.positions(np.linspace(0.0, traj.t_f, 20001))[None] - kept[:, None], axis=-1)
+    assert d.min(axis=1).max() < 1e-3
+    last = loader.wp(loader.count() - 1)
+    goal = enu_to_geodetic_reference(6.0, 6.0, 2.0, ORIGIN.latitude_deg, ORIGIN.longitude_deg, 446.0)
+    assert last.command == 21 and (last.x, last.y) == pytest.approx(goal, abs=1e-7)
+
+
+def test_waypoints_stay_within_the_cross_track_tolerance(exported):
+    out, traj, info = exported
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(out / "uav1.waypoints"))
+    pts = []
+    for i in range(1, loader.count()):
+        wp = loader.wp(i)
+        if wp.command in (22, 16):
+            pts.append((wp.x, wp.y, wp.z))
+    # back to local metres with a small-angle map about the origin (error << 1 mm over 10 m)
+    la = math.radians(ORIGIN.latitude_deg)
+    m_lat = 111132.92 - 559.82 * math.cos(2 * la) + 1.175 * math.cos(4 * la)
+    m_lon = 111412.84 * math.cos(la) - 93.5 * math.cos(3 * la)
+    poly = np.array([((lon - ORIGIN.longitude_deg) * m_lon, (lat - ORIGIN.latitude_deg) * m_lat, z)
+                     for lat, lon, z in pts])
+    p = traj.positions(np.linspace(0.0, traj.t_f, 5000))
+    d = np.full(len(p), np.inf)
+    for a, b in zip(poly[:-1], poly[1:], strict=True):
+        s = b - a
+        u = np.clip((p - a) @ s / (s @ s), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(p - (a + u[:, None] * s), axis=1))
+    assert d.max() <= info["tolerance_m"] + 0.01  # + the metric approximation and the 20 ms sampling
+
+
+def test_plan_file_is_valid_qgc_json(exported):
+    out, _, info = exported
+
+    def no_nan(name):
+        raise AssertionError(f"non-JSON constant {name}")
+
+    plan = json.loads((out / "uav1.plan").read_text(), parse_constant=no_nan)
+    assert plan["fileType"] == "Plan" and plan["mission"]["version"] == 2
+    for key in ("firmwareType", "vehicleType", "cruiseSpeed", "hoverSpeed", "plannedHomePosition", "items"):
+        assert key in plan["mission"]
+    assert len(plan["mission"]["items"]) == info["mission_items"]
+    assert all(len(it["params"]) == 7 and it["type"] == "SimpleItem" for it in plan["mission"]["items"])
+    assert plan["geoFence"]["version"] == 2 and plan["rallyPoints"]["version"] == 2
+
+
+def test_setpoint_stream_reads_back_at_rate_and_matches_the_plan(exported):
+    out, traj, info = exported
+    path = out / "uav1.tlog"
+    conn = mavutil.mavlink_connection(str(path))
+    msgs = []
+    while (m := conn.recv_match(type=["SET_POSITION_TARGET_LOCAL_NED", "HEARTBEAT"])) is not None:
+        msgs.append(m)
+    sp = [m for m in msgs if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    assert len(sp) == info["setpoints"] == int(math.floor(traj.t_f * 50.0 + 1e-9)) + 1
+    assert len(hb) == int(math.floor(traj.t_f)) + 1  # 1 Hz
+    # the tlog's own record timestamps (8-byte big-endian microseconds) are 20 ms apart between setpoints
+    raw = path.read_bytes()
+    stamps, off = [], 0
+    while off < len(raw):
+        (t_us,) = struct.unpack(">Q", raw[off:off + 8])
+        length = raw[off + 9] + 12  # MAVLink 2: STX, len, ... header 10 + payload + CRC 2 (unsigned)
+        if raw[off + 8] == 0xFD and raw[off + 15] | raw[off + 16] << 8 | raw[off + 17] << 16 == 84:
+            stamps.append(t_us)
+        off += 8 + length
+    assert np.allclose(np.diff(stamps), 20000, atol=1)
+    t = np.array([m.time_boot_ms for m in sp]) / 1e3
+    p_enu = traj.positions(t)
+    ned = np.array([(m.x, m.y, m.z) for m in sp])
+    back = np.column_stack([ned[:, 1], ned[:, 0], -ned[:, 2]])  # NED -> ENU, written out here
+    assert np.abs(back - p_enu).max() < 1e-3  # float32 in the message: well under 1 mm at 10 m
+    assert all(m.coordinate_frame == 1 and m.type_mask == 2048 for m in sp)
+
+
+def test_frame_conversions_by_hand():
+    np.testing.assert_allclose(enu_to_ned(np.array([1.0, 2.0, 3.0])), [2.0, 1.0, -3.0])
+    # facing east in ENU (yaw 0) is heading 90 deg in NED; facing north (pi/2) is heading 0
+    np.testing.assert_allclose(yaw_enu_to_ned(np.array([0.0, math.pi / 2, math.pi])),
+                               [math.pi / 2, 0.0, -math.pi / 2], atol=1e-12)
