@@ -138,6 +138,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             assert plan.trajectory is not None and plan.certified
             data["exports"][vid] = export_vehicle(out_dir, vid, plan.trajectory, origin,
                                                   rate_hz=float(mission.outputs.setpoint_rate_hz))
+        from uavplan.io.archive import write_archive
+
+        archive = write_archive(out_dir / f"{mission.site.name}.mcap", run, mission=mission,
+                                origin=(o.latitude_deg, o.longitude_deg, o.altitude_amsl_m))
+        data["archive"] = archive.name
     write_json_atomic(out_dir / "summary.json", data)
     _print_summary(data)
     print(f"wrote {out_dir / 'summary.json'}" + (

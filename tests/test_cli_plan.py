@@ -38,6 +38,11 @@ def test_plan_bundled_site_certifies_every_vehicle(tmp_path):
     for v in data["vehicles"]:  # every certified vehicle is exported, in the MAVLink formats
         for ext in ("waypoints", "plan", "tlog"):
             assert (out / f"{v['id']}.{ext}").stat().st_size > 0
+    from uavplan.io.archive import read_archive
+
+    archive = read_archive(out / "riverside.mcap")
+    assert archive.complete and {f"/{v['id']}/trajectory" for v in data["vehicles"]} <= set(archive.messages)
+    assert len(archive.attachments) == 1 + 6  # the mission file and its six meshes
 
 
 def test_plan_same_seed_same_summary_whatever_the_workers(tmp_path):
