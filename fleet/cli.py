@@ -7,7 +7,7 @@ import json
 import sys
 import time
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from uavplan import __version__
 from uavplan.errors import UavplanError
@@ -47,6 +47,10 @@ def _build_parser() -> argparse.ArgumentParser:
     plan.add_argument("-o", "--output", default=None, help="output folder (default: the mission's outputs.dir)")
     plan.add_argument("--seed", type=int, default=None, help="random seed (default: the mission's planner.seed)")
     plan.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    plan.add_argument("--no-publish", action="store_true", help="do not publish the certified plans over Zenoh")
+    plan.add_argument("--zenoh-config", default=None, metavar="FILE",
+                      help="a Zenoh JSON5 config file, used unchanged (default: the mission's outputs.zenoh, "
+                           "else a peer on 127.0.0.1 without scouting)")
 
     val = sub.add_parser("validate", help="check a mission file and exit", description="Check a mission file: "
                          "exit 0 and one OK line, or exit 2 with one line naming file, line and field.")
@@ -143,6 +147,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         archive = write_archive(out_dir / f"{mission.site.name}.mcap", run, mission=mission,
                                 origin=(o.latitude_deg, o.longitude_deg, o.altitude_amsl_m))
         data["archive"] = archive.name
+        if not args.no_publish:
+            data["published"] = _publish(args, mission, run, data)
     write_json_atomic(out_dir / "summary.json", data)
     _print_summary(data)
     print(f"wrote {out_dir / 'summary.json'}" + (
@@ -156,6 +162,44 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                   f"less than the required separation", file=sys.stderr)
         return EXIT_INFEASIBLE
     return EXIT_OK
+
+
+def _publish(args: argparse.Namespace, mission: Any, run: Any, data: dict) -> int:
+    """Publish every certified plan and the fleet summary over Zenoh; returns the number of plans sent."""
+    import zenoh
+
+    from uavplan.io.mavlink import Origin, mission_items
+    from uavplan.io.zenoh_io import PlanPublisher, plan_payload, session_config, wait_for_peers
+
+    zs = mission.outputs.zenoh
+    if args.zenoh_config:
+        conf = session_config(config_file=args.zenoh_config)
+    elif zs is not None:
+        conf = session_config(mode=zs.mode, listen=zs.listen or ("tcp/127.0.0.1:0",), connect=zs.connect)
+    else:
+        conf = session_config()
+    o = mission.site.origin
+    origin = (o.latitude_deg, o.longitude_deg, o.altitude_amsl_m)
+    session = zenoh.open(conf)
+    try:
+        if zs is not None and zs.connect:
+            wait_for_peers(session)
+        pub = PlanPublisher(session, mission.site.name)
+        sent = 0
+        for spec in run.specs:
+            plan = run.result.plans[spec.id]
+            items, _ = mission_items(plan.trajectory, Origin(*origin))
+            v = mission.vehicle(spec.id)
+            pub.publish_plan(spec.id, plan_payload(
+                site=mission.site.name, mission_id=mission.content_hash(), vehicle=spec.id, airframe=v.airframe,
+                objectives=next(x for x in data["vehicles"] if x["id"] == spec.id), trajectory=plan.trajectory,
+                origin=origin, mission_items=items, certified=plan.certified))
+            sent += 1
+        pub.publish_fleet({k: v for k, v in data.items() if k != "exports"})
+        pub.close()
+        return sent
+    finally:
+        session.close()
 
 
 def _print_summary(data: dict) -> None:
