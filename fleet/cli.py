@@ -52,6 +52,28 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="a Zenoh JSON5 config file, used unchanged (default: the mission's outputs.zenoh, "
                            "else a peer on 127.0.0.1 without scouting)")
 
+    srv = sub.add_parser("serve", help="a long-running planner service over Zenoh",
+                         description="Serve planning requests: a queryable uavplan/<site>/request takes a mission "
+                                     "(YAML or JSON) and replies with the summary or an error; certified plans are "
+                                     "published. Stops on SIGINT/SIGTERM.")
+    srv.add_argument("--site", default="default", help="site name this service plans (default 'default')")
+    srv.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                     help="Zenoh endpoint to listen on (default tcp/127.0.0.1:7447; repeatable)")
+    srv.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
+    srv.add_argument("--missions-dir", default=".", help="folder that mesh paths in requests are relative to")
+    srv.add_argument("--workers", type=int, default=1, help="worker processes per request (default 1)")
+
+    wat = sub.add_parser("watch", help="print (and record) plans as they arrive over Zenoh",
+                         description="Ground-station subscriber: prints each plan (vehicle, length, t_f, "
+                                     "certified) as it arrives; --record writes what it received to MCAP.")
+    wat.add_argument("site", nargs="?", default=None, help="site to watch (default: every site)")
+    wat.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                     help="Zenoh endpoint to connect to (default tcp/127.0.0.1:7447; repeatable)")
+    wat.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
+    wat.add_argument("--record", default=None, metavar="FILE.mcap", help="record what is received to MCAP")
+    wat.add_argument("--count", type=int, default=None, help="stop after this many plans")
+    wat.add_argument("--timeout", type=float, default=None, help="stop after this many seconds")
+
     val = sub.add_parser("validate", help="check a mission file and exit", description="Check a mission file: "
                          "exit 0 and one OK line, or exit 2 with one line naming file, line and field.")
     val.add_argument("file", help="mission file (YAML)")
@@ -164,38 +186,30 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _zenoh_conf(args: argparse.Namespace, zs: Any = None, *, listen: Sequence[str] = ("tcp/127.0.0.1:0",),
+                connect: Sequence[str] = ()) -> Any:
+    from uavplan.io.zenoh_io import session_config
+
+    if getattr(args, "zenoh_config", None):
+        return session_config(config_file=args.zenoh_config)
+    if zs is not None:
+        return session_config(mode=zs.mode, listen=zs.listen or listen, connect=zs.connect or connect)
+    return session_config(listen=listen, connect=connect)
+
+
 def _publish(args: argparse.Namespace, mission: Any, run: Any, data: dict) -> int:
     """Publish every certified plan and the fleet summary over Zenoh; returns the number of plans sent."""
     import zenoh
 
-    from uavplan.io.mavlink import Origin, mission_items
-    from uavplan.io.zenoh_io import PlanPublisher, plan_payload, session_config, wait_for_peers
+    from uavplan.io.zenoh_io import PlanPublisher, publish_run, wait_for_peers
 
     zs = mission.outputs.zenoh
-    if args.zenoh_config:
-        conf = session_config(config_file=args.zenoh_config)
-    elif zs is not None:
-        conf = session_config(mode=zs.mode, listen=zs.listen or ("tcp/127.0.0.1:0",), connect=zs.connect)
-    else:
-        conf = session_config()
-    o = mission.site.origin
-    origin = (o.latitude_deg, o.longitude_deg, o.altitude_amsl_m)
-    session = zenoh.open(conf)
+    session = zenoh.open(_zenoh_conf(args, zs))
     try:
         if zs is not None and zs.connect:
             wait_for_peers(session)
         pub = PlanPublisher(session, mission.site.name)
-        sent = 0
-        for spec in run.specs:
-            plan = run.result.plans[spec.id]
-            items, _ = mission_items(plan.trajectory, Origin(*origin))
-            v = mission.vehicle(spec.id)
-            pub.publish_plan(spec.id, plan_payload(
-                site=mission.site.name, mission_id=mission.content_hash(), vehicle=spec.id, airframe=v.airframe,
-                objectives=next(x for x in data["vehicles"] if x["id"] == spec.id), trajectory=plan.trajectory,
-                origin=origin, mission_items=items, certified=plan.certified))
-            sent += 1
-        pub.publish_fleet({k: v for k, v in data.items() if k != "exports"})
+        sent = publish_run(pub, mission, run, data)
         pub.close()
         return sent
     finally:
@@ -234,6 +248,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_paper(args)
         if args.command == "plan":
             return _cmd_plan(args)
+        if args.command == "serve":
+            from pathlib import Path
+
+            from .service import serve
+
+            conf = _zenoh_conf(args, listen=args.listen or ["tcp/127.0.0.1:7447"])
+            return serve(conf, args.site, base_dir=Path(args.missions_dir), workers=args.workers)
+        if args.command == "watch":
+            from pathlib import Path
+
+            from .service import watch
+
+            conf = _zenoh_conf(args, listen=[], connect=args.connect or ["tcp/127.0.0.1:7447"])
+            return watch(conf, args.site, record=Path(args.record) if args.record else None, count=args.count,
+                         timeout_s=args.timeout)
         if args.command == "validate":
             from .mission import validate_command
 

@@ -21,6 +21,13 @@ PLAN_SCHEMA = "uavplan.Plan/1"
 FLEET_SCHEMA = "uavplan.FleetSummary/1"
 
 
+def plan_json_schema() -> dict[str, Any]:
+    """The JSON Schema of plan payloads (shipped in the package as schemas/uavplan.Plan-1.json)."""
+    from importlib import resources
+
+    return dict(json.loads(resources.files("uavplan.io").joinpath("schemas", "uavplan.Plan-1.json").read_text()))
+
+
 def session_config(*, mode: str = "peer", listen: Sequence[str] = ("tcp/127.0.0.1:0",),
                    connect: Sequence[str] = (), config_file: str | None = None) -> zenoh.Config:
     """A Zenoh config: ``config_file`` (a standard JSON5 Zenoh config) passed through unchanged, or the safe
@@ -108,3 +115,25 @@ def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, obj
         "mission_items": [{"command": it.command, "frame": it.frame, "params": list(it.params)}
                           for it in mission_items],
     }
+
+
+def publish_run(pub: PlanPublisher, mission: Any, run: Any, data: dict[str, Any]) -> int:
+    """Publish every vehicle plan of a certified fleet run and its summary; returns the plans sent."""
+    from .mavlink import Origin, mission_items
+
+    o = mission.site.origin
+    origin = (o.latitude_deg, o.longitude_deg, o.altitude_amsl_m)
+    sent = 0
+    for spec in run.specs:
+        plan = run.result.plans[spec.id]
+        if not plan.certified or plan.trajectory is None:
+            continue
+        items, _ = mission_items(plan.trajectory, Origin(*origin))
+        pub.publish_plan(spec.id, plan_payload(
+            site=mission.site.name, mission_id=mission.content_hash(), vehicle=spec.id,
+            airframe=mission.vehicle(spec.id).airframe,
+            objectives=next(x for x in data["vehicles"] if x["id"] == spec.id), trajectory=plan.trajectory,
+            origin=origin, mission_items=items, certified=plan.certified))
+        sent += 1
+    pub.publish_fleet({k: v for k, v in data.items() if k != "exports"})
+    return sent

@@ -11,10 +11,11 @@ import threading
 import uuid
 from pathlib import Path
 
+import jsonschema
 import yaml
 import zenoh
 
-from uavplan.io.zenoh_io import PLAN_SCHEMA, PlanPublisher, session_config, wait_for_peers
+from uavplan.io.zenoh_io import PLAN_SCHEMA, PlanPublisher, plan_json_schema, session_config, wait_for_peers
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -85,7 +86,9 @@ def test_plan_publishes_every_certified_plan(tmp_path):
     ground.close()
     plans = {k: (p, e) for k, p, e in got if k.endswith("/plan")}
     assert set(plans) == {f"uavplan/riverside/{v['id']}/plan" for v in doc["vehicles"]}
+    schema = plan_json_schema()
     for key, (payload, enc) in plans.items():
         assert enc == f"application/json;{PLAN_SCHEMA}"
+        jsonschema.validate(payload, schema)  # the payload keeps the schema shipped in the package
         assert payload["certified"] is True and payload["vehicle"] == key.split("/")[2]
         assert payload["samples"][0][0] == 0.0 and payload["mission_items"]
