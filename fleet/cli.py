@@ -74,6 +74,21 @@ def _build_parser() -> argparse.ArgumentParser:
     wat.add_argument("--count", type=int, default=None, help="stop after this many plans")
     wat.add_argument("--timeout", type=float, default=None, help="stop after this many seconds")
 
+    rep = sub.add_parser("replay", help="summarise, plot and check an archived run against a flight log",
+                         description="Post-flight analysis of an MCAP archive: a summary per vehicle, PNG plots, "
+                                     "tracking error against a flight log of LOCAL_POSITION_NED, re-publishing.")
+    rep.add_argument("file", help="archive (.mcap) written by uavplan-fleet plan")
+    rep.add_argument("--plots", default=None, metavar="DIR", help="write PNG plots to DIR")
+    rep.add_argument("--flight", default=None, metavar="FLIGHT.tlog",
+                     help="flight log (LOCAL_POSITION_NED, t = 0 at its first sample = the plan's take-off)")
+    rep.add_argument("--vehicle", default=None, help="vehicle the flight log belongs to (default: the first)")
+    rep.add_argument("--publish", action="store_true", help="re-publish the archived plans over Zenoh")
+    rep.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                     help="with --publish: Zenoh endpoint to listen on (default tcp/127.0.0.1:0)")
+    rep.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                     help="with --publish: Zenoh endpoint to connect to")
+    rep.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
+
     val = sub.add_parser("validate", help="check a mission file and exit", description="Check a mission file: "
                          "exit 0 and one OK line, or exit 2 with one line naming file, line and field.")
     val.add_argument("file", help="mission file (YAML)")
@@ -263,6 +278,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             conf = _zenoh_conf(args, listen=[], connect=args.connect or ["tcp/127.0.0.1:7447"])
             return watch(conf, args.site, record=Path(args.record) if args.record else None, count=args.count,
                          timeout_s=args.timeout)
+        if args.command == "replay":
+            from pathlib import Path
+
+            from .replay import replay
+
+            conf = _zenoh_conf(args, listen=args.listen or ["tcp/127.0.0.1:0"], connect=args.connect or []) \
+                if args.publish else None
+            return replay(Path(args.file), plots_dir=Path(args.plots) if args.plots else None,
+                          flight=Path(args.flight) if args.flight else None, vehicle=args.vehicle, publish_conf=conf)
         if args.command == "validate":
             from .mission import validate_command
 

@@ -166,7 +166,14 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
                f"{result.message if not result.success else 'still not clear'}")
     else:
         msg = result.message
-    extra: dict[str, Any] = {"pareto_size": len(result.pareto_set), "timings": result.timings_s}
+    extra: dict[str, Any] = {
+        "pareto_size": len(result.pareto_set), "timings": result.timings_s,
+        "pareto": [{**s.objectives, "violation": s.violation, "weights": list(s.weights or ())}
+                   for s in result.pareto_set],
+        "convergence": {"evaluations": result.history.evaluations.tolist(),
+                        "best_g": result.history.best_g[:, 0].tolist(),
+                        "feasible_share": result.history.feasible_share.tolist()},
+    }
     if sel is not None and site.geofence is not None:
         pos = _dense_positions(sel.trajectory, problem.safety_radius_m)
         inside = shapely.contains_xy(site.geofence, pos[:, 0], pos[:, 1])

@@ -42,8 +42,16 @@ OBJECTIVES_SCHEMA = {
 MARGINS_SCHEMA = {
     "title": "uavplan.Margins", "type": "object",
     "properties": {"t_s": {"type": "number"}, "speed_margin_mps": {"type": "number"},
-                   "torque_margin_nm": {"type": "number"}, "clearance_m": {"type": "number"}},
+                   "torque_margin_nm": {"type": "number"}, "clearance_m": {"type": "number"},
+                   "velocity_mps": {"type": "array", "items": {"type": "number"}},
+                   "rotor_torques_nm": {"type": "array", "items": {"type": "number"}},
+                   "v_max_mps": {"type": "array", "items": {"type": "number"}}, "tau_max_nm": {"type": "number"}},
 }
+PARETO_SCHEMA = {"title": "uavplan.ParetoSet", "type": "object"}
+CONVERGENCE_SCHEMA = {"title": "uavplan.Convergence", "type": "object",
+                      "properties": {"evaluations": {"type": "integer"}, "best_g": {"type": "number"},
+                                     "feasible_share": {"type": "number"}}}
+PLAN_SCHEMA_NAME = "uavplan.Plan/1"
 SUMMARY_SCHEMA = {"title": "uavplan.FleetSummary", "type": "object"}
 
 
@@ -141,7 +149,11 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
             w = Writer(fh, compression=CompressionType.ZSTD, chunk_size=chunk_size)
             w.start(profile="", library=f"uavplan {__version__}")
             sid = {n: w.register_schema(n, "jsonschema", foxglove_schema(n)) for n in FOXGLOVE}
-            for s in (OBJECTIVES_SCHEMA, MARGINS_SCHEMA, SUMMARY_SCHEMA):
+            from .zenoh_io import plan_json_schema
+
+            sid[PLAN_SCHEMA_NAME] = w.register_schema(PLAN_SCHEMA_NAME, "jsonschema",
+                                                      json.dumps(plan_json_schema()).encode())
+            for s in (OBJECTIVES_SCHEMA, MARGINS_SCHEMA, SUMMARY_SCHEMA, PARETO_SCHEMA, CONVERGENCE_SCHEMA):
                 title = str(s["title"])
                 sid[title] = w.register_schema(title, "jsonschema", json.dumps(s).encode())
             meta = {"epoch_ns": str(epoch), "frame": "map (ENU, z up)"}
@@ -175,8 +187,27 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
                 obj_ch = channel(f"/{spec.id}/objectives", "uavplan.Objectives")
                 v = next(x for x in data["vehicles"] if x["id"] == spec.id)
                 put(obj_ch, epoch, {k: v[k] for k in OBJECTIVES_SCHEMA["properties"]})  # type: ignore[index]
+                ex = plan.extra
+                if "pareto" in ex:
+                    put(channel(f"/{spec.id}/pareto", "uavplan.ParetoSet"), epoch, {"solutions": ex["pareto"]})
+                if "convergence" in ex:
+                    cch = channel(f"/{spec.id}/convergence", "uavplan.Convergence")
+                    cv = ex["convergence"]
+                    for i, (e, g, fs) in enumerate(zip(cv["evaluations"], cv["best_g"], cv["feasible_share"],
+                                                       strict=True)):
+                        put(cch, epoch + i * 1_000_000, {"evaluations": int(e), "best_g": float(g) if
+                                                         math.isfinite(g) else None, "feasible_share": float(fs)})
                 if traj is None:
                     continue
+                if mission is not None and plan.certified:
+                    from .mavlink import Origin, mission_items
+                    from .zenoh_io import plan_payload
+
+                    items, _ = mission_items(traj, Origin(*origin))
+                    put(channel(f"/{spec.id}/plan", PLAN_SCHEMA_NAME), epoch, plan_payload(
+                        site=run.result.site, mission_id=mission.content_hash(), vehicle=spec.id,
+                        airframe=mission.vehicle(spec.id).airframe, objectives=v, trajectory=traj, origin=origin,
+                        mission_items=items, certified=plan.certified))
                 t = np.arange(0.0, traj.t_f + 1e-9, 0.1)
                 d = traj.derivatives(t)
                 pos, yaw = d[0, :, :3], d[0, :, 3]
@@ -195,7 +226,10 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
                     put(tf, tn, {"timestamp": _time(tn), "parent_frame_id": "map", "child_frame_id": spec.id,
                                  "translation": dict(zip("xyz", map(float, pos[k]), strict=True)),
                                  "rotation": _quat_yaw(float(yaw[k]))})
-                    put(mch, tn, {"t_s": float(tk),
+                    put(mch, tn, {"t_s": float(tk), "velocity_mps": [float(x) for x in d[1, k, :3]],
+                                  "rotor_torques_nm": [float(x) for x in tau[k]],
+                                  "v_max_mps": list(spec.problem.v_max_mps),
+                                  "tau_max_nm": spec.problem.airframe.tau_max_nm,
                                   "speed_margin_mps": float(np.min(np.asarray(spec.problem.v_max_mps)
                                                                    - np.abs(d[1, k, :3]))),
                                   "torque_margin_nm": float(min(tau[k].min(),

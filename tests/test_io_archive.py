@@ -40,7 +40,12 @@ def test_round_trip_of_every_channel(archived):
     got = read_archive(path)
     assert got.complete
     assert set(got.messages) == {"/tf", "/scene", "/fleet/summary", "/uav1/trajectory", "/uav1/location",
-                                 "/uav1/objectives", "/uav1/margins"}
+                                 "/uav1/objectives", "/uav1/margins", "/uav1/pareto", "/uav1/convergence",
+                                 "/uav1/plan"}
+    pareto = got.messages["/uav1/pareto"][0][1]["solutions"]
+    assert len(pareto) == mission.planner.subproblems  # one solution per subproblem
+    conv = [m[1] for m in got.messages["/uav1/convergence"]]
+    assert len(conv) == mission.planner.iterations + 1 and conv[-1]["evaluations"] > conv[0]["evaluations"]
     traj = run.result.plans["uav1"].trajectory
     poses = got.messages["/uav1/trajectory"][0][1]["poses"]
     t = np.arange(0.0, traj.t_f + 1e-9, 0.1)

@@ -1,0 +1,216 @@
+"""``uavplan-fleet replay``: post-flight analysis of an MCAP archive (summary, plots, flight-log tracking,
+re-publishing)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavplan.airframe import TABLE1
+from uavplan.errors import UavplanError
+from uavplan.io.archive import ArchiveWarning, read_archive
+
+
+class ReplayError(UavplanError):
+    """The archive or flight log cannot be used as asked."""
+
+
+def _vehicles(contents: Any) -> list[str]:
+    return sorted({t.split("/")[1] for t in contents.messages if t.endswith("/trajectory")})
+
+
+def _plan_samples(contents: Any, vid: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t s, ENU positions (n, 3)) of a vehicle's archived plan (its /<id>/plan samples, else /tf)."""
+    if f"/{vid}/plan" in contents.messages:
+        s = np.asarray(contents.messages[f"/{vid}/plan"][0][1]["samples"], float)
+        return s[:, 0], s[:, 1:4]
+    tf = [m for m in contents.messages.get("/tf", []) if m[1]["child_frame_id"] == vid]
+    t0 = tf[0][0]
+    return (np.array([(m[0] - t0) / 1e9 for m in tf]),
+            np.array([[m[1]["translation"][k] for k in "xyz"] for m in tf]))
+
+
+def flight_report(contents: Any, vid: str, flight: Path, *, mass_kg: float = TABLE1.mass_kg,
+                  gravity_mps2: float = TABLE1.gravity_mps2, rated_life_s: float = 1.8e6) -> dict[str, Any]:
+    """Align a flight log's LOCAL_POSITION_NED (NED, t = 0 at its first sample = the plan's t = 0) with the
+    archived plan and report tracking error and the flown figures."""
+    from pymavlink import mavutil
+
+    if not flight.exists() or flight.suffix != ".tlog":
+        raise ReplayError(f"flight log {flight}: must be an existing .tlog file")
+    conn = mavutil.mavlink_connection(str(flight))
+    rows = []
+    while (m := conn.recv_match(type="LOCAL_POSITION_NED")) is not None:
+        rows.append((m.time_boot_ms / 1e3, m.y, m.x, -m.z))  # NED -> ENU
+    if len(rows) < 5:
+        raise ReplayError(f"flight log {flight}: found {len(rows)} LOCAL_POSITION_NED messages, need at least 5")
+    f = np.asarray(rows)
+    t = f[:, 0] - f[0, 0]
+    flown = f[:, 1:4]
+    tp, plan = _plan_samples(contents, vid)
+    ref = np.column_stack([np.interp(t, tp, plan[:, k]) for k in range(3)])
+    err = np.linalg.norm(flown - ref, axis=1)
+    # flown energy and aging estimates: thrust from smoothed accelerations, rotor shaft power ~ T^1.5
+    from scipy.signal import savgol_filter
+
+    dt = float(np.median(np.diff(t)))
+    win = max(5, int(round(0.5 / dt)) | 1)  # about 0.5 s, odd
+    if win > len(t):
+        win = len(t) if len(t) % 2 else len(t) - 1
+    acc = savgol_filter(flown, win, 3, deriv=2, delta=dt, axis=0, mode="interp")
+    thrust_ratio = np.linalg.norm(acc + [0.0, 0.0, gravity_mps2], axis=1) / gravity_mps2
+    af = TABLE1
+    p_hover = 4.0 * af.hover_torque_nm * af.hover_speed_rad_s * (mass_kg / af.mass_kg) ** 1.5
+    load = thrust_ratio**1.5
+    duration = float(t[-1])
+    return {
+        "vehicle": vid, "samples": len(t), "duration_s": duration,
+        "tracking_error_mean_m": float(err.mean()), "tracking_error_rms_m": float(np.sqrt(np.mean(err**2))),
+        "tracking_error_max_m": float(err.max()),
+        "flown_length_m": float(np.sum(np.linalg.norm(np.diff(flown, axis=0), axis=1))),
+        "flown_energy_estimate_j": float(np.trapezoid(p_hover * load, t)),
+        "flown_aging_increment": float(np.trapezoid(load, t) / rated_life_s),
+    }
+
+
+def plots(contents: Any, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    fig, ax = plt.subplots(figsize=(7, 7))
+    scene = contents.messages.get("/scene", [])
+    if scene:
+        for e in scene[-1][1]["entities"]:
+            for tri in e["triangles"]:
+                pts = np.array([[p["x"], p["y"]] for p in tri["points"]])
+                if len(pts):
+                    from scipy.spatial import ConvexHull
+
+                    try:
+                        hull = pts[ConvexHull(pts).vertices]
+                        ax.fill(hull[:, 0], hull[:, 1], color="0.6", alpha=0.6)
+                    except Exception:  # noqa: BLE001 - a degenerate footprint is drawn as points
+                        ax.plot(pts[:, 0], pts[:, 1], ".", color="0.6", ms=1)
+            for c in e["cubes"]:
+                p, s = c["pose"]["position"], c["size"]
+                ax.add_patch(plt.Rectangle((p["x"] - s["x"] / 2, p["y"] - s["y"] / 2), s["x"], s["y"], color="0.5"))
+            for c in e["spheres"] + e["cylinders"]:
+                p, s = c["pose"]["position"], c["size"]
+                ax.add_patch(plt.Circle((p["x"], p["y"]), s["x"] / 2, color="0.5"))
+    for vid in _vehicles(contents):
+        poses = contents.messages[f"/{vid}/trajectory"][0][1]["poses"]
+        xy = np.array([[q["position"]["x"], q["position"]["y"]] for q in poses])
+        ax.plot(xy[:, 0], xy[:, 1], label=vid)
+        ax.plot(*xy[0], "ks", ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.legend(fontsize=7)
+    ax.set_title("top view: obstacles and planned paths")
+    written.append(out / "top_view.png")
+    fig.savefig(written[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    for vid in _vehicles(contents):
+        m = [x[1] for x in contents.messages.get(f"/{vid}/margins", [])]
+        if not m or "velocity_mps" not in m[0]:
+            continue
+        t = np.array([x["t_s"] for x in m])
+        v = np.array([x["velocity_mps"] for x in m])
+        tau = np.array([x["rotor_torques_nm"] for x in m])
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for k, name in enumerate("xyz"):
+            a1.plot(t, v[:, k], label=f"v_{name}")
+            a1.axhline(m[0]["v_max_mps"][k], color="k", lw=0.6)
+            a1.axhline(-m[0]["v_max_mps"][k], color="k", lw=0.6)
+        a1.set_ylabel("velocity (m/s)")
+        a1.legend(fontsize=7)
+        a2.plot(t, tau)
+        a2.axhline(m[0]["tau_max_nm"], color="k")
+        a2.axhline(0.0, color="k")
+        a2.set_ylabel("rotor torque (N m)")
+        a2.set_xlabel("t (s)")
+        fig.suptitle(f"{vid}: speed and rotor torques against their limits")
+        written.append(out / f"{vid}_profiles.png")
+        fig.savefig(written[-1], dpi=110, bbox_inches="tight")
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for vid in _vehicles(contents):
+        c = [x[1] for x in contents.messages.get(f"/{vid}/convergence", [])]
+        if c:
+            ax.plot([x["evaluations"] for x in c], [np.nan if x["best_g"] is None else x["best_g"] for x in c],
+                    label=vid)
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("best cost g of the vehicle's preference")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    written.append(out / "convergence.png")
+    fig.savefig(written[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return written
+
+
+def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = None, vehicle: str | None = None,
+           publish_conf: Any = None) -> int:
+    if not path.exists():
+        raise ReplayError(f"archive {path} not found")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ArchiveWarning)
+        contents = read_archive(path)
+    for w in caught:
+        print(f"uavplan-fleet replay: warning: {w.message}", file=sys.stderr)
+    vehicles = _vehicles(contents)
+    if not vehicles:
+        raise ReplayError(f"archive {path}: no vehicle trajectory in it")
+    summ = contents.messages.get("/fleet/summary")
+    print(f"archive {path.name}: {len(vehicles)} vehicles" + ("" if contents.complete else " (unfinished file)"))
+    print(f"{'vehicle':10s} {'length m':>9s} {'t_f s':>8s} {'energy':>8s} {'min clear. m':>12s} {'certified':>9s}")
+    rows = {v["id"]: v for v in summ[-1][1]["vehicles"]} if summ else {}
+    for vid in vehicles:
+        r = rows.get(vid) or contents.messages[f"/{vid}/objectives"][0][1]
+
+        def f(x: Any, d: int = 3) -> str:
+            return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{d}f}"
+
+        print(f"{vid:10s} {f(r.get('length_m'), 2):>9s} {f(r.get('t_f_s'), 2):>8s} {f(r.get('energy'), 4):>8s} "
+              f"{f(r.get('min_clearance_m')):>12s} {str(r.get('certified', '-')):>9s}")
+    if plots_dir is not None:
+        for p in plots(contents, plots_dir):
+            print(f"wrote {p}")
+    if flight is not None:
+        vid = vehicle or vehicles[0]
+        if vid not in vehicles:
+            raise ReplayError(f"vehicle {vid!r} is not in the archive (it has {', '.join(vehicles)})")
+        rep = flight_report(contents, vid, flight)
+        print(f"flight {flight.name} against {vid}'s plan: tracking error mean {rep['tracking_error_mean_m']:.3f} m, "
+              f"rms {rep['tracking_error_rms_m']:.3f} m, max {rep['tracking_error_max_m']:.3f} m; flown length "
+              f"{rep['flown_length_m']:.2f} m in {rep['duration_s']:.2f} s, energy estimate "
+              f"{rep['flown_energy_estimate_j']:.1f} J, aging increment {rep['flown_aging_increment']:.3e}")
+    if publish_conf is not None:
+        import zenoh
+
+        from uavplan.io.zenoh_io import PlanPublisher, wait_for_peers
+
+        site = summ[-1][1]["site"] if summ else "default"
+        session = zenoh.open(publish_conf)
+        try:
+            wait_for_peers(session, timeout_s=2.0)
+            pub = PlanPublisher(session, site)
+            n = 0
+            for vid in vehicles:
+                if f"/{vid}/plan" in contents.messages:
+                    pub.publish_plan(vid, contents.messages[f"/{vid}/plan"][0][1])
+                    n += 1
+            pub.close()
+            print(f"re-published {n} plans on uavplan/{site}/<vehicle>/plan")
+        finally:
+            session.close()
+    return 0
