@@ -48,6 +48,14 @@ MARGINS_SCHEMA = {
                    "v_max_mps": {"type": "array", "items": {"type": "number"}}, "tau_max_nm": {"type": "number"}},
 }
 PARETO_SCHEMA = {"title": "uavplan.ParetoSet", "type": "object"}
+SETPOINT_SCHEMA = {
+    "title": "uavplan.Setpoint", "type": "object",
+    "description": "SET_POSITION_TARGET_LOCAL_NED content: NED position m, velocity m/s, acceleration m/s^2, yaw rad",
+    "properties": {"t_s": {"type": "number"}, "position_ned_m": {"type": "array", "items": {"type": "number"}},
+                   "velocity_ned_mps": {"type": "array", "items": {"type": "number"}},
+                   "acceleration_ned_mps2": {"type": "array", "items": {"type": "number"}},
+                   "yaw_ned_rad": {"type": "number"}},
+}
 CONVERGENCE_SCHEMA = {"title": "uavplan.Convergence", "type": "object",
                       "properties": {"evaluations": {"type": "integer"}, "best_g": {"type": "number"},
                                      "feasible_share": {"type": "number"}}}
@@ -153,7 +161,8 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
 
             sid[PLAN_SCHEMA_NAME] = w.register_schema(PLAN_SCHEMA_NAME, "jsonschema",
                                                       json.dumps(plan_json_schema()).encode())
-            for s in (OBJECTIVES_SCHEMA, MARGINS_SCHEMA, SUMMARY_SCHEMA, PARETO_SCHEMA, CONVERGENCE_SCHEMA):
+            for s in (OBJECTIVES_SCHEMA, MARGINS_SCHEMA, SUMMARY_SCHEMA, PARETO_SCHEMA, CONVERGENCE_SCHEMA,
+                      SETPOINT_SCHEMA):
                 title = str(s["title"])
                 sid[title] = w.register_schema(title, "jsonschema", json.dumps(s).encode())
             meta = {"epoch_ns": str(epoch), "frame": "map (ENU, z up)"}
@@ -220,6 +229,16 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
                 st = vehicle_state(traj.flat_outputs(t), spec.problem.airframe)
                 tau = st.rotor_torques_nm
                 clear = spec.problem.world.clearance(pos) - spec.problem.safety_radius_m
+                from .mavlink import enu_to_ned, yaw_enu_to_ned
+
+                sch = channel(f"/{spec.id}/setpoints", "uavplan.Setpoint")  # 10 Hz here; the .tlog has the full rate
+                p_ned, v_ned, a_ned = enu_to_ned(pos), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3])
+                y_ned = yaw_enu_to_ned(yaw)
+                for k, tk in enumerate(t):
+                    put(sch, epoch + int(round(tk * 1e9)), {
+                        "t_s": float(tk), "position_ned_m": [float(x) for x in p_ned[k]],
+                        "velocity_ned_mps": [float(x) for x in v_ned[k]],
+                        "acceleration_ned_mps2": [float(x) for x in a_ned[k]], "yaw_ned_rad": float(y_ned[k])})
                 mch = channel(f"/{spec.id}/margins", "uavplan.Margins")
                 for k, tk in enumerate(t):
                     tn = epoch + int(round(tk * 1e9))

@@ -43,6 +43,12 @@ def test_plan_bundled_site_certifies_every_vehicle(tmp_path):
     archive = read_archive(out / "riverside.mcap")
     assert archive.complete and {f"/{v['id']}/trajectory" for v in data["vehicles"]} <= set(archive.messages)
     assert len(archive.attachments) == 1 + 6  # the mission file and its six meshes
+    # and the archive replays, writing the post-flight plots
+    rep = run_cli("replay", str(out / "riverside.mcap"), "--plots", str(tmp_path / "plots"), cwd=tmp_path,
+                  env_cache=tmp_path / "cache")
+    assert rep.returncode == 0, rep.stderr
+    assert {p.name for p in (tmp_path / "plots").iterdir()} == {
+        "top_view.png", "convergence.png", *(f"{v['id']}_profiles.png" for v in data["vehicles"])}
 
 
 def test_plan_same_seed_same_summary_whatever_the_workers(tmp_path):

@@ -35,13 +35,21 @@ def archived(tmp_path_factory):
     return path, run, mission
 
 
+def traj_positions_xy(run, t):
+    return run.result.plans["uav1"].trajectory.positions(t)[:, :2]
+
+
 def test_round_trip_of_every_channel(archived):
     path, run, mission = archived
     got = read_archive(path)
     assert got.complete
     assert set(got.messages) == {"/tf", "/scene", "/fleet/summary", "/uav1/trajectory", "/uav1/location",
                                  "/uav1/objectives", "/uav1/margins", "/uav1/pareto", "/uav1/convergence",
-                                 "/uav1/plan"}
+                                 "/uav1/plan", "/uav1/setpoints"}
+    sp = got.messages["/uav1/setpoints"]
+    ned = np.array([m[1]["position_ned_m"] for m in sp])
+    t_sp = np.array([m[1]["t_s"] for m in sp])
+    np.testing.assert_allclose(ned[:, [1, 0]], traj_positions_xy(run, t_sp), atol=1e-12)  # NED (n, e) = ENU (y, x)
     pareto = got.messages["/uav1/pareto"][0][1]["solutions"]
     assert len(pareto) == mission.planner.subproblems  # one solution per subproblem
     conv = [m[1] for m in got.messages["/uav1/convergence"]]

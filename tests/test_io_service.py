@@ -61,6 +61,14 @@ def test_serve_answers_good_bad_good_and_stops_cleanly(tmp_path):
         assert r3[0].ok is not None and json.loads(r3[0].ok.payload.to_bytes())["success"]
         time.sleep(0.5)
         assert len(plans) == 2 and all(p["certified"] for p in plans)
+        # a ground station that joins now gets the latest plan from the service's queryable
+        late = zenoh.open(session_config(listen=[], connect=[f"tcp/127.0.0.1:{port}"]))
+        try:
+            assert wait_for_peers(late)
+            replies = [r.ok for r in late.get("uavplan/paper/*/plan", timeout=5.0) if r.ok is not None]
+            assert [json.loads(r.payload.to_bytes()) for r in replies] == [plans[-1]]
+        finally:
+            late.close()
         sub.undeclare()
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=20) == 0

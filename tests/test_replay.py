@@ -80,13 +80,38 @@ def test_replay_of_an_unfinished_archive_warns(archive, tmp_path):
     raw = path.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(raw[: int(len(raw) * 0.7)])
-    proc = _cli("replay", str(cut))
-    assert "not finished" in proc.stderr
-    assert proc.returncode in (0, 2)  # 0 when a trajectory survived the cut, else a clear error
-    if proc.returncode == 2:
-        assert "no vehicle trajectory" in proc.stderr
+    proc = _cli("replay", str(cut))  # killed mid-chunk: the complete chunks still replay
+    assert proc.returncode == 0, proc.stderr
+    assert "not finished" in proc.stderr and "unfinished file" in proc.stdout and "uav1" in proc.stdout
 
 
 def test_replay_of_a_missing_file_is_a_clear_error(tmp_path):
     proc = _cli("replay", str(tmp_path / "nope.mcap"))
     assert proc.returncode == 2 and "not found" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_replay_publish_resends_the_archived_plans(archive):
+    import json
+    import socket
+    import threading
+
+    import zenoh
+
+    from uavplan.io.zenoh_io import session_config
+
+    path, run = archive
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = int(s.getsockname()[1])
+    ground = zenoh.open(session_config(listen=[f"tcp/127.0.0.1:{port}"]))
+    got, done = [], threading.Event()
+    sub = ground.declare_subscriber("uavplan/paper/*/plan", lambda smp: (got.append(json.loads(
+        smp.payload.to_bytes())), done.set()))
+    try:
+        proc = _cli("replay", str(path), "--publish", "--connect", f"tcp/127.0.0.1:{port}")
+        assert proc.returncode == 0, proc.stderr
+        assert done.wait(10.0)
+    finally:
+        sub.undeclare()
+        ground.close()
+    assert got[0]["vehicle"] == "uav1" and got[0]["t_f_s"] == pytest.approx(run.result.plans["uav1"].trajectory.t_f)
