@@ -336,8 +336,3 @@ class FCLWorld:
         if inside is not None:
             best, best_name = -math.inf, inside
         return ClearanceReport(best >= 0.0, best, best_name, n, spacing, inside)
-
-
-def world_with_meshes(primitives: list[Obstacle], meshes: list[MeshObstacle], bounds_min_m: Any,
-                      bounds_max_m: Any) -> World:
-    return World.of([*primitives, *meshes], bounds_min_m, bounds_max_m)

@@ -149,10 +149,7 @@ class Evaluator:
         goal = np.asarray(problem.goal[:3])
         self._movers = []
         for mo in problem.moving_obstacles:
-            tg = np.arange(0.0, mo.trajectory.t_f + MOVER_DT_S, MOVER_DT_S)
-            pg = mo.positions(tg)
-            d_goal = np.linalg.norm(pg - goal, axis=-1)
-            self._movers.append((mo.separation_m, tg, pg, np.minimum.accumulate(d_goal[::-1])[::-1]))
+            self._movers.append((mo.separation_m, *mo.tabulate(goal, MOVER_DT_S)))
 
     @property
     def t_f_floor_s(self) -> float:

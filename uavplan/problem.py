@@ -95,12 +95,18 @@ class MovingObstacle:
         """(..., 3) positions (m) at times t_s (s), held at the ends outside [0, t_f]."""
         return self.trajectory.positions(t_s)
 
-    def suffix_min_distance(self, point_m: ArrayLike, t_s: ArrayLike) -> Array:
+    def tabulate(self, point_m: ArrayLike, dt_s: float) -> tuple[Array, Array, Array]:
+        """Times every dt_s over [0, t_f] (T,), positions there (T, 3), and the closest approach to a point
+        from each of those times on (T,): min over t' >= t_k of |position(t') - point|."""
+        grid = np.arange(0.0, self.trajectory.t_f + dt_s, dt_s)
+        pos = self.positions(grid)
+        d = np.linalg.norm(pos - np.asarray(point_m, float), axis=-1)
+        return grid, pos, np.minimum.accumulate(d[::-1])[::-1]
+
+    def suffix_min_distance(self, point_m: ArrayLike, t_s: ArrayLike, dt_s: float = 0.01) -> Array:
         """min over t' >= t of |position(t') - point| for each t in t_s (s): how close this vehicle comes to a
         point from time t on (the other vehicle hovering there after its own t_f)."""
-        grid = np.linspace(0.0, self.trajectory.t_f, max(64, int(self.trajectory.t_f / 0.01)))
-        d = np.linalg.norm(self.positions(grid) - np.asarray(point_m, float), axis=-1)
-        suffix = np.minimum.accumulate(d[::-1])[::-1]
+        grid, _, suffix = self.tabulate(point_m, dt_s)
         idx = np.clip(np.searchsorted(grid, np.asarray(t_s, float)), 0, grid.size - 1)
         return suffix[idx]
 
