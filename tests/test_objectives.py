@@ -111,7 +111,6 @@ def test_energy_tends_to_hover_energy_on_a_slow_flight():
     np.testing.assert_allclose(e.shaft_energy_j[0], 4 * TAU_H * math.sqrt(TABLE1.weight_n / 4 / TABLE1.thrust_coef_ns2)
                                * t_f, rtol=1e-5)  # 4 rotors at P_h = tau_h w_h
     assert e.body_torque_integral[0] < 1e-12 * t_f  # body torques ~ J alpha ~ 1e-8 N m
-    np.testing.assert_allclose(e.objectives[0, 4], t_f / 1.8e6, rtol=1e-5)  # exposure aging: hover ages 1 s/s
     weighted = evaluator(line_problem(torque_weights=(1.0, 2.0, 3.0, 4.0)))
     np.testing.assert_allclose(weighted.evaluate(on_line(weighted, t_f)).objectives[0, 3], 10 * TAU_H**2 * t_f,
                                rtol=1e-5)  # tau^T R tau with R = diag(1, 2, 3, 4) at equal torques

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .aging import AgingAssessment
 from .flatness import vehicle_state
 from .problem import MissionProblem
 from .trajectory import Trajectory
@@ -38,9 +39,13 @@ class Certificate:
     """Smallest centre distance to a moving obstacle minus the separation it requires (>= 0 required)."""
     shaft_energy_j: float = float("nan")
     """Rotor shaft energy of the whole trajectory (J), by the trapezoid rule on the dense grid."""
+    aging: AgingAssessment | None = None
+    """Exact aging figures (rainflow on the dense grid): the exported f5 and damage per component."""
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        out["aging"] = None if self.aging is None else self.aging.to_dict()
+        return out
 
 
 def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, max_spacing_m: float = 0.05,
@@ -57,6 +62,7 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
     min_clear, vmax, tmin, tmax, bex, spacing, sep = np.inf, np.zeros(3), np.inf, -np.inf, 0.0, 0.0, np.inf
     last = None
     energy, p_last = 0.0, None
+    thrusts = []
     for i0 in range(0, n, chunk):
         tt = t[i0:i0 + chunk]
         flat = traj.flat_outputs(tt)
@@ -71,6 +77,7 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         pw = power if p_last is None else np.concatenate([[p_last], power])
         energy += float(np.sum(0.5 * (pw[1:] + pw[:-1])) * (t[1] - t[0])) if pw.size > 1 else 0.0
         p_last = float(power[-1])
+        thrusts.append(st.rotor_thrusts_n.T)
         tmin = min(tmin, float(st.rotor_torques_nm.min()))
         tmax = max(tmax, float(st.rotor_torques_nm.max()))
         bex = max(bex, float(problem.world.bounds_excess(flat.pos).max()))
@@ -113,5 +120,5 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         min_rotor_torque_nm=tmin, max_rotor_torque_nm=tmax, max_bounds_excess_m=bex,
         boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
         boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
-        shaft_energy_j=energy,
+        shaft_energy_j=energy, aging=problem.aging.assess(np.concatenate(thrusts, axis=1), t, af),
     )

@@ -190,7 +190,7 @@ class Evaluator:
         tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
         energy = np.sum(np.tensordot(self._r, tau**2, axes=1) * dt, axis=-1)
         thrusts = tau / k
-        aging = prob.aging.life_fraction(thrusts, dt, af)
+        aging = prob.aging.objective(thrusts, dt, af)
         objectives = np.stack((length, harsh, t_f, energy, aging), axis=-1)
 
         parts = np.zeros((b, len(VIOLATIONS)))

@@ -113,6 +113,10 @@ class Solution:
         out.update(violation=self.violation, body_torque_integral=self.body_torque_integral,
                    shaft_energy_j=self.shaft_energy_j, certified=None if self.certificate is None
                    else self.certificate.ok)
+        aging = None if self.certificate is None else self.certificate.aging
+        if aging is not None:  # the exported f5 is the exact one; the swarm's surrogate is kept beside it
+            out.update(aging=aging.f5, aging_surrogate=self.objectives["aging"],
+                       aging_damage=aging.damage.to_dict())
         return out
 
 

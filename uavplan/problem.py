@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import Interval, check_params
-from .aging import AgingModel, ExposureAging
+from .aging import AgingModel, PhysicalAging
 from .airframe import TABLE1, Airframe
 from .errors import MissionError, ParameterError
 from .obstacles import World
@@ -150,7 +150,7 @@ class MissionProblem:
     optimise_yaw: bool = False
     torque_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     weighting: Weighting = field(default_factory=Weighting)
-    aging: AgingModel = field(default_factory=ExposureAging)
+    aging: AgingModel = field(default_factory=PhysicalAging)
     name: str = "mission"
     moving_obstacles: tuple[MovingObstacle, ...] = ()
     via: tuple[tuple[float, float, float, float], ...] = ()
