@@ -13,6 +13,7 @@ from uavplan import __version__
 from uavplan.errors import UavplanError
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
+STATE_HELP = "folder of the aging ledger (default: $UAVPLAN_STATE_DIR, else the user's data folder)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,6 +52,9 @@ def _build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--zenoh-config", default=None, metavar="FILE",
                       help="a Zenoh JSON5 config file, used unchanged (default: the mission's outputs.zenoh, "
                            "else a peer on 127.0.0.1 without scouting)")
+    plan.add_argument("--commit", action="store_true",
+                      help="record the certified plans as flown in the aging ledger (planning alone ages nothing)")
+    plan.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
 
     srv = sub.add_parser("serve", help="a long-running planner service over Zenoh",
                          description="Serve planning requests: a queryable uavplan/<site>/request takes a mission "
@@ -88,6 +92,22 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
                      help="with --publish: Zenoh endpoint to connect to")
     rep.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
+    rep.add_argument("--commit", action="store_true",
+                     help="record the run in the aging ledger: with --flight, the flown trajectory of --vehicle "
+                          "(replacing its planned record); without, the archived plans")
+    rep.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+
+    age = sub.add_parser("aging", help="show the aging ledger: damage per component, remaining life, history",
+                         description="Accumulated damage per airframe (serial) from the aging ledger, remaining "
+                                     "life estimates and, for one airframe, its history of missions.")
+    age.add_argument("serial", nargs="?", default=None, help="one airframe's serial (default: every airframe)")
+    age.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+    age.add_argument("--export", default=None, metavar="FILE.csv", help="write every record (or the airframe's) "
+                                                                        "as CSV")
+    age.add_argument("--replace", default=None, metavar="COMPONENT",
+                     help="record that a part (arm1..4, bearing1..4, battery, exposure) was replaced: its damage "
+                          "restarts from zero")
+    age.add_argument("--json", action="store_true", help="print the state as JSON")
 
     val = sub.add_parser("validate", help="check a mission file and exit", description="Check a mission file: "
                          "exit 0 and one OK line, or exit 2 with one line naming file, line and field.")
@@ -138,6 +158,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     mission = load_mission(args.file)
     out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
+    from .ledger import Ledger, state_dir
+
+    with Ledger(state_dir(args.state), create=False) as ledger:  # planning reads the ledger, never creates it
+        wear = {v.id: ledger.state(mission.identity(v.id)).damage for v in mission.vehicles}
     tty = sys.stderr.isatty()
     progress = None
     live = None
@@ -164,7 +188,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             live.update(render())  # type: ignore[union-attr]
 
     try:
-        run = run_mission(mission, seed=args.seed, workers=args.workers, progress=progress)
+        run = run_mission(mission, seed=args.seed, workers=args.workers, progress=progress, wear=wear)
     finally:
         if live is not None:
             live.stop()
@@ -182,14 +206,30 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         from uavplan.io.archive import write_archive
 
         archive = write_archive(out_dir / f"{mission.site.name}.mcap", run, mission=mission,
-                                origin=(o.latitude_deg, o.longitude_deg, o.altitude_amsl_m))
+                                origin=(o.latitude_deg, o.longitude_deg, o.altitude_amsl_m), committed=args.commit)
         data["archive"] = archive.name
         if not args.no_publish:
             data["published"] = _publish(args, mission, run, data)
+        if args.commit:  # last: the run counts as flown only once everything a flight needs is written
+            from .fleetplan import ledger_records
+
+            with Ledger(state_dir(args.state)) as ledger:
+                try:
+                    after = ledger.commit(ledger_records(run))
+                except UavplanError as exc:
+                    write_json_atomic(out_dir / "summary.json", data)
+                    raise type(exc)(f"{exc}; the outputs are written but run {run.run_id} is not recorded: record "
+                                    f"it with 'uavplan-fleet replay {archive} --commit'") from None
+            data["ledger"] = {"path": str(ledger.path), "run_id": run.run_id,
+                              "after": {k: finite(v.to_dict()) for k, v in after.items()}}
+    elif args.commit:
+        print("uavplan-fleet: not every plan is certified: nothing recorded in the aging ledger", file=sys.stderr)
     write_json_atomic(out_dir / "summary.json", data)
     _print_summary(data)
     print(f"wrote {out_dir / 'summary.json'}" + (
         f" and {len(data.get('exports', {}))} vehicles' .waypoints, .plan and .tlog" if data.get("exports") else ""))
+    if "ledger" in data:
+        print(f"recorded run {run.run_id} for {len(data['ledger']['after'])} airframes in {data['ledger']['path']}")
     if not run.result.success:
         for v in data["vehicles"]:
             if not v["certified"]:
@@ -286,7 +326,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             conf = _zenoh_conf(args, listen=args.listen or ["tcp/127.0.0.1:0"], connect=args.connect or []) \
                 if args.publish else None
             return replay(Path(args.file), plots_dir=Path(args.plots) if args.plots else None,
-                          flight=Path(args.flight) if args.flight else None, vehicle=args.vehicle, publish_conf=conf)
+                          flight=Path(args.flight) if args.flight else None, vehicle=args.vehicle, publish_conf=conf,
+                          commit_state=(args.state or "") if args.commit else None)
+        if args.command == "aging":
+            from .agingcli import aging_command
+
+            return aging_command(args.serial, state=args.state, export=args.export, replace=args.replace,
+                                 as_json=args.json)
         if args.command == "validate":
             from .mission import validate_command
 

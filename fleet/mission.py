@@ -28,10 +28,13 @@ from pydantic import (
     ValidationError,
     ValidationInfo,
     WithJsonSchema,
+    create_model,
     field_validator,
     model_validator,
 )
 
+from uavplan._validation import Interval
+from uavplan.aging import AgingParameters, Environment
 from uavplan.airframe import TABLE1, Airframe
 from uavplan.errors import MissionError, ParameterError
 from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
@@ -63,6 +66,7 @@ Bool = Annotated[bool, Strict()]
 Vec3 = tuple[Finite, Finite, Finite]
 Vec2 = tuple[Finite, Finite]
 SpeedMps = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=30)]
+Serial = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z0-9][A-Za-z0-9._/-]*$", max_length=128)]
 
 
 def _triple(value: Any) -> Any:
@@ -214,6 +218,36 @@ class EnvironmentSpec(BaseModel):
     corrosivity: Literal["C1", "C2", "C3", "C4", "C5", "CX"] = "C2"
     """Atmospheric corrosivity category (ISO 9223): C1 very low ... C5 very high, CX extreme."""
 
+    def to_core(self) -> Environment:
+        """The core :class:`uavplan.aging.Environment` of the aging model."""
+        return Environment(self.temperature_c, self.relative_humidity_pct, self.corrosivity)
+
+
+def _aging_spec() -> type[BaseModel]:
+    """The ``airframes[].aging`` section, declared once by :class:`uavplan.aging.AgingParameters` (defaults,
+    ranges, units and sources)."""
+    import dataclasses
+
+    defs: dict[str, Any] = {}
+    for f in dataclasses.fields(AgingParameters):
+        rng: Interval = f.metadata["range"]
+        bounds: dict[str, float] = {}
+        if rng.left is not None:
+            bounds["ge" if rng.closed in ("both", "left") else "gt"] = rng.left
+        if rng.right is not None:
+            bounds["le" if rng.closed in ("both", "right") else "lt"] = rng.right
+        kind = Annotated[float, Field(strict=True, allow_inf_nan=False, **bounds)]  # type: ignore[call-overload]
+        defs[f.name] = (kind, Field(default=f.default, description=f"{f.metadata['doc']}; {f.metadata['unit']}"))
+    return create_model("AgingSpec", __config__=ConfigDict(extra="forbid", frozen=True),
+                        __doc__="Coefficients of the aging model; every one defaults to the Table 1 airframe's.",
+                        **defs)
+
+
+if TYPE_CHECKING:
+    AgingSpec = BaseModel
+else:
+    AgingSpec = _aging_spec()
+
 
 # ---- airframes --------------------------------------------------------------------------------------------------
 
@@ -243,8 +277,13 @@ class AirframeSpec(BaseModel):
     """Largest rotor drag torque, N m."""
     v_max_mps: tuple[SpeedMps, SpeedMps, SpeedMps] = (2.0, 2.0, 2.0)
     """Per-axis speed limits (x, y, z), m/s, each in (0, 30]."""
-    serial: Annotated[str, Field(strict=True, min_length=1, max_length=128)] | None = None
-    """Identity of the physical vehicle for the aging ledger; optional."""
+    serial: Serial | None = None
+    """Identity of the physical vehicle for the aging ledger, when one vehicle flies this airframe; optional."""
+    aging: AgingSpec = AgingSpec()
+    """Coefficients of the aging model (arm fatigue, bearings, battery, exposure, derating)."""
+
+    def aging_parameters(self) -> AgingParameters:
+        return AgingParameters(**self.aging.model_dump())
 
     @model_validator(mode="after")
     def _can_hover(self) -> Self:
@@ -256,7 +295,7 @@ class AirframeSpec(BaseModel):
 
     def to_core(self) -> Airframe:
         """The core :class:`uavplan.Airframe` (raises ParameterError if it cannot hover)."""
-        params = self.model_dump(exclude={"name", "v_max_mps", "serial"})
+        params = self.model_dump(exclude={"name", "v_max_mps", "serial", "aging"})
         return Airframe(**params, name=self.name)
 
 
@@ -355,6 +394,9 @@ class VehicleSpec(BaseModel):
     """Vehicle id, unique: ^[a-z][a-z0-9_-]*$."""
     airframe: Name = BUILTIN_AIRFRAME
     """Name of a defined airframe; default the built-in 'table1'."""
+    serial: Serial | None = None
+    """Identity of this physical vehicle in the aging ledger; default the airframe's serial, else
+    '<site>/<vehicle id>'."""
     start: PoseSpec
     """Take-off pose (hover)."""
     goal: PoseSpec
@@ -723,6 +765,16 @@ class Mission(BaseModel):
         unique("obstacles", "name", [o.name for o in self.obstacles], "obstacle name")
 
         known = [BUILTIN_AIRFRAME, *names]
+        users: dict[str, list[int]] = {}
+        for i, v in enumerate(self.vehicles):
+            users.setdefault(v.airframe, []).append(i)
+        for a in self.airframes:
+            shared = [i for i in users.get(a.name, []) if self.vehicles[i].serial is None]
+            if a.serial is not None and len(shared) > 1:
+                ids = ", ".join(self.vehicles[i].id for i in shared)
+                errors.append((("vehicles", shared[1], "serial"), f"airframe {a.name!r} has serial {a.serial!r}, "
+                               f"which names one physical vehicle, but vehicles {ids} would all fly it: give each "
+                               f"vehicle its own serial"))
         bounds, fence = self.site.bounds, self.site.geofence
         for i, v in enumerate(self.vehicles):
             if v.airframe not in known:
@@ -742,6 +794,8 @@ class Mission(BaseModel):
                     why = fence.violation(p)
                     if why is not None:
                         errors.append((here, f"{label} {_fmt(p)} m {why}"))
+        if not errors:
+            unique("vehicles", "serial", [self.identity(v.id) for v in self.vehicles], "serial")
         if errors:
             raise FieldErrors(errors)
         return self
@@ -768,6 +822,22 @@ class Mission(BaseModel):
         """Per-axis speed limits (x, y, z) of airframe ``name``, m/s."""
         spec = self._airframe_spec(name)
         return (2.0, 2.0, 2.0) if spec is None else spec.v_max_mps
+
+    def aging_parameters(self, name: str) -> AgingParameters:
+        """Aging coefficients of airframe ``name``."""
+        spec = self._airframe_spec(name)
+        return AgingParameters() if spec is None else spec.aging_parameters()
+
+    def identity(self, vehicle_id: str) -> str:
+        """The serial that identifies this vehicle's airframe in the aging ledger: the vehicle's own, else its
+        airframe's, else '<site>/<vehicle id>'."""
+        v = self.vehicle(vehicle_id)
+        if v.serial is not None:
+            return v.serial
+        spec = self._airframe_spec(v.airframe)
+        if spec is not None and spec.serial is not None:
+            return spec.serial
+        return f"{self.site.name}/{v.id}"
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:

@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from uavplan.airframe import TABLE1
 from uavplan.errors import UavplanError
 from uavplan.io.archive import ArchiveWarning, read_archive
 
@@ -35,8 +34,7 @@ def _plan_samples(contents: Any, vid: str) -> tuple[np.ndarray, np.ndarray]:
             np.array([[m[1]["translation"][k] for k in "xyz"] for m in tf]))
 
 
-def flight_report(contents: Any, vid: str, flight: Path, *, mass_kg: float = TABLE1.mass_kg,
-                  gravity_mps2: float = TABLE1.gravity_mps2, rated_life_s: float = 1.8e6) -> dict[str, Any]:
+def flight_report(contents: Any, vid: str, flight: Path) -> dict[str, Any]:
     """Align a flight log's LOCAL_POSITION_NED (NED, t = 0 at its first sample = the plan's t = 0) with the
     archived plan and report tracking error and the flown figures."""
     from pymavlink import mavutil
@@ -55,27 +53,102 @@ def flight_report(contents: Any, vid: str, flight: Path, *, mass_kg: float = TAB
     tp, plan = _plan_samples(contents, vid)
     ref = np.column_stack([np.interp(t, tp, plan[:, k]) for k in range(3)])
     err = np.linalg.norm(flown - ref, axis=1)
-    # flown energy and aging estimates: thrust from smoothed accelerations, rotor shaft power ~ T^1.5
-    from scipy.signal import savgol_filter
-
-    dt = float(np.median(np.diff(t)))
-    win = max(5, int(round(0.5 / dt)) | 1)  # about 0.5 s, odd
-    if win > len(t):
-        win = len(t) if len(t) % 2 else len(t) - 1
-    acc = savgol_filter(flown, win, 3, deriv=2, delta=dt, axis=0, mode="interp")
-    thrust_ratio = np.linalg.norm(acc + [0.0, 0.0, gravity_mps2], axis=1) / gravity_mps2
-    af = TABLE1
-    p_hover = 4.0 * af.hover_torque_nm * af.hover_speed_rad_s * (mass_kg / af.mass_kg) ** 1.5
-    load = thrust_ratio**1.5
+    flown_aging = flown_assessment(contents, vid, t, flown)
     duration = float(t[-1])
     return {
         "vehicle": vid, "samples": len(t), "duration_s": duration,
         "tracking_error_mean_m": float(err.mean()), "tracking_error_rms_m": float(np.sqrt(np.mean(err**2))),
         "tracking_error_max_m": float(err.max()),
         "flown_length_m": float(np.sum(np.linalg.norm(np.diff(flown, axis=0), axis=1))),
-        "flown_energy_estimate_j": float(np.trapezoid(p_hover * load, t)),
-        "flown_aging_increment": float(np.trapezoid(load, t) / rated_life_s),
+        "flown_energy_estimate_j": flown_aging["shaft_energy_j"],
+        "flown_aging": flown_aging["assessment"],
     }
+
+
+def _aging_message(contents: Any, vid: str) -> dict[str, Any]:
+    msgs = contents.messages.get(f"/{vid}/aging")
+    if not msgs:
+        raise ReplayError(f"archive: no /{vid}/aging channel (written by uavplan before aging was recorded): "
+                          f"cannot assess or record its aging")
+    return dict(msgs[-1][1])
+
+
+def aging_model(contents: Any, vid: str) -> tuple[Any, Any]:
+    """(PhysicalAging, Airframe) the plan of ``vid`` was scored with, from its /<vid>/aging message."""
+    from uavplan.aging import AgingParameters, Damage, Environment, PhysicalAging
+    from uavplan.airframe import Airframe
+
+    msg = _aging_message(contents, vid)
+    model = msg["model"]
+    aging = PhysicalAging(parameters=AgingParameters(**model["parameters"]),
+                          environment=Environment(**model["environment"]), wear=Damage.from_dict(model["wear"]))
+    return aging, Airframe(**msg["airframe_parameters"])
+
+
+def flown_assessment(contents: Any, vid: str, t: np.ndarray, flown_enu: np.ndarray,
+                     window_s: float = 1.0) -> dict[str, Any]:
+    """Aging and shaft energy of a flown track: positions smoothed and differentiated up to snap by a
+    Savitzky-Golay filter (order 5, ``window_s``), yaw from the plan, then flatness gives the rotor thrusts and
+    the aging model the exact figures, as for a plan. Thrusts are estimates: log noise adds small stress
+    cycles, so the flown arm damage is an upper estimate."""
+    from scipy.signal import savgol_filter
+
+    from uavplan.flatness import FlatOutputs, vehicle_state
+
+    aging, airframe = aging_model(contents, vid)
+    dt = float(np.median(np.diff(t)))
+    if np.any(np.abs(np.diff(t) - dt) > 0.25 * dt):  # resample an irregular log onto its median rate
+        tt = np.arange(t[0], t[-1] + 1e-9, dt)
+        flown_enu = np.column_stack([np.interp(tt, t, flown_enu[:, k]) for k in range(3)])
+        t = tt
+    win = max(7, int(round(window_s / dt)) | 1)
+    if win > len(t):
+        win = len(t) if len(t) % 2 else len(t) - 1
+    if win < 7:
+        raise ReplayError(f"flight log: {len(t)} samples are too few to differentiate up to snap (need 7)")
+    d = [savgol_filter(flown_enu, win, 5, deriv=k, delta=dt, axis=0, mode="interp") for k in range(5)]
+    tp, _ = _plan_samples(contents, vid)
+    samples = np.asarray(contents.messages[f"/{vid}/plan"][0][1]["samples"], float) \
+        if f"/{vid}/plan" in contents.messages else None
+    yaw = np.interp(t, tp, np.unwrap(samples[:, 4])) if samples is not None else np.zeros_like(t)
+    yd = [savgol_filter(yaw, win, 5, deriv=k, delta=dt, mode="interp") for k in range(4)]
+    flat = FlatOutputs(pos=d[0], vel=d[1], acc=d[2], jerk=d[3], snap=d[4], yaw=yd[0], yaw_rate=yd[1],
+                       yaw_acc=yd[2], yaw_jerk=yd[3])
+    st = vehicle_state(flat, airframe)
+    power = st.rotor_power_w.sum(axis=-1)
+    return {"assessment": aging.assess(st.rotor_thrusts_n.T, t - t[0], airframe).to_dict(),
+            "shaft_energy_j": float(np.trapezoid(power, t))}
+
+
+def _worst(damage: dict[str, float]) -> str:
+    k = max(damage, key=damage.__getitem__)
+    return f"{k} {damage[k]:.3e}"
+
+
+def _commit(contents: Any, path: Path, vehicles: list[str], state: str, flown: dict[str, Any] | None) -> None:
+    from .ledger import Ledger, Record, state_dir
+
+    meta = contents.metadata.get("uavplan", {})
+    summ = contents.messages.get("/fleet/summary")
+    if not contents.complete or not summ or not meta.get("run_id"):
+        raise ReplayError(f"archive {path}: {'unfinished' if not contents.complete else 'has no run id'}: "
+                          f"nothing recorded")
+    site = summ[-1][1]["site"]
+    records = []
+    for vid in ([flown["vehicle"]] if flown is not None else vehicles):
+        msg = _aging_message(contents, vid)
+        assessment = flown["flown_aging"] if flown is not None else msg["increment"]
+        if assessment is None:
+            raise ReplayError(f"archive {path}: vehicle {vid!r} has no certified plan: nothing recorded")
+        records.append(Record.from_assessment(
+            assessment, run_id=meta["run_id"], serial=msg["serial"], airframe=msg["airframe"],
+            source="flight" if flown is not None else "plan", site=site, vehicle=vid,
+            mission_hash=meta.get("content_hash", "")))
+    with Ledger(state_dir(state or None)) as ledger:
+        after = ledger.commit(records)
+    what = "flown trajectory" if flown is not None else "planned trajectories"
+    print(f"recorded run {meta['run_id']} ({what}) in {ledger.path}: " + ", ".join(
+        f"{k} worst {_worst(v.damage.to_dict())}" for k, v in after.items()))
 
 
 def plots(contents: Any, out: Path) -> list[Path]:
@@ -159,7 +232,9 @@ def plots(contents: Any, out: Path) -> list[Path]:
 
 
 def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = None, vehicle: str | None = None,
-           publish_conf: Any = None) -> int:
+           publish_conf: Any = None, commit_state: str | None = None) -> int:
+    """``commit_state``: record in the ledger of that state folder ('' for the default) — the flown figure of
+    ``vehicle`` with a flight log, else the archived plans."""
     if not path.exists():
         raise ReplayError(f"archive {path} not found")
     with warnings.catch_warnings(record=True) as caught:
@@ -190,10 +265,14 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
         if vid not in vehicles:
             raise ReplayError(f"vehicle {vid!r} is not in the archive (it has {', '.join(vehicles)})")
         rep = flight_report(contents, vid, flight)
+        fa = rep["flown_aging"]
         print(f"flight {flight.name} against {vid}'s plan: tracking error mean {rep['tracking_error_mean_m']:.3f} m, "
               f"rms {rep['tracking_error_rms_m']:.3f} m, max {rep['tracking_error_max_m']:.3f} m; flown length "
-              f"{rep['flown_length_m']:.2f} m in {rep['duration_s']:.2f} s, energy estimate "
-              f"{rep['flown_energy_estimate_j']:.1f} J, aging increment {rep['flown_aging_increment']:.3e}")
+              f"{rep['flown_length_m']:.2f} m in {rep['duration_s']:.2f} s, shaft energy estimate "
+              f"{rep['flown_energy_estimate_j']:.1f} J, f5 {fa['f5']:.4f}, worst damage "
+              f"{_worst(fa['damage'])}")
+    if commit_state is not None:
+        _commit(contents, path, vehicles, commit_state, flown=rep if flight is not None else None)
     if publish_conf is not None:
         import zenoh
 

@@ -60,6 +60,16 @@ CONVERGENCE_SCHEMA = {"title": "uavplan.Convergence", "type": "object",
                       "properties": {"evaluations": {"type": "integer"}, "best_g": {"type": "number"},
                                      "feasible_share": {"type": "number"}}}
 PLAN_SCHEMA_NAME = "uavplan.Plan/1"
+_DAMAGE = {"type": ["object", "null"], "additionalProperties": {"type": "number"},
+           "description": "life fraction per component (arm1..4, bearing1..4, battery, exposure)"}
+AGING_SCHEMA = {
+    "title": "uavplan.AgingState", "type": "object",
+    "description": "an airframe's aging around this run: ledger state before, the plan's exact increment, after",
+    "properties": {"run_id": {"type": "string"}, "serial": {"type": "string"}, "airframe": {"type": "string"},
+                   "committed": {"type": "boolean"}, "before": _DAMAGE, "after": _DAMAGE,
+                   "increment": {"type": ["object", "null"]}, "model": {"type": "object"},
+                   "airframe_parameters": {"type": "object"}},
+}
 SUMMARY_SCHEMA = {"title": "uavplan.FleetSummary", "type": "object"}
 
 
@@ -143,8 +153,9 @@ class ArchiveContents:
 
 
 def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], mission: Any = None,
-                  epoch_ns: int | None = None, chunk_size: int = 1 << 20) -> Path:
-    """Write the archive of a fleet run (``uavplan.fleet.fleetplan.FleetRun``) to ``path`` atomically."""
+                  epoch_ns: int | None = None, chunk_size: int = 1 << 20, committed: bool = False) -> Path:
+    """Write the archive of a fleet run (``uavplan.fleet.fleetplan.FleetRun``) to ``path`` atomically.
+    ``committed``: the run is being recorded in the aging ledger (its /<vehicle>/aging messages say so)."""
     import pymap3d
 
     from uavplan.fleet.fleetplan import finite, summary
@@ -157,12 +168,12 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
             w = Writer(fh, compression=CompressionType.ZSTD, chunk_size=chunk_size)
             w.start(profile="", library=f"uavplan {__version__}")
             sid = {n: w.register_schema(n, "jsonschema", foxglove_schema(n)) for n in FOXGLOVE}
-            from .zenoh_io import plan_json_schema
+            from .zenoh_io import aging_payload, plan_json_schema
 
             sid[PLAN_SCHEMA_NAME] = w.register_schema(PLAN_SCHEMA_NAME, "jsonschema",
                                                       json.dumps(plan_json_schema()).encode())
             for s in (OBJECTIVES_SCHEMA, MARGINS_SCHEMA, SUMMARY_SCHEMA, PARETO_SCHEMA, CONVERGENCE_SCHEMA,
-                      SETPOINT_SCHEMA):
+                      SETPOINT_SCHEMA, AGING_SCHEMA):
                 title = str(s["title"])
                 sid[title] = w.register_schema(title, "jsonschema", json.dumps(s).encode())
             meta = {"epoch_ns": str(epoch), "frame": "map (ENU, z up)"}
@@ -175,6 +186,7 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
 
             data = finite(summary(run))
             w.add_metadata("uavplan", {"version": __version__, "seed": str(run.seed), "workers": str(run.workers),
+                                       "run_id": run.run_id,
                                        "site": run.result.site, "success": str(run.result.success),
                                        "content_hash": mission.content_hash() if mission is not None else "",
                                        "settings": json.dumps({"specs": [
@@ -196,6 +208,11 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
                 obj_ch = channel(f"/{spec.id}/objectives", "uavplan.Objectives")
                 v = next(x for x in data["vehicles"] if x["id"] == spec.id)
                 put(obj_ch, epoch, {k: v[k] for k in OBJECTIVES_SCHEMA["properties"]})  # type: ignore[index]
+                put(channel(f"/{spec.id}/aging", "uavplan.AgingState"), epoch, finite({
+                    "run_id": run.run_id, "serial": v["serial"], "airframe": mission.vehicle(spec.id).airframe
+                    if mission is not None else spec.problem.airframe.name, "committed": committed,
+                    "before": v["aging_before"], "increment": v["aging_increment"], "after": v["aging_after"],
+                    "model": spec.problem.aging.settings(), "airframe_parameters": spec.problem.airframe.to_dict()}))
                 ex = plan.extra
                 if "pareto" in ex:
                     put(channel(f"/{spec.id}/pareto", "uavplan.ParetoSet"), epoch, {"solutions": ex["pareto"]})
@@ -216,7 +233,7 @@ def write_archive(path: Path, run: Any, *, origin: tuple[float, float, float], m
                     put(channel(f"/{spec.id}/plan", PLAN_SCHEMA_NAME), epoch, plan_payload(
                         site=run.result.site, mission_id=mission.content_hash(), vehicle=spec.id,
                         airframe=mission.vehicle(spec.id).airframe, objectives=v, trajectory=traj, origin=origin,
-                        mission_items=items, certified=plan.certified))
+                        mission_items=items, certified=plan.certified, aging=aging_payload(run.run_id, v)))
                 t = np.arange(0.0, traj.t_f + 1e-9, 0.1)
                 d = traj.derivatives(t)
                 pos, yaw = d[0, :, :3], d[0, :, 3]

@@ -100,8 +100,9 @@ def wait_for_peers(session: zenoh.Session, n: int = 1, timeout_s: float = 3.0) -
 
 def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, objectives: dict[str, Any],
                  trajectory: Any, origin: tuple[float, float, float], mission_items: list[Any],
-                 certified: bool, dt_s: float = 0.1) -> dict[str, Any]:
-    """The JSON of one certified plan: ENU samples every dt_s (t, x, y, z, yaw) and the MAVLink items."""
+                 certified: bool, dt_s: float = 0.1, aging: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The JSON of one certified plan: ENU samples every dt_s (t, x, y, z, yaw), the MAVLink items and the
+    predicted aging (see :func:`aging_payload`)."""
     import numpy as np
 
     t = np.arange(0.0, trajectory.t_f + 1e-9, dt_s)
@@ -114,7 +115,19 @@ def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, obj
         "samples": [[float(t[k]), *map(float, d[0, k, :4])] for k in range(len(t))],
         "mission_items": [{"command": it.command, "frame": it.frame, "params": list(it.params)}
                           for it in mission_items],
+        "aging": aging,
     }
+
+
+def aging_payload(run_id: str, row: dict[str, Any]) -> dict[str, Any] | None:
+    """The predicted aging of one vehicle's plan from its fleet-summary row: serial, the exact increment per
+    component, f5, and the damage before and after (life fractions)."""
+    inc = row.get("aging_increment")
+    if inc is None:
+        return None
+    return {"run_id": run_id, "serial": row["serial"], "predicted_increment": inc["damage"], "f5": inc["f5"],
+            "flight_time_s": inc["flight_time_s"], "depth_of_discharge": inc["depth_of_discharge"],
+            "before": row["aging_before"], "after": row["aging_after"]}
 
 
 def publish_run(pub: PlanPublisher, mission: Any, run: Any, data: dict[str, Any]) -> int:
@@ -133,7 +146,8 @@ def publish_run(pub: PlanPublisher, mission: Any, run: Any, data: dict[str, Any]
             site=mission.site.name, mission_id=mission.content_hash(), vehicle=spec.id,
             airframe=mission.vehicle(spec.id).airframe,
             objectives=next(x for x in data["vehicles"] if x["id"] == spec.id), trajectory=plan.trajectory,
-            origin=origin, mission_items=items, certified=plan.certified))
+            origin=origin, mission_items=items, certified=plan.certified,
+            aging=aging_payload(run.run_id, next(x for x in data["vehicles"] if x["id"] == spec.id))))
         sent += 1
     pub.publish_fleet({k: v for k, v in data.items() if k != "exports"})
     return sent

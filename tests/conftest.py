@@ -13,6 +13,14 @@ SMALL_SWARM = {"n_particles": 24, "n_subproblems": 4}
 SMALL_ITERATIONS = 30
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _private_state_dir(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """No test reads or writes the user's own aging ledger (subprocesses inherit the variable)."""
+    import os
+
+    os.environ["UAVPLAN_STATE_DIR"] = str(tmp_path_factory.mktemp("uavplan-state"))
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20240611)

@@ -175,7 +175,9 @@ def test_damage_adds_and_round_trips():
 def test_derating_rule_and_refusal():
     wear = Damage(arm=(0.5, 0.0, 0.0, 0.0))
     worn = derate(TABLE1, wear, P)
-    np.testing.assert_allclose(worn.tau_max_nm, 0.05 * (1 - 0.1 * 0.5), rtol=1e-15)
+    tau_h = TABLE1.hover_torque_nm  # 0.03818 N m: the headroom 0.0118 N m loses a quarter at D = 0.5
+    np.testing.assert_allclose(worn.tau_max_nm, tau_h + (0.05 - tau_h) * (1 - 0.5 * 0.5), rtol=1e-14)
+    assert derate(TABLE1, Damage(bearing=(0.0, 0.0, 0.999, 0.0)), P).tau_max_nm > tau_h  # still hovers
     assert derate(TABLE1, Damage(), P) is TABLE1
     lam = worn_preference((0.2,) * 5, Damage(battery=0.75))
     np.testing.assert_allclose(lam, (0.2, 0.2, 0.2, 0.2, 0.8))

@@ -45,7 +45,16 @@ def test_round_trip_of_every_channel(archived):
     assert got.complete
     assert set(got.messages) == {"/tf", "/scene", "/fleet/summary", "/uav1/trajectory", "/uav1/location",
                                  "/uav1/objectives", "/uav1/margins", "/uav1/pareto", "/uav1/convergence",
-                                 "/uav1/plan", "/uav1/setpoints"}
+                                 "/uav1/plan", "/uav1/setpoints", "/uav1/aging"}
+    aging = got.messages["/uav1/aging"][0][1]
+    cert = run.result.plans["uav1"].certificate.aging
+    assert aging["run_id"] == run.run_id == got.metadata["uavplan"]["run_id"] and not aging["committed"]
+    assert aging["increment"]["damage"] == cert.damage.to_dict()  # the exact figures, unrounded
+    assert aging["before"] == dict.fromkeys(aging["before"], 0.0)  # a new airframe
+    assert aging["after"] == cert.damage.to_dict()
+    plan_msg = got.messages["/uav1/plan"][0][1]  # the plan payload (as published) carries the prediction
+    assert plan_msg["aging"]["predicted_increment"] == cert.damage.to_dict()
+    assert plan_msg["aging"]["serial"] == "paper/uav1"
     sp = got.messages["/uav1/setpoints"]
     ned = np.array([m[1]["position_ned_m"] for m in sp])
     t_sp = np.array([m[1]["t_s"] for m in sp])

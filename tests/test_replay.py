@@ -36,13 +36,13 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
                           timeout=120)
 
 
-def _flight_log(path: Path, traj, rng) -> None:
-    """The plan flown with a constant offset and white noise, as LOCAL_POSITION_NED at 20 Hz (pymavlink)."""
+def _flight_log(path: Path, traj, rng, *, offset=OFFSET, noise_m: float = NOISE, rate_hz: float = 20.0) -> None:
+    """The plan flown with a constant offset and white noise, as LOCAL_POSITION_NED (pymavlink)."""
     from pymavlink.dialects.v20 import common as mavlink2
 
     mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
-    t = np.arange(0.0, traj.t_f, 0.05)
-    p = traj.positions(t) + OFFSET + rng.normal(0.0, NOISE, (len(t), 3))
+    t = np.arange(0.0, traj.t_f, 1.0 / rate_hz)
+    p = traj.positions(t) + offset + rng.normal(0.0, noise_m, (len(t), 3))
     with open(path, "wb") as fh:
         for tk, (e, n, u) in zip(t, p, strict=True):
             msg = mav.local_position_ned_encode(int(round(tk * 1e3)), n, e, -u, 0.0, 0.0, 0.0)

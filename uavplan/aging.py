@@ -50,6 +50,9 @@ CORROSIVITY = ("C1", "C2", "C3", "C4", "C5", "CX")
 COMPONENTS = ("arm1", "arm2", "arm3", "arm4", "bearing1", "bearing2", "bearing3", "bearing4", "battery",
               "exposure")
 GROUPS = ("arm", "bearing", "battery", "exposure")
+WEAR_STEP = 0.01
+"""Wear feeds back into planning in steps of 1 % of life: between steps the same mission and seed give the
+same plan, so accumulated wear changes plans when it matters, not at every recorded mission."""
 _POS = Interval(float, 0.0, None, closed="neither")
 _NONNEG = Interval(float, 0.0, None, closed="left")
 
@@ -112,8 +115,9 @@ class AgingParameters:
     corrosivity_c5: float = _p(2.2, "1", "factor for C5 (very high)")
     corrosivity_cx: float = _p(3.0, "1", "factor for CX (extreme: offshore, salt spray)")
     reference_hover_s: float = _p(60.0, "s", "duration of the reference hover mission that normalises f5")
-    derate_tau_per_damage: float = _p(0.10, "1", "tau_max derating per unit of the worst arm or bearing damage "
-                                                 "(a uavplan rule, not a standard)", Interval(float, 0.0, 0.2))
+    derate_headroom_per_damage: float = _p(
+        0.5, "1", "share of the torque headroom above hover (tau_max - tau_hover) withdrawn per unit of the worst "
+                  "arm or bearing damage (a uavplan rule, not a standard)", Interval(float, 0.0, 1.0))
     retire_damage: float = _p(1.0, "1", "damage at which a component is worn out and the airframe refused",
                               Interval(float, 0.0, 1.0, closed="right"))
 
@@ -192,6 +196,10 @@ class Damage:
         return cls(arm=tuple(float(d[f"arm{i}"]) for i in range(1, 5)),  # type: ignore[arg-type]
                    bearing=tuple(float(d[f"bearing{i}"]) for i in range(1, 5)),  # type: ignore[arg-type]
                    battery=float(d["battery"]), exposure=float(d["exposure"]))
+
+    def quantised(self, step: float) -> Damage:
+        """Every component rounded down to a multiple of ``step`` (what planning uses: see ``WEAR_STEP``)."""
+        return Damage.from_dict({k: math.floor(v / step + 1e-9) * step for k, v in self.to_dict().items()})
 
     @property
     def structural(self) -> float:
@@ -457,15 +465,23 @@ class AirframeWornError(MissionError):
 
 
 def derate(airframe: Airframe, wear: Damage, parameters: AgingParameters, *, serial: str = "") -> Airframe:
-    """The airframe as its wear allows it to fly: tau_max lowered by derate_tau_per_damage x the worst arm or
-    bearing damage (a worn arm or bearing is not driven as hard). Raises AirframeWornError past retire_damage."""
+    """The airframe as its wear allows it to fly: a worn arm or bearing is not driven as hard, so the rotor
+    torque headroom above hover shrinks, tau_max' = tau_h + (tau_max - tau_h) (1 - k D) with D the worst arm or
+    bearing damage and k = derate_headroom_per_damage (hover always stays possible). Raises AirframeWornError
+    when any component has reached retire_damage."""
+    check_serviceable(wear, parameters, serial or airframe.name)
+    keep = 1.0 - parameters.derate_headroom_per_damage * wear.structural
+    if keep == 1.0:
+        return airframe
+    tau_h = airframe.hover_torque_nm
+    return replace(airframe, tau_max_nm=tau_h + (airframe.tau_max_nm - tau_h) * keep)
+
+
+def check_serviceable(wear: Damage, parameters: AgingParameters, serial: str) -> None:
+    """Raise AirframeWornError if any component has reached retire_damage."""
     comp, worst = wear.worst
     if worst >= parameters.retire_damage:
-        raise AirframeWornError(serial or airframe.name, comp, worst, parameters.retire_damage)
-    factor = 1.0 - parameters.derate_tau_per_damage * wear.structural
-    if factor == 1.0:
-        return airframe
-    return replace(airframe, tau_max_nm=airframe.tau_max_nm * factor)
+        raise AirframeWornError(serial, comp, worst, parameters.retire_damage)
 
 
 def worn_preference(preference: tuple[float, ...], wear: Damage) -> tuple[float, ...]:

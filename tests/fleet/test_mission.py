@@ -177,8 +177,8 @@ def test_mesh_path_is_resolved_against_the_mission_file(full: Path, monkeypatch:
     assert hangar.resolved_path.is_absolute()
     assert m.obstacles[1].resolved_path is None
     assert set(m.meshes()) == {"hangar"}
-    assert m.location("obstacles", 0) == "site/full.yaml:30: obstacles[0]"
-    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:53: vehicles[1].goal.position_m"
+    assert m.location("obstacles", 0) == "site/full.yaml:31: obstacles[0]"
+    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:55: vehicles[1].goal.position_m"
 
 
 def test_source_and_content_hash(full: Path, tmp_path: Path) -> None:

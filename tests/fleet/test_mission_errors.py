@@ -61,7 +61,8 @@ def edit(changes: dict[int, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-ALL = "id, airframe, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, priority, weighting"
+ALL = ("id, airframe, serial, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, priority, "
+       "weighting")
 
 CASES: dict[str, tuple[dict[int, str], str]] = {
     # name: (line edits, the exact start of the message after "m.yaml:")

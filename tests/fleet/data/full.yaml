@@ -26,6 +26,7 @@ airframes:
     tau_max_nm: 0.07
     v_max_mps: [2.0, 2.0, 1.0]
     serial: HV-0001
+    aging: {arm_section_modulus_m3: 8.78e-08, sn_detail_category_pa: 36000000.0, sn_cycles_at_category: 2000000.0, sn_slope: 3.0, bearing_dynamic_load_n: 624.0, bearing_life_exponent: 3.0, pack_energy_j: 87912.0, drive_efficiency: 0.75, avionics_power_w: 5.0, start_soc: 0.95, battery_kd1: 140000.0, battery_kd2: -0.501, battery_kd3: -123000.0, battery_k_temperature: 0.0693, battery_reference_temperature_c: 25.0, battery_k_soc: 1.04, battery_reference_soc: 0.5, battery_calendar_per_s: 4.14e-10, battery_alpha_sei: 0.0575, battery_beta_sei: 121.0, battery_end_of_life_capacity: 0.8, rated_exposure_life_s: 3600000.0, activation_energy_ev: 0.7, peck_exponent: 3.0, reference_temperature_c: 25.0, reference_humidity_pct: 50.0, corrosivity_c1: 0.8, corrosivity_c2: 1.0, corrosivity_c3: 1.3, corrosivity_c4: 1.7, corrosivity_c5: 2.2, corrosivity_cx: 3.0, reference_hover_s: 60.0, derate_headroom_per_damage: 0.5, retire_damage: 1.0}
 obstacles:
   - name: hangar
     mesh: {file: meshes/cube.obj, position_m: [10, 5, 0], rpy_deg: [0, 0, 30], scale: [8, 12, 6]}
@@ -49,6 +50,7 @@ vehicles:
       beta: 50.0
       omega: {obstacle: 2, velocity_x: 1, velocity_y: 1, velocity_z: 1, torque: 1, bounds: 1, boundary: 3, separation: 2, energy_budget: 1.5}
   - id: uav2
+    serial: RS-0002
     start: {position_m: [5, 0, 2]}
     goal: {position_m: [-30, 30, 5], yaw_deg: -90}
 planner: {particles: 24, iterations: 10, subproblems: 4, seed: 7, method: bspline, time_law: linear, waypoints: 4}
