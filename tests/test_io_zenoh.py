@@ -92,3 +92,7 @@ def test_plan_publishes_every_certified_plan(tmp_path):
         jsonschema.validate(payload, schema)  # the payload keeps the schema shipped in the package
         assert payload["certified"] is True and payload["vehicle"] == key.split("/")[2]
         assert payload["samples"][0][0] == 0.0 and payload["mission_items"]
+        # the predicted aging is the summary's exact increment for this vehicle's airframe
+        row = payload["objectives"]
+        assert payload["aging"]["predicted_increment"] == row["aging_increment"]["damage"]
+        assert payload["aging"]["serial"] == row["serial"] and payload["aging"]["f5"] == row["aging"]

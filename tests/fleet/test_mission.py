@@ -257,3 +257,15 @@ def test_readme_example_is_valid(tmp_path: Path, capsys: pytest.CaptureFixture[s
     trimesh.load(DATA / "meshes" / "cube.obj").export(tmp_path / "meshes" / "hangar.stl")
     (tmp_path / "example.yaml").write_text(example.group(1))
     assert validate_command(str(tmp_path / "example.yaml")) == 0, capsys.readouterr().err
+
+
+def test_readme_documents_every_aging_coefficient() -> None:
+    import dataclasses
+
+    from uavplan.aging import FIELD_DOCS, AgingParameters
+
+    text = (REPO / "missions" / "README.md").read_text()
+    for f in dataclasses.fields(AgingParameters):
+        unit, doc = FIELD_DOCS[f.name]
+        assert f"| `{f.name}` | {unit} | {f.default:g} |" in text, f.name
+        assert doc in text

@@ -95,6 +95,26 @@ CASES: dict[str, tuple[dict[int, str], str]] = {
     "unknown key, nested with a suggestion": (
         {26: "    safety_radius: 0.3"},
         f"26: vehicles[0].safety_radius: unknown key, did you mean 'safety_radius_m'? (allowed: {ALL})"),
+    "aging coefficient out of range": (
+        {16: "    aging: {pack_energy_j: -5.0}"}, "16: airframes[0].aging.pack_energy_j: must be > 0, got -5.0"),
+    "aging retire limit above 1": (
+        {16: "    aging: {retire_damage: 1.5}"}, "16: airframes[0].aging.retire_damage: must be <= 1, got 1.5"),
+    "unknown aging key": (
+        {16: "    aging: {pack_energy: 1.0}"},
+        "16: airframes[0].aging.pack_energy: unknown key, did you mean 'pack_energy_j'? (allowed: "),
+    "duplicate serial": (
+        {16: "    serial: HV-1", 27: "    serial: HV-1", 28: ""},
+        "29: vehicles[1].serial: duplicate serial 'HV-1' (first used by vehicles[0])"),
+    "explicit serial equal to an implicit one": (
+        {27: "    serial: harbour/uav2", 28: ""},
+        "29: vehicles[1].serial: duplicate serial 'harbour/uav2' (first used by vehicles[0])"),
+    "airframe serial flown by two vehicles": (
+        {16: "    serial: HV-1", 26: "    airframe: heavy"},
+        "29: vehicles[1].serial: airframe 'heavy' has serial 'HV-1', which names one physical vehicle, but "
+        "vehicles uav1, uav2 would all fly it: give each vehicle its own serial"),
+    "serial with a space": (
+        {27: "    serial: 'bad serial'", 28: ""},
+        "27: vehicles[0].serial: must match ^[A-Za-z0-9][A-Za-z0-9._/-]*$, got 'bad serial'"),
     "unknown key in a flow mapping": (
         {19: "    mesh: {file: meshes/cube.obj, colour: red}"},
         "19: obstacles[0].mesh.colour: unknown key (allowed: file, position_m, rpy_deg, scale)"),
