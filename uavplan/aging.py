@@ -29,6 +29,7 @@ Every coefficient is a field of :class:`AgingParameters` with its unit and sourc
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -273,25 +274,36 @@ class PhysicalAging(AgingModel):
     name: str = "physical"
 
     # ---- component damage, vectorised over leading axes ----------------------------------------------------
+    @functools.cached_property
+    def factors(self) -> dict[str, float]:
+        """Environment factors of this model's environment (see :func:`environment_factors`)."""
+        return environment_factors(self.environment, self.parameters)
+
     def _stress_scale(self, af: Airframe) -> float:
         """(stress per newton of thrust / dsigma_C)^m / N_C, times the corrosivity factor: damage per N^m."""
         p = self.parameters
         return (af.arm_m / p.arm_section_modulus_m3 / p.sn_detail_category_pa) ** p.sn_slope \
-            / p.sn_cycles_at_category * environment_factors(self.environment, p)["corrosivity"]
+            / p.sn_cycles_at_category * self.factors["corrosivity"]
 
-    def _bearing(self, f: Array, dt: Array, af: Airframe) -> Array:
+    def _bearing_and_energy(self, f: Array, dt: Array, af: Airframe) -> tuple[Array, Array]:
+        """f (4, ..., M), dt (..., M) -> bearing damage (4, ...) and electrical energy J (...).
+
+        Bearing: (w / 2 pi) (f / C)^p / 10^6 revolutions-weighted; shaft power tau w = k f w over the drive
+        efficiency plus avionics. The rotor speed w = sqrt(f / b) is shared by both."""
         p = self.parameters
         fp = np.maximum(f, 0.0)
-        revs_per_s = np.sqrt(fp / af.thrust_coef_ns2) / (2.0 * math.pi)
-        rate = revs_per_s * (fp / p.bearing_dynamic_load_n) ** p.bearing_life_exponent / 1e6
-        return np.asarray(np.sum(rate * dt, axis=-1) * environment_factors(self.environment, p)["corrosivity"])
-
-    def _electrical_energy(self, f: Array, dt: Array, af: Airframe) -> Array:
-        """f (4, ..., M) -> J (...): shaft power tau w = k f sqrt(f / b) over the drive efficiency, plus avionics."""
-        p = self.parameters
-        fp = np.maximum(f, 0.0)
-        shaft = af.torque_ratio_m * np.sum(fp * np.sqrt(fp / af.thrust_coef_ns2), axis=0)
-        return np.asarray(np.sum((shaft / p.drive_efficiency + p.avionics_power_w) * dt, axis=-1))
+        w = np.sqrt(fp * (1.0 / af.thrust_coef_ns2))
+        fw = fp * w
+        if p.bearing_life_exponent == 3.0:
+            brg = fw * fp * fp
+        else:
+            brg = w * fp**p.bearing_life_exponent
+        scale = self.factors["corrosivity"] / (2.0 * math.pi * p.bearing_dynamic_load_n ** p.bearing_life_exponent
+                                               * 1e6)
+        bearing = np.sum(brg * dt, axis=-1) * scale
+        shaft = np.sum(fw, axis=0) * af.torque_ratio_m
+        energy = np.sum((shaft * (1.0 / p.drive_efficiency) + p.avionics_power_w) * dt, axis=-1)
+        return np.asarray(bearing), np.asarray(energy)
 
     def _battery(self, energy_j: Array, t_f: Array) -> tuple[Array, Array]:
         """(damage, depth of discharge) from the mission's electrical energy and flight time."""
@@ -302,12 +314,12 @@ class PhysicalAging(AgingModel):
         s_dod = s_dod * np.maximum(dod / d, 1.0)  # beyond a full cycle: proportional (infeasible candidates only)
         soc = np.clip(p.start_soc - 0.5 * dod, 0.0, 1.0)
         s_soc = np.exp(p.battery_k_soc * (soc - p.battery_reference_soc))
-        s_t = environment_factors(self.environment, p)["battery_temperature"]
+        s_t = self.factors["battery_temperature"]
         f_d = (s_dod + p.battery_calendar_per_s * np.asarray(t_f, float)) * s_soc * s_t
         return f_d / _battery_end_of_life(p), dod
 
     def _exposure(self, t_f: Array) -> Array:
-        fac = environment_factors(self.environment, self.parameters)
+        fac = self.factors
         return np.asarray(t_f, float) * fac["arrhenius"] * fac["peck"] * fac["corrosivity"] \
             / self.parameters.rated_exposure_life_s
 
@@ -315,8 +327,10 @@ class PhysicalAging(AgingModel):
     def references(self, af: Airframe) -> dict[str, float]:
         """Damage per group of the reference mission: a new airframe hovering reference_hover_s in the standard
         environment (one ground-air-ground cycle per arm)."""
-        std = replace(self, environment=STANDARD_ENVIRONMENT, wear=Damage())
-        return _references(std, af)
+        key = (self.parameters, af)
+        if key not in _REF_CACHE:
+            _REF_CACHE[key] = _references(replace(self, environment=STANDARD_ENVIRONMENT, wear=Damage()), af)
+        return _REF_CACHE[key]
 
     def _f5(self, arm: Array, bearing: Array, battery: Array, exposure: Array, af: Airframe) -> Array:
         """arm, bearing (4, ...) and battery, exposure (...) damages -> normalised f5 (...)."""
@@ -334,8 +348,8 @@ class PhysicalAging(AgingModel):
         t_f = dt.sum(axis=-1)
         m = self.parameters.sn_slope
         arm = _fatigue_surrogate(f, m) * self._stress_scale(airframe)
-        bearing = self._bearing(f, dt[None], airframe)
-        battery, _ = self._battery(self._electrical_energy(f, dt, airframe), t_f)
+        bearing, energy = self._bearing_and_energy(f, dt, airframe)
+        battery, _ = self._battery(energy, t_f)
         return self._f5(arm, bearing, battery, self._exposure(t_f), airframe)
 
     def assess(self, rotor_thrusts_n: ArrayLike, t_s: ArrayLike, airframe: Airframe) -> AgingAssessment:
@@ -357,8 +371,8 @@ class PhysicalAging(AgingModel):
             arm.append(scale * sum(n * r**p.sn_slope for r, n in counted))
             cycles.append(float(sum(n for _, n in counted)))
             max_range = max(max_range, max((r for r, _ in counted), default=0.0) * stress_per_n)
-        bearing = self._bearing(f, dt, airframe)
-        energy = float(self._electrical_energy(f, dt, airframe))
+        bearing, energy_a = self._bearing_and_energy(f, dt, airframe)
+        energy = float(energy_a)
         battery, dod = self._battery(np.asarray(energy), np.asarray(t_f))
         exposure = float(self._exposure(np.asarray(t_f)))
         arm_a = np.asarray(arm)
@@ -405,18 +419,16 @@ _REF_CACHE: dict[tuple[Any, ...], dict[str, float]] = {}
 
 
 def _references(model: PhysicalAging, af: Airframe) -> dict[str, float]:
-    key = (model.parameters, af)
-    if key not in _REF_CACHE:
-        p = model.parameters
-        n = 64
-        f = np.full((4, n), af.hover_thrust_per_rotor_n)
-        dt = np.full(n, p.reference_hover_s / n)
-        battery, _ = model._battery(model._electrical_energy(f, dt, af), np.asarray(p.reference_hover_s))
-        _REF_CACHE[key] = {
-            "arm": float(af.hover_thrust_per_rotor_n ** p.sn_slope * model._stress_scale(af)),
-            "bearing": float(model._bearing(f[:1], dt, af)[0]),
-            "battery": float(battery), "exposure": float(model._exposure(np.asarray(p.reference_hover_s)))}
-    return _REF_CACHE[key]
+    """Group damages of ``model`` (standard environment, no wear) for a hover of reference_hover_s."""
+    p = model.parameters
+    n = 64
+    f = np.full((4, n), af.hover_thrust_per_rotor_n)
+    dt = np.full(n, p.reference_hover_s / n)
+    bearing, energy = model._bearing_and_energy(f, dt, af)
+    battery, _ = model._battery(energy, np.asarray(p.reference_hover_s))
+    return {"arm": float(af.hover_thrust_per_rotor_n ** p.sn_slope * model._stress_scale(af)),
+            "bearing": float(bearing[0]), "battery": float(battery),
+            "exposure": float(model._exposure(np.asarray(p.reference_hover_s)))}
 
 
 def _fatigue_surrogate(f: Array, m: float) -> Array:
@@ -431,28 +443,29 @@ def _fatigue_surrogate(f: Array, m: float) -> Array:
     lead = f.shape[:-1]
     x = f.reshape(-1, f.shape[-1])
     h, n = x.shape
-    zeros = np.zeros((h, 1))
-    xp = np.concatenate((zeros, x, zeros), axis=1)
-    d = np.diff(xp, axis=1)  # (h, n + 1)
-    peak = np.argmax(x, axis=1)  # d[:, :peak + 1] rises to the maximum, d[:, peak + 1:] falls from it
-    cols = np.arange(n + 1)
+    xp = np.zeros((h, n + 2))
+    xp[:, 1:-1] = x
+    d = np.diff(xp, axis=1)  # (h, n + 1); step k arrives at xp[:, k + 1]
     s = np.sign(d)
-    idx = np.where(s != 0, cols, 0)
-    np.maximum.accumulate(idx, axis=1, out=idx)
-    s = np.take_along_axis(s, idx, axis=1)  # a flat step continues the run before it
-    brk = (s[:, 1:] != s[:, :-1]) | (cols[1:][None, :] == peak[:, None] + 1)
-    run = np.concatenate((np.zeros((h, 1), dtype=np.int64), np.cumsum(brk, axis=1)), axis=1)
-    n_runs = run[:, -1] + 1
-    offset = np.concatenate(([0], np.cumsum(n_runs)[:-1]))
-    gid = (run + offset[:, None]).ravel()
-    total = np.bincount(gid, weights=d.ravel(), minlength=int(n_runs.sum()))
-    rising = np.bincount(gid, weights=(cols[None, :] <= peak[:, None]).ravel().astype(float),
-                         minlength=total.size) > 0
-    against = np.where(rising, total < 0, total > 0)
-    row = np.repeat(np.arange(h), n_runs)
-    excursions = np.bincount(row, weights=np.where(against, np.abs(total) ** m, 0.0), minlength=h)
-    gag = (x.max(axis=1) - np.minimum(x.min(axis=1), 0.0)) ** m
-    return np.asarray((gag + excursions).reshape(lead))
+    if not s.all():  # a flat step continues the run before it (exact zeros: constant stretches only)
+        idx = np.where(s != 0, np.arange(n + 1), 0)
+        np.maximum.accumulate(idx, axis=1, out=idx)
+        s = np.take_along_axis(s, idx, axis=1)
+    top = np.argmax(x, axis=1)  # steps 0..top rise to the maximum, the rest fall from it
+    start = np.empty((h, n + 1), dtype=bool)  # first step of each run
+    start[:, 0] = True
+    np.not_equal(s[:, 1:], s[:, :-1], out=start[:, 1:])
+    start[np.arange(h), top + 1] = True
+    first = np.flatnonzero(start)
+    run = np.add.reduceat(d.ravel(), first)  # each run's total change
+    row, col = np.divmod(first, n + 1)
+    against = np.where(col <= top[row], run < 0, run > 0)
+    a = np.where(against, np.abs(run), 0.0)
+    a3 = a * a * a if m == 3.0 else a**m
+    excursions = np.add.reduceat(a3, np.flatnonzero(col == 0))
+    peak = x.max(axis=1) - np.minimum(x.min(axis=1), 0.0)
+    total = excursions + (peak * peak * peak if m == 3.0 else peak**m)
+    return np.asarray(total.reshape(lead))
 
 
 # ---- wear feeds back into planning -------------------------------------------------------------------------------
