@@ -66,6 +66,7 @@ def _build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
     srv.add_argument("--missions-dir", default=".", help="folder that mesh paths in requests are relative to")
     srv.add_argument("--workers", type=int, default=1, help="worker processes per request (default 1)")
+    srv.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP + "; read for wear, never written")
 
     wat = sub.add_parser("watch", help="print (and record) plans as they arrive over Zenoh",
                          description="Ground-station subscriber: prints each plan (vehicle, length, t_f, "
@@ -309,7 +310,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .service import serve
 
             conf = _zenoh_conf(args, listen=args.listen or ["tcp/127.0.0.1:7447"])
-            return serve(conf, args.site, base_dir=Path(args.missions_dir), workers=args.workers)
+            return serve(conf, args.site, base_dir=Path(args.missions_dir), workers=args.workers, state=args.state)
         if args.command == "watch":
             from pathlib import Path
 

@@ -257,6 +257,13 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
 
         print(f"{vid:10s} {f(r.get('length_m'), 2):>9s} {f(r.get('t_f_s'), 2):>8s} {f(r.get('energy'), 4):>8s} "
               f"{f(r.get('min_clearance_m')):>12s} {str(r.get('certified', '-')):>9s}")
+    for vid in vehicles:
+        msgs = contents.messages.get(f"/{vid}/aging")
+        if msgs and msgs[-1][1].get("increment"):
+            a = msgs[-1][1]
+            print(f"aging {vid} ({a['serial']}): f5 {a['increment']['f5']:.4f}, worst increment "
+                  f"{_worst(a['increment']['damage'])}, worst after {_worst(a['after'])}"
+                  f"{' (committed)' if a.get('committed') else ''}")
     if plots_dir is not None:
         for p in plots(contents, plots_dir):
             print(f"wrote {p}")

@@ -34,9 +34,12 @@ def _stop_event() -> threading.Event:
     return stop
 
 
-def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1, ready: Any = None) -> int:
-    """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0)."""
+def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1, ready: Any = None,
+          state: str | None = None) -> int:
+    """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0). Every request is
+    planned with the airframes' wear read from the aging ledger of ``state`` at that moment (never written)."""
     from .fleetplan import finite, run_mission, summary
+    from .ledger import Ledger, state_dir
     from .mission import load_mission
 
     stop = _stop_event()
@@ -55,7 +58,9 @@ def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1, re
                 mission = load_mission(tmp)
                 if mission.site.name != site:
                     raise UavplanError(f"request for site {mission.site.name!r}, but this service plans {site!r}")
-                run = run_mission(mission, workers=workers)
+                with Ledger(state_dir(state), create=False) as ledger:
+                    wear = {v.id: ledger.state(mission.identity(v.id)).damage for v in mission.vehicles}
+                run = run_mission(mission, workers=workers, wear=wear)
                 data = finite(summary(run))
                 if run.result.success:
                     data["published"] = publish_run(publisher, mission, run, data)
