@@ -138,7 +138,7 @@ class MeshObstacle(Obstacle):
         lo, hi = self._origin, self._origin + (np.asarray(g.shape) - 1) * p
         # outside the grid: band_m plus the distance to the grid's box (L-inf), a lower bound of the distance
         excess = np.maximum.reduce([lo[0] - x, x - hi[0], lo[1] - y, y - hi[1], lo[2] - z, z - hi[2]])
-        out = self.band_m + np.maximum(excess, 0.0)
+        out = np.array(self.band_m + np.maximum(excess, 0.0), dtype=float)  # an array also for one point
         inside = excess <= 0.0
         if not inside.any():
             return out

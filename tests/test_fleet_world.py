@@ -91,3 +91,15 @@ def test_plan_through_what_the_surrogate_misses_is_rejected_by_fcl():
     assert not plan.certified and not res.success
     assert plan.clearance is not None and plan.clearance.min_clearance_m < 0
     assert "FCL certification failed" in plan.message and "fence" in plan.message
+
+
+def test_start_near_a_mesh_is_checked_not_crashed():
+    """A single (3,) point within the grid of a mesh: a scalar distance, so MissionProblem's endpoint check
+    names the obstacle (it raised TypeError on item assignment to a numpy scalar before)."""
+    m = _tower()
+    mesh = MeshObstacle("tower", m.vertices, m.faces)
+    d = mesh.signed_distance(np.array([1.0, -0.5, 6.0]))  # the centre: inside
+    assert np.ndim(d) == 0 and float(d) < 0
+    world = World.of([mesh])
+    with pytest.raises(Exception, match="lies inside obstacle 'tower'"):
+        MissionProblem(start=(1.0, -0.5, 6.0), goal=(20.0, 0.0, 6.0), world=world)
