@@ -1,0 +1,1 @@
+"""Benchmarks of uavplan against its peers (OMPL + minimum snap, pymoo) and the physical limit."""

@@ -1,0 +1,92 @@
+"""One certification and one scoring for every method's trajectories, and the hypervolume of certified sets.
+
+Certification: :func:`uavplan.certify.certify` for speed, rotor torques, flight volume and boundary states
+(every 5 ms, finer if needed for 5 cm spacing), and FCL (python-fcl) on the original geometry for clearance,
+at the fleet's sample spacing (a quarter of the safety radius, at most 5 cm).
+Scoring: the five objectives of :class:`uavplan.objectives.Evaluator` (so f5 is whatever aging model the
+problem carries) on a 1000-sample grid of the trajectory itself, whatever produced it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavplan.certify import certify
+from uavplan.fleet.orchestrate import _dense_positions
+from uavplan.fleet.world import FCLWorld
+from uavplan.objectives import Evaluation, Evaluator
+from uavplan.obstacles import World
+from uavplan.problem import MissionProblem
+from uavplan.trajectory import CruiseTimeLaw, SVRPath
+
+Array = NDArray[np.float64]
+CERTIFY_DT_S = 5e-3
+
+
+def shared_certificate(traj: Any, problem: MissionProblem, fcl_world: FCLWorld) -> dict[str, Any]:
+    """Whether ``traj`` (anything with the Trajectory interface) is flyable: every limit on a dense grid."""
+    bare = replace(problem, world=World.of([], problem.world.bounds_min_m, problem.world.bounds_max_m))
+    core = certify(traj, bare, dt_s=CERTIFY_DT_S)
+    pos = _dense_positions(traj, problem.safety_radius_m)
+    clr = fcl_world.clearance(pos, problem.safety_radius_m)
+    reasons = list(core.reasons)
+    if not clr.ok:
+        reasons.insert(0, f"FCL clearance {clr.min_clearance_m:.4f} m to {clr.nearest_obstacle!r}")
+    return {"ok": bool(core.ok and clr.ok), "reasons": reasons, "min_clearance_m": clr.min_clearance_m,
+            "max_speed_mps": list(core.max_speed_mps), "rotor_torque_nm": [core.min_rotor_torque_nm,
+                                                                           core.max_rotor_torque_nm],
+            "boundary_position_error_m": core.boundary_position_error_m,
+            "boundary_velocity_error_mps": core.boundary_velocity_error_mps, "shaft_energy_j": core.shaft_energy_j}
+
+
+class TrajectoryScorer(Evaluator):
+    """uavplan's Evaluator, fed with the derivatives of given trajectories instead of decision vectors."""
+
+    def __init__(self, problem: MissionProblem, n_samples: int = 1000) -> None:
+        super().__init__(problem, SVRPath(3), CruiseTimeLaw(), n_waypoints=3, n_samples=n_samples,
+                         clearance_margin_m=0.0, limit_margin=0.0)
+        self._trajs: list[Any] = []
+
+    def derivatives(self, x: Any) -> tuple[Array, Array]:
+        idx = np.atleast_2d(np.asarray(x))[:, 0].astype(int)
+        out = np.empty((5, 4, idx.size, self.tau.size))
+        t_f = np.empty(idx.size)
+        for b, i in enumerate(idx):
+            tr = self._trajs[i]
+            t_f[b] = tr.t_f
+            out[:, :, b, :] = np.moveaxis(tr.derivatives(self.tau * tr.t_f), 2, 1)
+        return out, t_f
+
+    def score(self, trajectories: list[Any]) -> Evaluation:
+        self._trajs = list(trajectories)
+        return self.evaluate(np.arange(len(self._trajs), dtype=float)[:, None])
+
+
+def hypervolume(points: Array, ref: float = 1.1) -> float:
+    """Hypervolume of normalised points (n, k) (minimisation, ideal 0, nadir 1) under the reference point
+    ``ref`` in every coordinate, as a share of the box [0, ref]^k: in [0, 1]; 0 for no points."""
+    from pymoo.indicators.hv import HV
+
+    pts = np.asarray(points, float)
+    if pts.size == 0:
+        return 0.0
+    k = pts.shape[1]
+    return float(HV(ref_point=np.full(k, ref))(pts)) / ref**k
+
+
+def greedy_subset_hypervolume(points: Array, size: int, ref: float = 1.1) -> float:
+    """Hypervolume of ``size`` points picked greedily (largest gain first) from ``points``: what a set as
+    small as uavplan's (one member per subproblem) could cover with the same members."""
+    pts = np.asarray(points, float)
+    if pts.shape[0] <= size:
+        return hypervolume(pts, ref)
+    chosen: list[int] = []
+    for _ in range(size):
+        rest = [i for i in range(pts.shape[0]) if i not in chosen]
+        gains = [hypervolume(pts[chosen + [i]], ref) for i in rest]
+        chosen.append(rest[int(np.argmax(gains))])
+    return hypervolume(pts[chosen], ref)
