@@ -77,6 +77,20 @@ def test_scorer_reproduces_the_planner_objectives():
     np.testing.assert_allclose(ev.objectives[0], [res.selected.objectives[k] for k in OBJECTIVES], rtol=1e-9)
 
 
+@pytest.mark.parametrize("index", [10, 18])  # 2-D meshes; 3-D cylinders, boxes and meshes of finite height
+def test_ompl_validity_distance_is_the_world_distance(index, rng, tmp_path, monkeypatch):
+    """OMPL's per-state checker (pure Python) sees exactly the distances the swarm sees."""
+    from tools.bench import peers, suite
+
+    monkeypatch.setenv("UAVPLAN_CACHE", str(tmp_path))
+    prob = suite.generated(index).problem
+    lo, hi = prob.waypoint_bounds()
+    pts = lo + rng.random((2000, 3)) * (hi - lo)
+    funcs = peers._scalar_distance(prob)
+    ours = np.array([[f(*p) for f in funcs] for p in pts])
+    np.testing.assert_allclose(ours, prob.world.signed_distances(pts), atol=1e-9)
+
+
 def test_hypervolume_of_known_sets():
     assert hypervolume(np.zeros((1, 5))) == pytest.approx(1.0)  # the ideal point dominates the whole box
     assert hypervolume(np.ones((1, 3))) == pytest.approx(0.1**3 / 1.1**3)

@@ -74,15 +74,26 @@ def _scalar_distance(problem: MissionProblem) -> Any:
                 qx, qy, qz = abs(c * px + s * py) - hx, abs(-s * px + c * py) - hy, abs(pz) - hz
                 out = math.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2 + max(qz, 0.0) ** 2)
                 return out + min(max(qx, qy, qz), 0.0)
-        else:  # a mesh: its box grown by the grid's band is the only place the grid can be nearer than band_m
-            lo, hi = o.mesh.bounds  # type: ignore[attr-defined]
-            band = float(o.band_m)  # type: ignore[attr-defined]
+        else:  # a mesh: the same conservative grid the swarm reads, trilinear in pure Python for one point
+            g = o._grid  # type: ignore[attr-defined]
+            org = [float(v) for v in o._origin]  # type: ignore[attr-defined]
+            pitch, band = float(o.pitch_m), float(o.band_m)  # type: ignore[attr-defined]
+            n = [int(v) - 1 for v in g.shape]
+            hi = [org[a] + n[a] * pitch for a in range(3)]
 
-            def f(x: float, y: float, z: float, o: Any = o, lo: Any = lo, hi: Any = hi, band: float = band) -> float:
-                ex = max(lo[0] - x, x - hi[0], lo[1] - y, y - hi[1], lo[2] - z, z - hi[2])
-                if ex > band:
-                    return ex
-                return float(o.distance_xyz(np.array([x]), np.array([y]), np.array([z]))[0])
+            def f(x: float, y: float, z: float, g: Any = g, org: list[float] = org, hi: list[float] = hi,
+                  pitch: float = pitch, band: float = band, n: list[int] = n) -> float:
+                ex = max(org[0] - x, x - hi[0], org[1] - y, y - hi[1], org[2] - z, z - hi[2])
+                if ex > 0.0:  # outside the grid: as MeshObstacle.distance_xyz
+                    return band + ex
+                fx, fy, fz = (x - org[0]) / pitch, (y - org[1]) / pitch, (z - org[2]) / pitch
+                i, j, k = min(max(int(fx), 0), n[0] - 1), min(max(int(fy), 0), n[1] - 1), min(max(int(fz), 0), n[2] - 1)
+                tx, ty, tz = fx - i, fy - j, fz - k
+                c00 = g[i, j, k] * (1 - tx) + g[i + 1, j, k] * tx
+                c10 = g[i, j + 1, k] * (1 - tx) + g[i + 1, j + 1, k] * tx
+                c01 = g[i, j, k + 1] * (1 - tx) + g[i + 1, j, k + 1] * tx
+                c11 = g[i, j + 1, k + 1] * (1 - tx) + g[i + 1, j + 1, k + 1] * tx
+                return float((c00 * (1 - ty) + c10 * ty) * (1 - tz) + (c01 * (1 - ty) + c11 * ty) * tz)
         funcs.append(f)
     return funcs
 
