@@ -47,6 +47,9 @@ def _build_parser() -> argparse.ArgumentParser:
     plan.add_argument("-o", "--output", default=None, help="output folder (default: the mission's outputs.dir)")
     plan.add_argument("--seed", type=int, default=None, help="random seed (default: the mission's planner.seed)")
     plan.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    plan.add_argument("--cluster", default=None, metavar="ADDRESS",
+                      help="plan on Dask: tcp://HOST:PORT of a running scheduler, or local:N to start N local "
+                           "worker processes on 127.0.0.1 for this run (instead of --workers)")
     plan.add_argument("--no-publish", action="store_true", help="do not publish the certified plans over Zenoh")
     plan.add_argument("--zenoh-config", default=None, metavar="FILE",
                       help="a Zenoh JSON5 config file, used unchanged (default: the mission's outputs.zenoh, "
@@ -127,12 +130,14 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from .executor import parse_executor
     from .fleetplan import finite, run_mission, summary, write_json_atomic
     from .mission import load_mission
 
     if args.workers < 1:
         print(f"uavplan-fleet plan: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return EXIT_USAGE
+    parse_executor(args.workers, args.cluster)  # usage errors before the mission is read
     if args.seed is not None and args.seed < 0:
         print(f"uavplan-fleet plan: --seed must be >= 0, got {args.seed}", file=sys.stderr)
         return EXIT_USAGE
@@ -164,7 +169,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             live.update(render())  # type: ignore[union-attr]
 
     try:
-        run = run_mission(mission, seed=args.seed, workers=args.workers, progress=progress)
+        run = run_mission(mission, seed=args.seed, workers=args.workers, progress=progress, cluster=args.cluster)
     finally:
         if live is not None:
             live.stop()
@@ -188,6 +193,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             data["published"] = _publish(args, mission, run, data)
     write_json_atomic(out_dir / "summary.json", data)
     _print_summary(data)
+    for note in (data.get("execution") or {}).get("notes", []):  # e.g. a lost worker and what was re-run
+        print(f"uavplan-fleet: {note}", file=sys.stderr)
     print(f"wrote {out_dir / 'summary.json'}" + (
         f" and {len(data.get('exports', {}))} vehicles' .waypoints, .plan and .tlog" if data.get("exports") else ""))
     if not run.result.success:

@@ -16,7 +16,17 @@ import shapely
 from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
 from uavplan.obstacles import World
 
-from .orchestrate import FleetResult, Progress, Site, VehicleSpecLite, build_site, check_endpoints, plan_fleet
+from .executor import open_executor, parse_executor
+from .orchestrate import (
+    FleetResult,
+    Progress,
+    Site,
+    VehicleSpecLite,
+    _init_worker,
+    build_site,
+    check_endpoints,
+    plan_fleet,
+)
 from .world import build_meshes
 
 SAMPLE_SPACING_M = 0.6  # route length per swarm sample; FCL certification catches what falls between samples
@@ -76,15 +86,18 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int) -> list[VehicleSpecLit
     return specs
 
 
-def run_mission(mission: Any, *, seed: int | None = None, workers: int = 1, progress: Progress | None = None
-                ) -> FleetRun:
+def run_mission(mission: Any, *, seed: int | None = None, workers: int = 1, progress: Progress | None = None,
+                cluster: str | None = None) -> FleetRun:
+    """Plan a loaded mission; ``cluster`` is ``local:N`` or a Dask scheduler address (then ``workers`` is 1)."""
     seed = mission.planner.seed if seed is None else seed
-    site = build_mission_site(mission, workers=workers)
-    specs = vehicle_specs(mission, site, seed=seed)
-    dc = mission.deconfliction
-    result = plan_fleet(site, specs, separation_margin_m=dc.separation_margin_m, max_rounds=dc.max_rounds,
-                        workers=workers, progress=progress, site_name=mission.site.name)
-    return FleetRun(mission, site, specs, result, seed, workers)
+    choice = parse_executor(workers, cluster)
+    with open_executor(choice, _init_worker) as ex:  # first: an unreachable cluster fails before any work
+        site = build_mission_site(mission, workers=choice.build_workers)
+        specs = vehicle_specs(mission, site, seed=seed)
+        dc = mission.deconfliction
+        result = plan_fleet(site, specs, separation_margin_m=dc.separation_margin_m, max_rounds=dc.max_rounds,
+                            progress=progress, site_name=mission.site.name, executor=ex)
+    return FleetRun(mission, site, specs, result, seed, ex.report.workers)
 
 
 def summary(run: FleetRun) -> dict[str, Any]:
@@ -108,6 +121,7 @@ def summary(run: FleetRun) -> dict[str, Any]:
         "conflicts_resolved": r.conflicts_resolved, "deconfliction_rounds": r.rounds,
         "timings_s": r.timings_s, "triangles": run.site.n_triangles, "messages": r.messages,
         "vehicles": vehicles,
+        "execution": r.execution.to_dict() if r.execution is not None else None,
     }
 
 

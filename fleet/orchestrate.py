@@ -1,20 +1,26 @@
-"""Plan a whole fleet: one decomposition-PSO plan per vehicle, certified with FCL, deconflicted.
+"""Plan a whole fleet: one decomposition-PSO plan per vehicle, certified with FCL, deconflicted in waves.
 
-Deconfliction (plan, then repair by priority):
-1. Every vehicle is planned on its own, in parallel (a vehicle's plan depends only on the mission, its seed
-   and the plans it must avoid, so results do not depend on the number of workers).
-2. Each plan is certified against the static world with FCL; a plan that the surrogate passed but FCL
-   rejects is replanned with a larger clearance margin, then reported infeasible.
+Deconfliction (plan, then repair by priority, in waves):
+1. Wave 0 plans every vehicle on its own, all in parallel. A vehicle's plan depends only on the mission, its
+   seed (mission seed, vehicle index, wave, attempt) and the plans it must avoid, and every task of a wave
+   is given its inputs before the wave starts: so the plans do not depend on the executor (this process,
+   local processes, a Dask cluster), the number of workers or the order in which tasks finish.
+2. Each plan is certified against the static world with FCL where it is computed; a plan that the surrogate
+   passed but FCL rejects is replanned with a larger clearance margin, then reported infeasible.
 3. Separation between every pair of vehicles is checked on their time-aligned trajectories (both start at
    t = 0 and hover at their goals after t_f). Of each conflicting pair, the lower-ranked vehicle (priority,
-   then file order) is replanned with the higher-ranked vehicles' plans as moving obstacles. Rounds repeat up
-   to ``deconfliction.max_rounds``; if conflicts remain, a last pass replans the remaining vehicles one by one
-   in rank order against every higher-ranked plan (classic prioritised planning).
+   then file order) is replanned in the next wave, with the higher-ranked vehicles' plans of the previous
+   wave as moving obstacles. The vehicles of one wave plan in parallel, and a conflict among them (two
+   vehicles replanned in the same wave) is found by the next wave's check and repaired there. Waves repeat
+   up to ``deconfliction.max_rounds``; if conflicts remain, a last pass replans the remaining vehicles one
+   by one in rank order against every higher-ranked plan (classic prioritised planning, sequential).
+4. The fleet is certified as a whole at the end: FCL separation over every pair and instant. A fleet is
+   reported successful only if that certificate holds, whatever the waves did; otherwise the remaining
+   conflicts are named.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -32,6 +38,7 @@ from uavplan.obstacles import World
 from uavplan.problem import MissionProblem, MovingObstacle
 from uavplan.trajectory import Trajectory
 
+from .executor import ExecutionReport, Executor, InlineExecutor, ProcessExecutor
 from .world import ClearanceReport, FCLWorld, MeshObstacle
 
 Progress = Callable[[str, str], None]  # (vehicle id, event text)
@@ -49,6 +56,11 @@ class Site:
     ceiling_m: float
     surrogate_build_s: float
     n_triangles: int
+
+    def __setstate__(self, state: dict[str, Any]) -> None:  # a worker's copy: prepare the geofence again
+        self.__dict__.update(state)
+        if self.geofence is not None:
+            shapely.prepare(self.geofence)
 
 
 @dataclass
@@ -96,6 +108,7 @@ class FleetResult:
     rounds: int
     timings_s: dict[str, float]
     messages: list[str]
+    execution: ExecutionReport | None = None  # where the plans ran; worker losses and re-runs
 
     @property
     def success(self) -> bool:
@@ -259,25 +272,38 @@ def separation(plans: Sequence[tuple[str, Trajectory, float]], margin_m: float, 
 
 # ---- the fleet -----------------------------------------------------------------------------------------------
 def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margin_m: float, max_rounds: int,
-               workers: int = 1, progress: Progress | None = None, site_name: str = "site") -> FleetResult:
+               workers: int = 1, progress: Progress | None = None, site_name: str = "site",
+               executor: Executor | None = None) -> FleetResult:
+    """Plan, deconflict (in waves, see the module docstring) and certify a fleet.
+
+    Parameters
+    ----------
+    site : the shared world, built once (``build_site``).
+    specs : one per vehicle; their problems' worlds are stripped before they travel to workers.
+    separation_margin_m : required gap (m) between safety spheres.
+    max_rounds : parallel repair waves before the sequential last pass.
+    workers : local processes when no ``executor`` is given (1: this process).
+    executor : where to run the vehicle plans (kept open: the caller closes it); default from ``workers``.
+    """
     t_start = time.perf_counter()
     rank = sorted(range(len(specs)), key=lambda i: (-specs[i].priority, specs[i].index))
     order = {specs[i].id: r for r, i in enumerate(rank)}
     messages: list[str] = []
     timings = {"surrogate_build": site.surrogate_build_s, "planning": 0.0, "deconfliction": 0.0,
                "certification": 0.0}
-    pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(site,)) \
-        if workers > 1 else None
+    own = executor is None
+    ex: Executor = executor if executor is not None else (
+        InlineExecutor() if workers <= 1 else ProcessExecutor(workers, _init_worker))
+    ex.start(site)
 
     def run(batch: list[tuple[VehicleSpecLite, list[tuple[str, Trajectory, float]]]], round_: int) -> None:
         for spec, _ in batch:
             if progress:
                 progress(spec.id, f"planning (round {round_})")
-        if pool is None:
-            outs = [_plan_one(spec, mv, round_, site) for spec, mv in batch]
-        else:
-            light = [replace(spec, problem=replace(spec.problem, world=_bare(spec.problem.world))) for spec, _ in batch]
-            outs = list(pool.map(_plan_one, light, [b[1] for b in batch], [round_] * len(batch)))
+        # a task is one vehicle's problem without the (heavy) world, its wave and what it must avoid
+        items = [(replace(spec, problem=replace(spec.problem, world=_bare(spec.problem.world))), mv, round_)
+                 for spec, mv in batch]
+        outs = ex.map(_plan_one, items, [spec.id for spec, _ in batch], context=f"round {round_}")
         for plan in outs:
             plans[plan.vehicle_id] = plan
             if progress:
@@ -348,11 +374,12 @@ def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margi
                 cur = fleet()
                 messages.append(f"unresolved: {cur[i][0]} and {cur[j][0]} come {-m:.2f} m too close")
     finally:
-        if pool is not None:
-            pool.shutdown()
+        if own:
+            ex.close()
     timings["total"] = time.perf_counter() - t_start + site.surrogate_build_s
     return FleetResult(site=site_name, plans=plans, min_separation_m=min_sep, closest_pair=pair,
-                       conflicts_resolved=max(resolved, 0), rounds=rounds, timings_s=timings, messages=messages)
+                       conflicts_resolved=max(resolved, 0), rounds=rounds, timings_s=timings, messages=messages,
+                       execution=ex.report)
 
 
 def build_site(world: World, geofence: shapely.Geometry | None = None, floor_m: float = -math.inf,

@@ -308,6 +308,10 @@ class FCLWorld:
             self.manager.setup()
         self.meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
 
+    def __reduce__(self) -> tuple[type[FCLWorld], tuple[World]]:
+        # FCL objects do not pickle: a worker that receives the site rebuilds them from the same triangles
+        return FCLWorld, (self.world,)
+
     def clearance(self, points: Array, safety_radius_m: float) -> ClearanceReport:
         """Exact minimum over points (N, 3) of (distance to the nearest obstacle) - safety_radius_m; a point
         inside a solid counts as -inf."""

@@ -3,8 +3,9 @@
 UavplanError
 ├── ParameterError      a setting or model parameter outside its declared range (also a ValueError)
 ├── MissionError        a mission that cannot be posed (start or goal inside an obstacle, t_max too short, ...)
-└── PlanningError       planning ran but did not give a usable plan
-    └── InfeasibleError no candidate met every constraint
+├── PlanningError       planning ran but did not give a usable plan
+│   └── InfeasibleError no candidate met every constraint
+└── ClusterError        the executor named by --cluster cannot be used (malformed, unreachable, incompatible)
 """
 
 from __future__ import annotations
@@ -28,3 +29,8 @@ class PlanningError(UavplanError):
 
 class InfeasibleError(PlanningError):
     """No candidate trajectory satisfied every constraint."""
+
+
+class ClusterError(UavplanError):
+    """The planning cluster cannot be used: a malformed address, no scheduler, no workers, or workers that
+    cannot run this version of uavplan."""

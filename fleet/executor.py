@@ -1,0 +1,382 @@
+"""Where a fleet's vehicle plans run: this process, local worker processes, or a Dask cluster.
+
+Every executor runs the same task function on the same inputs and hands back the results in input order, so a
+fleet's plans do not depend on where they ran. The site (world meshes with their distance surrogates, FCL
+twin, geofence) travels to each worker once; a task carries only one vehicle's problem (its world stripped),
+its seed and round, and the trajectories it must deconflict against.
+
+Dask (``--cluster tcp://HOST:PORT`` or ``--cluster local:N``): the site is scattered to every worker with
+``broadcast=True`` and each task names that one future, so a worker deserialises the site once and every task
+on it shares that copy (a replacement worker fetches it from a peer). A worker that dies is noticed through
+the scheduler's own ``remove-worker`` event on that worker's topic, which lists the tasks it held; the
+scheduler reschedules those tasks (up to ``allowed-failures`` worker deaths per task) and the run reports
+which vehicles' plans were re-run and which worker returned each result.
+"""
+
+from __future__ import annotations
+
+import logging
+import pickle
+import re
+import statistics
+import uuid
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from uavplan.errors import ClusterError
+
+WORKER_POLL_S = 1.0  # how often a running batch notes the cluster's workers
+ALLOWED_FAILURES = 3  # worker deaths a task may witness before the scheduler gives it up (Dask's default)
+_LOCAL = re.compile(r"local:(\d+)")
+_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})")
+CLUSTER_HELP = "tcp://HOST:PORT (a running Dask scheduler) or local:N (a Dask cluster of N local worker processes)"
+
+
+@dataclass
+class ExecutionReport:
+    """How a run was executed: what ran where, how big the tasks were, which workers were lost."""
+
+    executor: str
+    workers: int
+    tasks: int = 0
+    task_payload_bytes: list[int] = field(default_factory=list)  # pickled size of each task's arguments
+    site_bytes: int | None = None  # pickled size of the site, sent once per worker (Dask only)
+    workers_lost: list[str] = field(default_factory=list)
+    tasks_rerun: dict[str, list[str]] = field(default_factory=dict)  # lost worker -> task labels re-run
+    computed_on: dict[str, str] = field(default_factory=dict)  # task label -> worker that returned it
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        p = self.task_payload_bytes
+        return {
+            "executor": self.executor, "workers": self.workers, "tasks": self.tasks,
+            "task_payload_bytes": {"median": statistics.median(p), "max": max(p)} if p else None,
+            "site_bytes": self.site_bytes, "workers_lost": list(self.workers_lost),
+            "tasks_rerun": {k: list(v) for k, v in self.tasks_rerun.items()}, "notes": list(self.notes),
+        }
+
+
+class Executor(ABC):
+    """Runs ``fn(*args, site)`` for many argument tuples against one site, results in input order."""
+
+    def __init__(self, description: str, workers: int) -> None:
+        self.report = ExecutionReport(description, workers)
+
+    def start(self, site: Any) -> None:
+        """Make ``site`` available to the workers (once per run); starts a fresh report."""
+        self.report = ExecutionReport(self.report.executor, self.report.workers)
+        self._start(site)
+
+    @abstractmethod
+    def _start(self, site: Any) -> None: ...
+
+    @abstractmethod
+    def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
+             context: str) -> list[Any]: ...
+
+    def map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str], *,
+            context: str = "") -> list[Any]:
+        """``[fn(*item, site) for item in items]``, computed wherever this executor computes.
+
+        Parameters
+        ----------
+        fn : a module-level function (workers import it by name).
+        items : argument tuples, without the site.
+        labels : one name per item for reports (a vehicle id).
+        context : where in the run this batch belongs (e.g. "round 1"), for reports.
+        """
+        self.report.tasks += len(items)
+        return self._map(fn, items, labels, context)
+
+    def close(self) -> None:
+        """Release workers and connections; idempotent."""
+        return None  # nothing to release in this process
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class InlineExecutor(Executor):
+    """Everything in this process, one task after the other (``--workers 1``)."""
+
+    def __init__(self) -> None:
+        super().__init__("in-process", 1)
+        self._site: Any = None
+
+    def _start(self, site: Any) -> None:
+        self._site = site
+
+    def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
+             context: str) -> list[Any]:
+        return [fn(*item, self._site) for item in items]
+
+
+class ProcessExecutor(Executor):
+    """A pool of local worker processes (``--workers N``), each given the site once when it starts.
+
+    Parameters
+    ----------
+    workers : number of processes, >= 1.
+    initializer : called in each process with the site (stores it where ``fn`` finds it when given None).
+    """
+
+    def __init__(self, workers: int, initializer: Callable[[Any], None]) -> None:
+        super().__init__(f"{workers} local processes", workers)
+        self._initializer = initializer
+        self._pool: Any = None
+
+    def _start(self, site: Any) -> None:
+        import concurrent.futures as cf
+
+        self.close()
+        self._pool = cf.ProcessPoolExecutor(max_workers=self.report.workers, initializer=self._initializer,
+                                            initargs=(site,))
+
+    def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
+             context: str) -> list[Any]:
+        if self._pool is None:
+            raise RuntimeError("ProcessExecutor.map before start")
+        self.report.task_payload_bytes.extend(len(pickle.dumps(item, protocol=5)) for item in items)
+        columns = [list(c) for c in zip(*items, strict=True)] if items else []
+        return list(self._pool.map(fn, *columns, [None] * len(items)))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+def _limit_threads() -> None:
+    """One BLAS thread per task slot: the workers already use every core (done once per process)."""
+    global _THREADS_LIMITED
+    if not _THREADS_LIMITED:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+        _THREADS_LIMITED = True
+
+
+_THREADS_LIMITED = False
+
+
+def _run_on_worker(fn: Callable[..., Any], args: tuple[Any, ...], site: Any) -> tuple[str, Any]:
+    """The Dask task: ``fn(*args, site)`` with the worker's own copy of the site; returns (worker, result)."""
+    from distributed import get_worker
+
+    _limit_threads()
+    return get_worker().address, fn(*args, site)
+
+
+def _worker_versions() -> dict[str, str]:
+    """Versions that decide whether a worker computes what this machine computes, bit for bit."""
+    import fcl
+    import numpy
+    import osqp
+    import scipy
+
+    import uavplan
+
+    return {"uavplan": uavplan.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "osqp": getattr(osqp, "__version__", "?"), "python-fcl": getattr(fcl, "__version__", "?")}
+
+
+class DaskExecutor(Executor):
+    """Vehicle plans as Dask tasks on a scheduler at ``address`` or on a ``LocalCluster`` started here.
+
+    Parameters
+    ----------
+    address : ``tcp://HOST:PORT`` of a running scheduler; or None with ``local_workers``.
+    local_workers : start a LocalCluster of this many single-threaded worker processes on 127.0.0.1.
+    connect_timeout_s : how long to wait for the scheduler and its first worker (default: Dask's
+        ``distributed.comm.timeouts.connect``, e.g. ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``).
+    """
+
+    def __init__(self, address: str | None = None, *, local_workers: int | None = None,
+                 connect_timeout_s: float | None = None) -> None:
+        try:
+            import dask
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise ClusterError("--cluster needs Dask: pip install 'uavplan[cluster]' (here and on every "
+                               "worker)") from None
+        if (address is None) == (local_workers is None):
+            raise ValueError("DaskExecutor: give exactly one of address and local_workers")
+        if connect_timeout_s is None:
+            connect_timeout_s = float(dask.utils.parse_timedelta(
+                dask.config.get("distributed.comm.timeouts.connect"), default="s"))
+        self._cluster: Any = None
+        self._seen: set[str] = set()
+        self._version_notes: list[str] = []
+        self._site: Any = None
+        self._run = uuid.uuid4().hex[:12]
+        self._calls = 0
+        if local_workers is not None:
+            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+                self._cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
+                                             host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                             silence_logs=logging.ERROR)
+            self.client = Client(self._cluster, timeout=connect_timeout_s)
+            where = f"local:{local_workers}"
+        else:
+            assert address is not None
+            try:
+                self.client = Client(address, timeout=connect_timeout_s)
+            except (OSError, TimeoutError) as exc:
+                raise ClusterError(f"--cluster {address}: no Dask scheduler answered within "
+                                   f"{connect_timeout_s:g} s ({type(exc).__name__}); start one with "
+                                   f"`dask scheduler`, or use local:N") from None
+            where = address
+        try:
+            self.client.wait_for_workers(1, timeout=connect_timeout_s)
+        except (OSError, TimeoutError):
+            self.close()
+            raise ClusterError(f"--cluster {where}: the scheduler has no workers after {connect_timeout_s:g} s; "
+                               f"start some with `dask worker {address or 'ADDRESS'} --nthreads 1`") from None
+        self._check_workers(where)
+        n = len(self.client.scheduler_info()["workers"])
+        super().__init__(f"dask {where} ({n} workers)", n)
+
+    def _check_workers(self, where: str) -> None:
+        mine = _worker_versions()
+        try:
+            theirs: dict[str, dict[str, str]] = self.client.run(_worker_versions)
+        except Exception as exc:  # noqa: BLE001 - a worker without uavplan cannot unpickle the function
+            self.close()
+            raise ClusterError(f"--cluster {where}: a worker cannot run uavplan ({type(exc).__name__}: {exc}); "
+                               f"install uavplan {mine['uavplan']} and its dependencies on every worker") from None
+        for worker, v in sorted(theirs.items()):
+            if v["uavplan"] != mine["uavplan"]:
+                self.close()
+                raise ClusterError(f"--cluster {where}: worker {worker} runs uavplan {v['uavplan']}, this machine "
+                                   f"{mine['uavplan']}; install the same version on every worker")
+            diff = [f"{k} {v[k]} (here {mine[k]})" for k in mine if v.get(k) != mine[k]]
+            if diff:
+                self._version_notes.append(f"worker {worker} has {', '.join(diff)}: its plans may differ from "
+                                           f"this machine's in the last bits")
+
+    def _start(self, site: Any) -> None:
+        self.report.notes.extend(self._version_notes)
+        self.report.site_bytes = len(pickle.dumps(site, protocol=5))
+        self._site = self.client.scatter(site, broadcast=True, hash=False)
+        self._seen = set(self.client.ncores())
+
+    def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
+             context: str) -> list[Any]:
+        from distributed import KilledWorker, wait
+        from distributed.client import FutureCancelledError
+
+        if self._site is None:
+            raise RuntimeError("DaskExecutor.map before start")
+        self._calls += 1
+        keys = [f"uavplan-plan-{self._run}-{self._calls}-{k}" for k in range(len(items))]
+        self.report.task_payload_bytes.extend(len(pickle.dumps((fn, item), protocol=5)) for item in items)
+        futures = [self.client.submit(_run_on_worker, fn, item, self._site, key=key, pure=False)
+                   for item, key in zip(items, keys, strict=True)]
+        try:
+            while True:  # note every worker that takes part, to read its removal event afterwards
+                self._seen |= set(self.client.ncores())
+                try:
+                    wait(futures, timeout=WORKER_POLL_S)
+                    break
+                except TimeoutError:
+                    continue
+            out = self.client.gather(futures)
+        except FutureCancelledError:
+            raise ClusterError("the Dask cluster lost the site data with every worker that held it; "
+                               "plan again") from None
+        except KilledWorker as exc:
+            task = getattr(exc, "task", None)
+            label = labels[keys.index(task)] if task in keys else str(task)
+            raise ClusterError(f"vehicle {label!r}: its plan task was on {ALLOWED_FAILURES + 1} workers that "
+                               f"died (allowed-failures {ALLOWED_FAILURES}); giving up") from None
+        finally:
+            del futures
+        by_key = dict(zip(keys, labels, strict=True))
+        for key, (worker, _) in zip(keys, out, strict=True):
+            self.report.computed_on[by_key[key]] = worker
+        self._note_lost_workers(by_key, labels, context)
+        return [r for _, r in out]
+
+    def _note_lost_workers(self, by_key: dict[str, str], labels: Sequence[str], context: str) -> None:
+        """The scheduler logs ``remove-worker`` (with the tasks the worker held) on the worker's own topic."""
+        where = f" during {context}" if context else ""
+        alive = set(self.client.ncores())
+        for worker in sorted(self._seen - alive - set(self.report.workers_lost)):
+            events = [m for _, m in self.client.get_events(worker)
+                      if isinstance(m, dict) and m.get("action") == "remove-worker"]
+            held: set[str] = set()
+            for m in events:
+                held |= set(m.get("processing-tasks", ())) | set(m.get("lost-computed-tasks", ()))
+            ours = sorted({by_key[k] for k in held if k in by_key}, key=list(labels).index)
+            if events and all(m.get("expected") for m in events) and not ours:
+                continue  # retired on purpose and held none of ours: nothing to report
+            self.report.workers_lost.append(worker)
+            self.report.tasks_rerun[worker] = ours
+            if ours:
+                elsewhere = sorted({self.report.computed_on[v] for v in ours})
+                self.report.notes.append(
+                    f"worker {worker} lost{where}; {len(ours)} vehicle plan{'s' if len(ours) != 1 else ''} "
+                    f"it held re-run on {', '.join(elsewhere)}: {', '.join(ours)}")
+            else:
+                self.report.notes.append(f"worker {worker} lost{where}; it held none of this run's tasks")
+
+    def close(self) -> None:
+        client = getattr(self, "client", None)
+        if client is not None:
+            client.close()
+            self.client = None  # type: ignore[assignment]
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+@dataclass(frozen=True)
+class ExecutorChoice:
+    """What --workers and --cluster ask for (validated, nothing started yet)."""
+
+    workers: int = 1
+    cluster: str | None = None  # "local:N" or a scheduler address
+
+    @property
+    def local_dask_workers(self) -> int | None:
+        m = _LOCAL.fullmatch(self.cluster or "")
+        return int(m.group(1)) if m else None
+
+    @property
+    def build_workers(self) -> int:
+        """Local processes for building the site's surrogates."""
+        return self.local_dask_workers or (self.workers if self.cluster is None else 1)
+
+
+def parse_executor(workers: int = 1, cluster: str | None = None) -> ExecutorChoice:
+    """Check --workers / --cluster; raises ClusterError (or ValueError for workers) naming what was wrong."""
+    if workers < 1:
+        raise ClusterError(f"--workers must be >= 1, got {workers}")
+    if cluster is None:
+        return ExecutorChoice(workers, None)
+    if workers != 1:
+        raise ClusterError(f"--workers {workers} and --cluster {cluster} exclude each other: the cluster's "
+                           f"workers do the planning (for N local Dask workers give --cluster local:N)")
+    m = _LOCAL.fullmatch(cluster)
+    if m:
+        if int(m.group(1)) < 1:
+            raise ClusterError(f"--cluster {cluster}: local:N needs N >= 1 workers")
+        return ExecutorChoice(1, cluster)
+    m = _ADDRESS.fullmatch(cluster)
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise ClusterError(f"--cluster {cluster!r}: expected {CLUSTER_HELP}")
+    return ExecutorChoice(1, cluster)
+
+
+def open_executor(choice: ExecutorChoice, initializer: Callable[[Any], None]) -> Executor:
+    """Start what ``choice`` names: InlineExecutor, ProcessExecutor or DaskExecutor."""
+    if choice.cluster is None:
+        return InlineExecutor() if choice.workers == 1 else ProcessExecutor(choice.workers, initializer)
+    n = choice.local_dask_workers
+    return DaskExecutor(local_workers=n) if n is not None else DaskExecutor(choice.cluster)
+
