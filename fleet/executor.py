@@ -43,17 +43,19 @@ class ExecutionReport:
     tasks: int = 0
     task_payload_bytes: list[int] = field(default_factory=list)  # pickled size of each task's arguments
     site_bytes: int | None = None  # pickled size of the site, sent once per worker (Dask only)
+    site_ship_s: float | None = None  # wall time to scatter it to every worker (Dask only)
     workers_lost: list[str] = field(default_factory=list)
     tasks_rerun: dict[str, list[str]] = field(default_factory=dict)  # lost worker -> task labels re-run
     computed_on: dict[str, str] = field(default_factory=dict)  # task label -> worker that returned it
     notes: list[str] = field(default_factory=list)
+    batches: list[dict[str, Any]] = field(default_factory=list)  # context, tasks, wall_s (and task_s if known)
 
     def to_dict(self) -> dict[str, Any]:
         p = self.task_payload_bytes
         return {
             "executor": self.executor, "workers": self.workers, "tasks": self.tasks,
             "task_payload_bytes": {"median": statistics.median(p), "max": max(p)} if p else None,
-            "site_bytes": self.site_bytes, "workers_lost": list(self.workers_lost),
+            "site_bytes": self.site_bytes, "site_ship_s": self.site_ship_s, "workers_lost": list(self.workers_lost),
             "tasks_rerun": {k: list(v) for k, v in self.tasks_rerun.items()}, "notes": list(self.notes),
         }
 
@@ -87,8 +89,13 @@ class Executor(ABC):
         labels : one name per item for reports (a vehicle id).
         context : where in the run this batch belongs (e.g. "round 1"), for reports.
         """
+        import time
+
         self.report.tasks += len(items)
-        return self._map(fn, items, labels, context)
+        t0 = time.perf_counter()
+        out = self._map(fn, items, labels, context)
+        self.report.batches.append({"context": context, "tasks": len(items), "wall_s": time.perf_counter() - t0})
+        return out
 
     def close(self) -> None:
         """Release workers and connections; idempotent."""
@@ -232,7 +239,8 @@ class DaskExecutor(Executor):
                                    f"`dask scheduler`, or use local:N") from None
             where = address
         try:
-            self.client.wait_for_workers(1, timeout=connect_timeout_s)
+            # a LocalCluster is ready when all its workers are; an existing cluster may still be growing
+            self.client.wait_for_workers(local_workers or 1, timeout=connect_timeout_s)
         except (OSError, TimeoutError):
             self.close()
             raise ClusterError(f"--cluster {where}: the scheduler has no workers after {connect_timeout_s:g} s; "
@@ -261,8 +269,12 @@ class DaskExecutor(Executor):
 
     def _start(self, site: Any) -> None:
         self.report.notes.extend(self._version_notes)
+        import time
+
         self.report.site_bytes = len(pickle.dumps(site, protocol=5))
+        t0 = time.perf_counter()
         self._site = self.client.scatter(site, broadcast=True, hash=False)
+        self.report.site_ship_s = time.perf_counter() - t0
         self._seen = set(self.client.ncores())
 
     def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],

@@ -304,6 +304,7 @@ def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margi
         items = [(replace(spec, problem=replace(spec.problem, world=_bare(spec.problem.world))), mv, round_)
                  for spec, mv in batch]
         outs = ex.map(_plan_one, items, [spec.id for spec, _ in batch], context=f"round {round_}")
+        ex.report.batches[-1]["task_s"] = [p.plan_time_s for p in outs]  # compute time inside each task
         for plan in outs:
             plans[plan.vehicle_id] = plan
             if progress:

@@ -115,7 +115,7 @@ def test_site_is_sent_once_and_tasks_carry_no_world(reference, dask_executor):
     assert rep.site_bytes >= world_bytes and rep.tasks == len(rep.task_payload_bytes) >= len(specs)
     # a task is a small fraction of the world it no longer carries (the grid alone is ~37,000 float32)
     assert max(rep.task_payload_bytes) < world_bytes / 10
-    # the one scattered site is held by every worker, and by nothing else under another key
+    # the one scattered site is held by every worker (a LocalCluster starts with all of them)
     who = dask_executor.client.who_has(dask_executor._site)
     assert set(next(iter(who.values()))) == set(dask_executor.client.ncores())
 
@@ -161,6 +161,16 @@ def test_a_killed_worker_is_survived_with_the_same_plans(cache, dask_executor):
     # and the plans are the ones this process computes on its own
     alone = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=3, executor=InlineExecutor())
     assert res.success and _fingerprint(res) == _fingerprint(alone)
+
+
+def test_local_cluster_listens_on_loopback_only(dask_executor):
+    import psutil
+
+    pids = [os.getpid(), *dask_executor.client.run(os.getpid).values()]  # scheduler and nannies live here
+    listening = [c.laddr for pid in pids for c in psutil.Process(pid).net_connections("inet")
+                 if c.status == psutil.CONN_LISTEN]
+    assert len(listening) >= 5  # scheduler, its HTTP endpoint, two nannies, two workers (and their HTTP)
+    assert {a.ip for a in listening} == {"127.0.0.1"}
 
 
 @pytest.mark.parametrize(("workers", "cluster", "match"), [
