@@ -223,7 +223,10 @@ class DaskExecutor(Executor):
         self._run = uuid.uuid4().hex[:12]
         self._calls = 0
         if local_workers is not None:
-            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+            # the active memory manager would drop the site's replicas between waves (no task holds them then),
+            # and every worker would fetch 10-100 MB again in the next wave: off for the clusters we start
+            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                                  "distributed.scheduler.active-memory-manager.start": False}):
                 self._cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
                                              host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                              silence_logs=logging.ERROR)

@@ -43,6 +43,8 @@ from .world import ClearanceReport, FCLWorld, MeshObstacle
 
 Progress = Callable[[str, str], None]  # (vehicle id, event text)
 CORRIDOR_M = 5.0  # how far a replan may stray from its previous swept box before others count as in reach
+REACH_WINDOW_S = 5.0  # time windows of the reach test between a replanned vehicle and the plans it avoids
+REACH_SLACK_S = 5.0  # least time a replan may shift its passage by (else a quarter of its t_f)
 
 
 @dataclass
@@ -323,29 +325,53 @@ def plan_fleet(site: Site, specs: Sequence[VehicleSpecLite], *, separation_margi
             return [(s.id, plans[s.id].trajectory, radius[s.id]) for s in specs  # type: ignore[misc]
                     if plans[s.id].trajectory is not None]
 
-        def box(vid: str) -> tuple[np.ndarray, np.ndarray]:
+        boxes: dict[str, tuple[Trajectory, np.ndarray, np.ndarray]] = {}
+
+        def windows(vid: str, n_win: int) -> tuple[np.ndarray, np.ndarray]:
+            """(n_win, 3) lower and upper corners of the space vehicle ``vid`` sweeps in each REACH_WINDOW_S of
+            time (hovering at its goal after t_f); cached per plan."""
             traj = plans[vid].trajectory
             assert traj is not None
-            p = traj.positions(np.linspace(0.0, traj.t_f, 256))
-            return p.min(axis=0), p.max(axis=0)
+            hit = boxes.get(vid)
+            if hit is None or hit[0] is not traj or hit[1].shape[0] < n_win:
+                per = 16  # samples per window: at 2 m/s, 0.6 m apart
+                t = np.linspace(0.0, n_win * REACH_WINDOW_S, n_win * per + 1)
+                p = traj.positions(t)
+                blocks = np.stack([p[k * per:(k + 1) * per + 1] for k in range(n_win)])  # (n_win, per + 1, 3)
+                hit = (traj, blocks.min(axis=1), blocks.max(axis=1))
+                boxes[vid] = hit
+            return hit[1][:n_win], hit[2][:n_win]
 
         def moving_for(vid: str) -> list[tuple[str, Trajectory, float]]:
-            """Higher-ranked plans this vehicle must avoid: those whose swept box comes within reach of its
-            current one (grown by the separation and a corridor); a replan that strays further is caught
-            by the next round's check."""
-            mine = box(vid) if plans[vid].trajectory is not None else None
-            out = []
-            for o in sorted(order, key=order.get):  # type: ignore[arg-type]
-                if order[o] >= order[vid] or plans[o].trajectory is None:
-                    continue
-                sep = radius[vid] + radius[o] + separation_margin_m
-                if mine is not None:
-                    olo, ohi = box(o)
-                    reach = sep + CORRIDOR_M
-                    if np.any(olo > mine[1] + reach) or np.any(mine[0] > ohi + reach):
-                        continue
-                out.append((o, plans[o].trajectory, sep))
-            return out  # type: ignore[return-value]
+            """Higher-ranked plans this vehicle must avoid: those that come within reach of its current plan
+            at about the same time. Time is cut into REACH_WINDOW_S windows; the other vehicle counts if in
+            some window its swept box comes within separation + CORRIDOR_M of this vehicle's box over that
+            window and max(REACH_SLACK_S, 0.25 t_f) either side (a replan may stray in space and time). A
+            replan that strays further is caught by the next round's check, and the fleet is certified as a
+            whole at the end."""
+            others = [o for o in sorted(order, key=order.get)  # type: ignore[arg-type]
+                      if order[o] < order[vid] and plans[o].trajectory is not None]
+            mine_traj = plans[vid].trajectory
+            if mine_traj is None or not others:
+                return [(o, plans[o].trajectory, radius[vid] + radius[o] + separation_margin_m)  # type: ignore
+                        for o in others]
+            horizon = max([mine_traj.t_f] + [plans[o].trajectory.t_f for o in others])  # type: ignore[union-attr]
+            slack = max(REACH_SLACK_S, 0.25 * mine_traj.t_f)
+            k = int(math.ceil(slack / REACH_WINDOW_S))
+            n_win = int(math.ceil((horizon + slack) / REACH_WINDOW_S)) + 1
+            lo, hi = windows(vid, n_win)
+            pad_lo = np.concatenate([np.repeat(lo[:1], k, 0), lo, np.repeat(lo[-1:], k, 0)])
+            pad_hi = np.concatenate([np.repeat(hi[:1], k, 0), hi, np.repeat(hi[-1:], k, 0)])
+            grown_lo = np.min(np.stack([pad_lo[i:i + n_win] for i in range(2 * k + 1)]), axis=0)
+            grown_hi = np.max(np.stack([pad_hi[i:i + n_win] for i in range(2 * k + 1)]), axis=0)
+            olo, ohi = zip(*(windows(o, n_win) for o in others), strict=True)
+            olo_a, ohi_a = np.stack(olo), np.stack(ohi)  # (n_others, n_win, 3)
+            sep = np.array([radius[vid] + radius[o] + separation_margin_m for o in others])
+            reach = (sep + CORRIDOR_M)[:, None, None]
+            apart = (olo_a > grown_hi[None] + reach) | (grown_lo[None] > ohi_a + reach)  # per axis
+            near = ~np.all(np.any(apart, axis=-1), axis=-1)  # some window where no axis separates them
+            return [(o, plans[o].trajectory, float(d)) for o, d, n in zip(others, sep, near, strict=True)  # type: ignore
+                    if n]
 
         t0 = time.perf_counter()
         for round_ in range(1, max_rounds + 2):
