@@ -229,7 +229,7 @@ class DaskExecutor(Executor):
                                   "distributed.scheduler.active-memory-manager.start": False}):
                 self._cluster = LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
                                              host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                             silence_logs=logging.ERROR)
+                                             silence_logs=logging.CRITICAL)
             self.client = Client(self._cluster, timeout=connect_timeout_s)
             where = f"local:{local_workers}"
         else:
