@@ -21,7 +21,6 @@ from uavplan.obstacles import World
 from .orchestrate import FleetResult, Progress, Site, VehicleSpecLite, build_site, check_endpoints, plan_fleet
 from .world import build_meshes
 
-SAMPLE_SPACING_M = 0.6  # route length per swarm sample; FCL certification catches what falls between samples
 CERTIFY_DT_S = 0.01  # core certificate (speed, torque, boundary) every 10 ms: <= 2 cm at 2 m/s
 
 
@@ -76,10 +75,9 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int, wear: dict[str, Damage
         via = v.via_poses_rad()
         for k, pose in enumerate(via):
             check_endpoints(site, v.id, f"via[{k}]", pose, v.safety_radius_m)
-        dist = float(np.linalg.norm(np.subtract(goal[:3], start[:3])))
-        n_samples = int(np.clip(math.ceil(1.4 * dist / SAMPLE_SPACING_M), 96, 256))
+        # samples per candidate: the core's rule from the route's shortest-path bound (PlannerSettings)
         planner = PlannerSettings(method=pl.method, time_law=pl.time_law, n_waypoints=pl.waypoints,
-                                  n_samples=n_samples, certify_dt_s=CERTIFY_DT_S)
+                                  certify_dt_s=CERTIFY_DT_S)
         params = mission.aging_parameters(v.airframe)
         check_serviceable(wear.get(v.id, Damage()), params, mission.identity(v.id))
         worn = wear.get(v.id, Damage()).quantised(WEAR_STEP)

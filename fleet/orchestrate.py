@@ -145,7 +145,8 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
                           seed=_task_seed(spec.seed, spec.index, round_, attempt), planner=planner)
         if result.selected is None:
             if result.status.name == "NOT_CERTIFIED":  # sampled constraints passed, the dense check did not:
-                planner = replace(planner, n_samples=min(int(planner.n_samples * 1.5), 600),  # sample finer
+                used = result.settings["sampling"]["n_samples"]  # sample finer than the last attempt
+                planner = replace(planner, n_samples=min(int(used * 1.5), 600),
                                   clearance_margin_m=planner.clearance_margin_m + 0.05)
                 continue
             break

@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 
 from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
-from uavplan.fleet.fleetplan import CERTIFY_DT_S, SAMPLE_SPACING_M
+from uavplan.fleet.fleetplan import CERTIFY_DT_S
 from uavplan.fleet.orchestrate import VehicleSpecLite, build_site, plan_fleet
 from uavplan.fleet.world import build_meshes
 from uavplan.obstacles import World
@@ -80,10 +80,8 @@ def generate_vehicles(seed: int, n: int, world: World) -> list[VehicleSpecLite]:
             prob = MissionProblem(start=start, goal=goal, world=world, name=f"uav{len(specs)}")
         except Exception:  # noqa: BLE001 - an endpoint inside an obstacle: draw again
             continue
-        dist = float(np.linalg.norm(np.subtract(goal[:3], start[:3])))
-        n_samples = int(np.clip(np.ceil(1.4 * dist / SAMPLE_SPACING_M), 96, 256))
-        specs.append(VehicleSpecLite(f"uav{len(specs)}", len(specs), 0, prob,
-                                     PlannerSettings(n_waypoints=4, n_samples=n_samples, certify_dt_s=CERTIFY_DT_S),
+        specs.append(VehicleSpecLite(f"uav{len(specs)}", len(specs), 0, prob,  # samples: the core's route rule
+                                     PlannerSettings(n_waypoints=4, certify_dt_s=CERTIFY_DT_S),
                                      algo, 100, seed))
     return specs
 

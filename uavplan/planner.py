@@ -37,8 +37,11 @@ class PlannerSettings:
     n_waypoints : intermediate waypoints N, default 3.
     accel_fraction : share of t_f spent accelerating (cruise law), default 0.3.
     svr_C, svr_epsilon, svr_sigma_rel : SVR box constraint, tube (m) and kernel width (x knot spacing).
-    n_samples : samples per candidate trajectory in the swarm.
-    clearance_margin_m, limit_margin : tightening of the sampled constraints (see :class:`Evaluator`).
+    n_samples : int or None, default None. Samples per candidate trajectory in the swarm; None chooses them
+        from the route (see :func:`swarm_sampling`): the paper scenario gets 96, a 23 m route about 180.
+    clearance_margin_m : float, default 0.02. Extra clearance asked of the samples (see :class:`Evaluator`);
+        raised by :func:`swarm_sampling` when the samples cannot be close enough for it.
+    limit_margin : tightening of the sampled speed and torque limits (see :class:`Evaluator`).
     """
 
     method: str = "svr"
@@ -48,20 +51,23 @@ class PlannerSettings:
     svr_C: float = 1e6
     svr_epsilon: float = 0.0
     svr_sigma_rel: float = 2.0
-    n_samples: int = 96
+    n_samples: int | None = None
     clearance_margin_m: float = 0.02
     limit_margin: float = 0.01
     certify_dt_s: float = 1e-3
 
     def __post_init__(self) -> None:
-        check_params("PlannerSettings", asdict(self), {
+        constraints: dict[str, Interval | Options] = {
             "method": Options(("svr", "bspline")), "time_law": Options(("cruise", "linear")),
             "n_waypoints": Interval(int, 1, 50), "accel_fraction": Interval(float, 0.0, 0.5, closed="right"),
             "svr_C": Interval(float, 0.0, None, closed="neither"),
             "svr_epsilon": Interval(float, 0.0, None, closed="left"),
             "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
             "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
-            "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right")})
+            "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right")}
+        if self.n_samples is None:  # chosen from the route by swarm_sampling
+            del constraints["n_samples"]
+        check_params("PlannerSettings", asdict(self), constraints)
 
     def path_model(self, n_via: int = 0) -> PathModel:
         """The path model through start, n_waypoints free knots, n_via fixed via knots and goal."""
@@ -140,6 +146,22 @@ class PlanResult:
     decomposition: WorstCaseDecomposition = field(repr=False)
     timings_s: dict[str, float] = field(default_factory=dict)
     """Wall time by phase: setup, seeding, swarm (of which evaluation), selection (dense certification)."""
+    archive_x: Array = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+    """(A, n) decision vectors of the external non-dominated archive (see :attr:`archive`)."""
+    _evaluator: Evaluator | None = field(default=None, repr=False, compare=False)
+    _archive: list[Solution] | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def archive(self) -> list[Solution]:
+        """The run's front: every feasible candidate the swarm evaluated that no other dominates in the five
+        objectives, at most ``DecompositionPSO.archive_size`` of them (pruned by crowding distance). Built on
+        first access (objectives, trajectories); not certified (:func:`uavplan.certify.certify` each member)."""
+        if self._archive is None:
+            if self._evaluator is None or self.archive_x.shape[0] == 0:
+                self._archive = []
+            else:
+                self._archive = _solutions(self._evaluator, self.archive_x)
+        return self._archive
 
     def select(self, weighting: Weighting | None = None, *, certified: bool = True) -> Solution:
         """The Pareto-set member best for ``weighting`` (default: the problem's), feasible first; with
@@ -168,6 +190,21 @@ class PlanResult:
                               f"{'certified' if certified else 'feasible'}")
 
 
+def _solutions(evaluator: Evaluator, x: Array, weights: Array | None = None) -> list[Solution]:
+    """Solutions (objectives, constraint figures, trajectory) of decision vectors x (B, n)."""
+    ev = evaluator.evaluate(x)
+    return [Solution(
+        x=x[i].copy(),
+        objectives={k: float(ev.objectives[i, j]) for j, k in enumerate(OBJECTIVES)},
+        violation=float(ev.violation[i]),
+        violation_parts={k: float(ev.parts[i, j]) for j, k in enumerate(VIOLATIONS)},
+        body_torque_integral=float(ev.body_torque_integral[i]),
+        shaft_energy_j=float(ev.shaft_energy_j[i]),
+        trajectory=evaluator.trajectory(x[i]),
+        weights=None if weights is None else tuple(float(w) for w in weights[i]),
+    ) for i in range(len(ev))]
+
+
 def _with_certificate(sol: Solution, problem: MissionProblem, dt_s: float = 1e-3) -> Solution:
     from dataclasses import replace
 
@@ -189,29 +226,79 @@ class MissionSwarmProblem:
         return initial_guesses(self.problem, self.evaluator)
 
 
-def initial_guesses(problem: MissionProblem, evaluator: Evaluator) -> Array:
-    """Decision vectors from the visibility-graph shortest path of each leg (start, via points, goal; at the
-    leg's mean altitude) and from the straight legs, each at a few t_f."""
-    space = evaluator.space
+AUTO_SAMPLES = (96, 512)
+"""Bounds on the sample count that :func:`swarm_sampling` chooses."""
+ROUTE_FACTOR = 1.2
+"""Assumed ratio of a flown route to its shortest-path bound (the swarm's routes end at <= 1.17 on the
+benchmark suite), which also absorbs a path parameter that is not quite arc length."""
+
+
+def seed_legs(problem: MissionProblem, inflation_m: float) -> tuple[list[Array], list[Array], float]:
+    """Per leg of the route (start, via points, goal): the visibility-graph shortest path around the obstacles
+    inflated by ``inflation_m`` at the leg's mean altitude (the straight leg where there is none) and the
+    straight leg; and the total length (m) of the former, a lower bound on the route at that clearance."""
     route = problem.route
-    legs_vis, legs_straight = [], []
+    legs_vis, legs_straight, total = [], [], 0.0
     for a, b in zip(route[:-1], route[1:], strict=True):
-        polys = inflated_sections(problem.world, 0.5 * (a[2] + b[2]),
-                                  problem.safety_radius_m + evaluator.clearance_margin_m)
+        polys = inflated_sections(problem.world, 0.5 * (a[2] + b[2]), inflation_m)
         poly, length = visibility_shortest_path(polys, a[:2], b[:2])
         straight = np.stack([a[:2], b[:2]])
-        legs_vis.append(poly if np.isfinite(length) and poly.shape[0] >= 2 else straight)
+        ok = bool(np.isfinite(length)) and poly.shape[0] >= 2
+        legs_vis.append(poly if ok else straight)
         legs_straight.append(straight)
+        total += float(np.linalg.norm(b[:3] - a[:3])) if not ok else float(
+            np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
+    return legs_vis, legs_straight, total
+
+
+def swarm_sampling(problem: MissionProblem, planner: PlannerSettings, route_bound_m: float | None = None
+                   ) -> tuple[int, float]:
+    """Samples per candidate and clearance margin (m) for the swarm.
+
+    A straight chord of length ds between two samples that both clear every obstacle by D = r + m stays at
+    least sqrt(D^2 - ds^2 / 4) from each obstacle point (each point of an obstacle is >= D from both ends), so
+    the chord keeps the safety radius r whenever ds <= 2 sqrt(2 r m + m^2) (0.22 m for r = 0.3 m, m = 2 cm).
+    The samples are even in tau, so they are furthest apart at the time law's peak rate:
+    ds = peak_rate * L / (M - 1), with L the flown length, taken as ROUTE_FACTOR x the shortest-path bound
+    ``route_bound_m`` (default: the straight route). With ``planner.n_samples`` None, M is the smallest count
+    meeting the bound, clamped to AUTO_SAMPLES; where the clamp leaves ds too large, the margin is raised to
+    sqrt(r^2 + ds^2 / 4) - r instead. An explicit ``n_samples`` is kept, and so is a margin already large
+    enough. (The arc leaves its chord by the sagitta ds^2 / (8 R) at curvature radius R, under 1 mm for
+    ds = 0.22 m and R >= 6 m; the dense certificate checks the rest.)
+    """
+    r, m = problem.safety_radius_m, planner.clearance_margin_m
+    if route_bound_m is None:
+        route_bound_m = float(np.sum(np.linalg.norm(np.diff(problem.route[:, :3], axis=0), axis=1)))
+    length = ROUTE_FACTOR * route_bound_m * planner.law().peak_rate
+    n = planner.n_samples
+    if n is None:
+        ds_max = 2.0 * np.sqrt(2.0 * r * m + m * m)
+        n = int(np.clip(np.ceil(length / ds_max) + 1 if ds_max > 0 else AUTO_SAMPLES[1], *AUTO_SAMPLES))
+        ds = length / (n - 1)
+        m = max(m, float(np.sqrt(r * r + 0.25 * ds * ds) - r))
+    return n, m
+
+
+def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
+                    legs: tuple[list[Array], list[Array], float] | None = None) -> Array:
+    """Decision vectors from the visibility-graph shortest path of each leg (start, via points, goal; at the
+    leg's mean altitude) and from the straight legs, each at a few t_f. ``legs``: :func:`seed_legs` at the
+    evaluator's clearance, if already computed."""
+    space = evaluator.space
+    route = problem.route
+    if legs is None:
+        legs = seed_legs(problem, problem.safety_radius_m + evaluator.clearance_margin_m)
+    legs_vis, legs_straight, _ = legs
     candidates = [legs_straight]
     if any(p.shape[0] > 2 for p in legs_vis):
         candidates.insert(0, legs_vis)
     out = []
     v_xy = min(problem.v_max_mps[0], problem.v_max_mps[1])
     fixed = space.fixed_index
-    for legs in candidates:
+    for legs_xy in candidates:
         wp = space.base.copy()
         length = 0.0
-        for j, poly in enumerate(legs):  # free knots between fixed knots j and j + 1, evenly along the leg
+        for j, poly in enumerate(legs_xy):  # free knots between fixed knots j and j + 1, evenly along the leg
             inner = np.arange(fixed[j] + 1, fixed[j + 1])
             frac = (inner - fixed[j]) / (fixed[j + 1] - fixed[j])
             if inner.size:
@@ -225,6 +312,17 @@ def initial_guesses(problem: MissionProblem, evaluator: Evaluator) -> Array:
     return np.asarray(out)
 
 
+def make_evaluator(problem: MissionProblem, planner: PlannerSettings,
+                   legs: tuple[list[Array], list[Array], float] | None = None) -> Evaluator:
+    """The swarm's objective function for ``problem`` under ``planner`` (samples and margin by
+    :func:`swarm_sampling`, with the shortest-path bound of ``legs`` (default: computed) as the route)."""
+    if legs is None and planner.n_samples is None:
+        legs = seed_legs(problem, problem.safety_radius_m + planner.clearance_margin_m)
+    n, margin = swarm_sampling(problem, planner, None if legs is None else legs[2])
+    return Evaluator(problem, planner.path_model(len(problem.via)), planner.law(), n_waypoints=planner.n_waypoints,
+                     n_samples=n, clearance_margin_m=margin, limit_margin=planner.limit_margin)
+
+
 def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
              termination: Termination | None = None, *, seed: int = 0,
              planner: PlannerSettings | None = None) -> PlanResult:
@@ -235,41 +333,33 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     termination = termination or MaxIterations(100)
     planner = planner or PlannerSettings()
     check_params("minimize", {"seed": seed}, {"seed": Interval(int, 0, None)})
-    path, law = planner.path_model(len(problem.via)), planner.law()
-    evaluator = Evaluator(problem, path, law, n_waypoints=planner.n_waypoints, n_samples=planner.n_samples,
-                          clearance_margin_m=planner.clearance_margin_m, limit_margin=planner.limit_margin)
-    swarm_problem = MissionSwarmProblem(problem, evaluator)
+    path = planner.path_model(len(problem.via))
     weights = subproblem_weights(algorithm.n_subproblems, problem.weighting.preference)
     decomposition = WorstCaseDecomposition(problem.weighting.alpha)
     rng = np.random.default_rng(seed)
     t1 = time.perf_counter()
-    guesses = initial_guesses(problem, evaluator)
+    legs = seed_legs(problem, problem.safety_radius_m + planner.clearance_margin_m)
+    t_legs = time.perf_counter()
+    evaluator = make_evaluator(problem, planner, legs)
+    swarm_problem = MissionSwarmProblem(problem, evaluator)
+    t1 += time.perf_counter() - t_legs  # the evaluator is setup, the legs are seeding
+    guesses = initial_guesses(problem, evaluator, legs)
     swarm_problem.initial_guesses = lambda: guesses  # type: ignore[method-assign]
     t2 = time.perf_counter()
     outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
     t3 = time.perf_counter()
     swarm_eval = evaluator.eval_time_s
 
-    ev = evaluator.evaluate(outcome.x)
-    pareto = []
-    for i in range(len(ev)):
-        pareto.append(Solution(
-            x=outcome.x[i].copy(),
-            objectives={k: float(ev.objectives[i, j]) for j, k in enumerate(OBJECTIVES)},
-            violation=float(ev.violation[i]),
-            violation_parts={k: float(ev.parts[i, j]) for j, k in enumerate(VIOLATIONS)},
-            body_torque_integral=float(ev.body_torque_integral[i]),
-            shaft_energy_j=float(ev.shaft_energy_j[i]),
-            trajectory=evaluator.trajectory(outcome.x[i]),
-            weights=tuple(float(w) for w in weights[i]),
-        ))
+    pareto = _solutions(evaluator, outcome.x, weights)
     settings = {"algorithm": algorithm.settings(), "termination": asdict(termination),  # type: ignore[call-overload]
                 "planner": asdict(planner), "path": path.settings(), "weights": weights.tolist(),
+                "sampling": {"n_samples": evaluator.n_samples, "clearance_margin_m": evaluator.clearance_margin_m},
                 "alpha": decomposition.alpha, "aging": problem.aging.settings()}
     result = PlanResult(
         success=False, status=Status.INFEASIBLE, message="", pareto_set=pareto, selected=None,
         history=outcome.history, seed=seed, settings=settings, n_evaluations=evaluator.evaluations,
         wall_time_s=0.0, ideal=outcome.ideal, nadir=outcome.nadir, problem=problem, decomposition=decomposition,
+        archive_x=outcome.archive_x, _evaluator=evaluator,
     )
     if any(s.feasible for s in pareto):
         try:

@@ -6,6 +6,8 @@ Each particle belongs to one subproblem (round robin). A subproblem's g_best is 
 *whole* swarm under that subproblem's scalar objective, so subproblems share what any particle finds.
 Constraints: feasibility first (Deb 2000): a candidate with zero violation beats any with violation; two with
 violation compare by violation; two feasible ones by the subproblem's g.
+Beside the swarm, every feasible candidate evaluated is offered to an external non-dominated archive
+(:class:`uavplan.front.NondominatedArchive`, bounded by crowding distance), the run's approximation of the front.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from numpy.typing import NDArray
 from ._validation import Interval, check_params
 from .decomposition import Normaliser, WorstCaseDecomposition
 from .errors import ParameterError
+from .front import NondominatedArchive
 
 Array = NDArray[np.float64]
 
@@ -90,6 +93,8 @@ class SwarmOutcome:
     ideal: Array
     nadir: Array
     history: History
+    archive_x: Array  # (A, n) the non-dominated feasible candidates met during the run
+    archive_objectives: Array  # (A, k)
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,8 @@ class DecompositionPSO:
     velocity_clamp : float, default 0.25 (fraction of each dimension's range)
     guess_share : float, default 0.25. Share of particles started at (or near) the problem's initial guesses.
     guess_spread : float, default 0.02. Std of the noise around guesses, as a fraction of the range.
+    archive_size : int, default 48. Bound on the external non-dominated archive; as many as particles by
+        default, so that the front is compared with a population-based peer's at equal set size.
     """
 
     n_particles: int = 48
@@ -115,11 +122,12 @@ class DecompositionPSO:
     velocity_clamp: float = 0.25
     guess_share: float = 0.25
     guess_spread: float = 0.02
+    archive_size: int = 48
     _constraints: dict[str, Interval] = field(default_factory=lambda: {
         "n_particles": Interval(int, 2, 100000), "n_subproblems": Interval(int, 1, 1000),
         "c1": Interval(float, 0.0, 4.0), "c2": Interval(float, 0.0, 4.0),
         "velocity_clamp": Interval(float, 0.0, 1.0, closed="right"), "guess_share": Interval(float, 0.0, 1.0),
-        "guess_spread": Interval(float, 0.0, 1.0)}, repr=False, compare=False)
+        "guess_spread": Interval(float, 0.0, 1.0), "archive_size": Interval(int, 1, 100000)}, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_params("DecompositionPSO", {k: getattr(self, k) for k in self._constraints}, self._constraints)
@@ -158,6 +166,8 @@ class DecompositionPSO:
         norm.observe(f[viol == 0] if np.any(viol == 0) else f)
         norm.set_nadir(f)
         pb_x, pb_f, pb_v = x.copy(), f.copy(), viol.copy()
+        archive = NondominatedArchive(self.archive_size, n_dim, f.shape[1])
+        archive.update(x[viol == 0], f[viol == 0])
 
         hist_e, hist_g, hist_f, hist_v, hist_s = [], [], [], [], []
 
@@ -197,6 +207,7 @@ class DecompositionPSO:
             feas_new = viol == 0
             if np.any(feas_new):
                 norm.observe(f[feas_new])
+                archive.update(x[feas_new], f[feas_new])
             elif not np.any(pb_v == 0):
                 norm.observe(f)
             g_new = decomposition(norm(f), lam)
@@ -217,4 +228,5 @@ class DecompositionPSO:
             nadir=norm.nadir.copy(),
             history=History(np.asarray(hist_e), np.asarray(hist_g), np.asarray(hist_f), np.asarray(hist_v),
                             np.asarray(hist_s)),
+            archive_x=archive.x.copy(), archive_objectives=archive.f.copy(),
         )

@@ -18,6 +18,7 @@ from uavplan.decomposition import WorstCaseDecomposition
 from uavplan.objectives import Evaluator
 from uavplan.obstacles import Box, Sphere, VerticalCylinder
 from uavplan.planner import PlannerSettings, initial_guesses
+from uavplan.planner import make_evaluator as core_make_evaluator
 from uavplan.problem import MissionProblem
 
 from .minsnap import RepairOutcome, min_snap_with_repair, prune_waypoints
@@ -182,10 +183,7 @@ def ompl_plan(problem: MissionProblem, planner: str, budget_s: float) -> OMPLRun
 # ---- pymoo -----------------------------------------------------------------------------------------------------
 def make_evaluator(problem: MissionProblem, planner: PlannerSettings | None = None) -> Evaluator:
     """The objective function exactly as :func:`uavplan.minimize` builds it."""
-    planner = planner or PlannerSettings()
-    return Evaluator(problem, planner.path_model(len(problem.via)), planner.law(), n_waypoints=planner.n_waypoints,
-                     n_samples=planner.n_samples, clearance_margin_m=planner.clearance_margin_m,
-                     limit_margin=planner.limit_margin)
+    return core_make_evaluator(problem, planner or PlannerSettings())  # same samples and margin as the swarm
 
 
 def initial_population(problem: MissionProblem, evaluator: Evaluator, size: int, rng: np.random.Generator,

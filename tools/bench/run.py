@@ -104,11 +104,12 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
             wall = time.perf_counter() - t0
             sel = res.selected.trajectory if res.selected is not None else None
             rec = _record(sel, bp, fw, scorer, wall, seed=seed, evaluations=res.n_evaluations,
-                          pareto_size=len(res.pareto_set),
+                          pareto_size=len(res.archive), subproblem_bests=len(res.pareto_set),
+                          n_samples=res.settings["sampling"]["n_samples"],
                           status=res.status.name, timings_s=res.timings_s,
                           reasons=[res.message] if sel is None else None)
             runs[method].append(rec)
-            trajs = [s.trajectory for s in res.pareto_set]
+            trajs = [s.trajectory for s in res.archive]  # the front: the external archive, like pymoo's population
             f, idx = _certified_set(trajs, bp, fw, scorer)
             sets[method].append(f)
             set_trajs[method].append([trajs[i] for i in idx])
