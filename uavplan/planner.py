@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from ._validation import Interval, Options, check_params
 from .certify import Certificate, certify
@@ -346,7 +347,10 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     guesses = initial_guesses(problem, evaluator, legs)
     swarm_problem.initial_guesses = lambda: guesses  # type: ignore[method-assign]
     t2 = time.perf_counter()
-    outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
+    # One BLAS thread in the swarm: its products are thin ((5 M, n_knots) @ (n_knots, 4 B)) and memory bound, so
+    # extra threads only contend (on 2 shared cores a 213-sample swarm took 2.6 s threaded, 1.2 s on one).
+    with threadpool_limits(1, user_api="blas"):
+        outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
     t3 = time.perf_counter()
     swarm_eval = evaluator.eval_time_s
 
