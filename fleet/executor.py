@@ -181,15 +181,18 @@ def _run_on_worker(fn: Callable[..., Any], args: tuple[Any, ...], site: Any) -> 
 
 def _worker_versions() -> dict[str, str]:
     """Versions that decide whether a worker computes what this machine computes, bit for bit."""
-    import fcl
-    import numpy
-    import osqp
-    import scipy
+    import importlib.metadata as md
 
     import uavplan
 
-    return {"uavplan": uavplan.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
-            "osqp": getattr(osqp, "__version__", "?"), "python-fcl": getattr(fcl, "__version__", "?")}
+    def version(dist: str) -> str:
+        try:
+            return md.version(dist)
+        except md.PackageNotFoundError:
+            return "absent"
+
+    return {"uavplan": uavplan.__version__, **{d: version(d) for d in ("numpy", "scipy", "osqp", "python-fcl",
+                                                                       "trimesh", "networkx", "shapely")}}
 
 
 class DaskExecutor(Executor):
