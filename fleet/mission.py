@@ -329,7 +329,7 @@ class PreferenceSpec(BaseModel):
     energy: NonNegative = 1.0
     """Weight of f4, rotor-torque energy."""
     aging: NonNegative = 1.0
-    """Weight of f5, battery and motor aging."""
+    """Weight of f5, aging (arm fatigue, bearings, battery, exposure)."""
 
     @model_validator(mode="after")
     def _positive_sum(self) -> Self:
