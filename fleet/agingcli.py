@@ -6,7 +6,7 @@ import json
 import math
 from pathlib import Path
 
-from uavplan.aging import GROUPS
+from uavplan.aging import GROUPS, Damage
 
 from .ledger import AirframeState, Ledger, LedgerError, export_csv, state_dir
 
@@ -94,10 +94,8 @@ def aging_command(serial: str | None, *, state: str | None = None, export: str |
             for col in ("#", "recorded (UTC)", "run", "source", "site", "vehicle", "flight s", "f5", "worst"):
                 hist.add_column(col)
             for r in ledger.history(serial):
-                worst = max(("arm1", "arm2", "arm3", "arm4", "bearing1", "bearing2", "bearing3", "bearing4",
-                             "battery", "exposure"), key=lambda c: r[c])  # noqa: B023 - used at once
+                worst, value = Damage.from_dict(r).worst
                 hist.add_row(str(r["seq"]), r["recorded_utc"][:19], r["run_id"][:12], r["source"], r["site"],
-                             r["vehicle"], f"{r['flight_time_s']:.2f}", f"{r['f5']:.4f}",
-                             f"{worst} {r[worst]:.3e}")
+                             r["vehicle"], f"{r['flight_time_s']:.2f}", f"{r['f5']:.4f}", f"{worst} {value:.3e}")
             console.print(hist)
     return EXIT_OK

@@ -121,8 +121,10 @@ def flown_assessment(contents: Any, vid: str, t: np.ndarray, flown_enu: np.ndarr
 
 
 def _worst(damage: dict[str, float]) -> str:
-    k = max(damage, key=damage.__getitem__)
-    return f"{k} {damage[k]:.3e}"
+    from uavplan.aging import Damage
+
+    k, v = Damage.from_dict(damage).worst
+    return f"{k} {v:.3e}"
 
 
 def _commit(contents: Any, path: Path, vehicles: list[str], state: str, flown: dict[str, Any] | None) -> None:
