@@ -20,6 +20,7 @@ from uavplan import (
     minimize,
     vehicle_state,
 )
+from uavplan.planner import make_evaluator
 from uavplan.scenarios import PAPER_OBSTACLES, paper_problem
 from uavplan.seeding import inflated_sections, visibility_shortest_path
 
@@ -92,9 +93,10 @@ def test_selected_length_is_above_the_shortest_path_bound(paper_plan):
     _, fo = dense(sel.trajectory)
     chords = np.linalg.norm(np.diff(fo.pos, axis=0), axis=1).sum()  # <= the true arc length
     assert chords >= bound
-    # f1 is a 96-sample trapezoid of the speed, whose slope vanishes at both ends (rest to rest): error O(h^4)
-    # ~ 1e-8; the millisecond chord sum falls short of the arc length by ~ kappa^2 ds^2 / 24 ~ 1e-9 relative
-    np.testing.assert_allclose(sel.objectives["length"], chords, rtol=1e-6)
+    # f1 is a trapezoid of the speed on the adaptive law's 64-sample dynamics grid (16 per ramp, 32 between, not
+    # even): error ~ h^2 / 12 int |v''| dt with h <= 0.1 s, about 1e-5 relative; the millisecond chord sum falls
+    # short of the arc length by ~ kappa^2 ds^2 / 24 ~ 1e-9 relative
+    np.testing.assert_allclose(sel.objectives["length"], chords, rtol=5e-5)
     assert sel.objectives["time"] == sel.trajectory.t_f
 
 
@@ -179,7 +181,15 @@ def test_t_max_too_short_for_the_time_law():
     """3 s covers the line at v_max, but the cruise law peaks at 1 / 0.7 of the mean speed: t_f >= 4.286 s."""
     prob = paper_like(t_max_s=4.0)
     with pytest.raises(MissionError, match=r"t_max_s = 4 s is too short: .* needs t_f >= 4\.286 s"):
-        minimize(prob, DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(1))
+        minimize(prob, DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(1),
+                 planner=PlannerSettings(time_law="cruise"))
+    # the adaptive laws' rate follows each candidate's own peak, so only the straight-line bound (3 s) applies;
+    # the search box of t_f is [3, 4] s and every candidate's t_f lies in it
+    ev = make_evaluator(prob, PlannerSettings())
+    assert ev.space.t_f_bounds == (3.0, 4.0)
+    x = ev.space.lower + np.random.default_rng(0).random((16, ev.space.n_dims)) * (ev.space.upper - ev.space.lower)
+    t_f = ev.evaluate(x).objectives[:, 2]
+    assert np.all((t_f >= 3.0) & (t_f <= 4.0))
 
 
 def test_fixed_altitude_needs_one_altitude():

@@ -31,7 +31,10 @@ def test_chord_rule_holds_for_point_obstacles(rng):
 def test_paper_scenario_keeps_96_samples_and_the_2_cm_margin():
     prob = paper_problem()
     legs = seed_legs(prob, prob.safety_radius_m + 0.02)
-    assert swarm_sampling(prob, PlannerSettings(), legs[2]) == (96, 0.02)
+    n, m, chord = swarm_sampling(prob, PlannerSettings(), legs[2])
+    assert (n, m) == (96, 0.02)
+    # the chord rule alone: 1.2 x the 9.48 m bound at the nominal peak rate 1 / 0.7, every 0.22 m
+    assert chord == int(np.ceil(1.2 * legs[2] / 0.7 / chord_spacing_bound(0.3, 0.02))) + 1
     assert make_evaluator(prob, PlannerSettings()).n_samples == 96
 
 
@@ -50,16 +53,17 @@ def test_long_route_samples_meet_the_spacing_bound(length_m):
     planner = PlannerSettings()
     ev = make_evaluator(prob, planner)
     assert AUTO_SAMPLES[0] < ev.n_samples <= AUTO_SAMPLES[1] and ev.clearance_margin_m == 0.02
-    # the straight guess flown at its cruise law: the largest gap between consecutive samples
+    # the straight guesses flown at their laws: the largest gap between consecutive position samples
     x = initial_guesses(prob, ev)
-    d, _ = ev.derivatives(x)
-    gaps = np.linalg.norm(np.diff(d[0, :3], axis=-1), axis=0)  # (B, M - 1)
+    pos = ev._adaptive(x).positions  # (3, B, M) on the uniform grid of n_samples
+    assert pos.shape[2] == ev.n_samples
+    gaps = np.linalg.norm(np.diff(pos, axis=-1), axis=0)  # (B, M - 1)
     assert gaps.max() <= chord_spacing_bound(prob.safety_radius_m, 0.02)
 
 
 def test_beyond_the_sample_cap_the_margin_grows_by_the_chord_rule():
     prob = corridor(120.0)
-    n, m = swarm_sampling(prob, PlannerSettings())
+    n, m, _ = swarm_sampling(prob, PlannerSettings())
     assert n == AUTO_SAMPLES[1] and m > 0.02
     ds = 1.2 * 120.0 * PlannerSettings().law().peak_rate / (n - 1)
     np.testing.assert_allclose(m, np.sqrt(0.3**2 + ds**2 / 4) - 0.3, rtol=1e-12)
@@ -68,6 +72,6 @@ def test_beyond_the_sample_cap_the_margin_grows_by_the_chord_rule():
 
 def test_explicit_sample_count_is_kept_and_checked():
     prob = corridor(40.0)
-    assert swarm_sampling(prob, PlannerSettings(n_samples=96, clearance_margin_m=0.06)) == (96, 0.06)
+    assert swarm_sampling(prob, PlannerSettings(n_samples=96, clearance_margin_m=0.06))[:2] == (96, 0.06)
     with pytest.raises(ParameterError, match="'n_samples' parameter of PlannerSettings must be an int in the range"):
         PlannerSettings(n_samples=4)

@@ -16,10 +16,28 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import MissionError
 from .flatness import state_components
 from .problem import MissionProblem
-from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, compose
+from .trajectory import (
+    AdaptiveLaws,
+    AdaptiveTimeLaw,
+    PathModel,
+    SVRPath,
+    TimeLaw,
+    Trajectory,
+    WarpFitter,
+    adaptive_derivatives,
+    apply_weights,
+    compose,
+    hermite_rows,
+)
 
 Array = NDArray[np.float64]
 MOVER_DT_S = 0.02
+RAMP_SAMPLES = 16
+"""Dynamics samples in each ramp of an adaptive law (ends included)."""
+PLATEAU_SAMPLES = 32
+"""Dynamics samples between the ramps of an adaptive law."""
+TABLE_GRID = 65
+"""Points of the path-parameter grid on which the adaptive laws' paths are tabulated (and their warps fitted)."""
 VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
               "energy_budget")
 
@@ -53,11 +71,29 @@ class Evaluation:
         return int(self.objectives.shape[0])
 
 
+@dataclass(frozen=True)
+class AdaptiveSamples:
+    """B candidates flown with their adaptive laws: derivatives (5, 4, B, Md) of (x, y, z, yaw) on each one's
+    dynamics grid, t_f (B,) s, that grid's quadrature weights dt (B, Md) s, positions (3, B, Mp) m on the
+    uniform grid of the evaluator's n_samples (clearance, flight volume, separation), ramp fractions (B,) and
+    warp terms (B, K)."""
+
+    derivatives: Array
+    t_f: Array
+    dt: Array
+    positions: Array
+    rho: Array
+    warp: Array
+
+
 class DecisionSpace:
     """Maps decision vectors (B, n) to knot values (B, N + 2, 4) and t_f (B,)."""
 
-    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0) -> None:
+    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0,
+                 law_bounds: tuple[Array, Array] | None = None, time_factor_max: float | None = None) -> None:
         self.problem, self.n_waypoints = problem, n_waypoints
+        law_lo, law_hi = law_bounds if law_bounds is not None else (np.empty(0), np.empty(0))
+        self.n_law = int(np.size(law_lo))
         route = problem.route.copy()
         route[1:, 3] = route[0, 3] + np.cumsum((np.diff(route[:, 3]) + np.pi) % (2 * np.pi) - np.pi)  # unwrap yaw
         k = len(problem.via)
@@ -79,9 +115,13 @@ class DecisionSpace:
         lo3, hi3 = problem.waypoint_bounds()
         lo4 = np.append(lo3, -np.pi)
         hi4 = np.append(hi3, np.pi)
-        self.lower = np.concatenate([np.tile(lo4[self.free_axes], n_waypoints), [t_f_min_s]])
-        self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), [float(problem.t_max_s or np.inf)]])
-        if self.lower[-1] >= self.upper[-1]:
+        self.lower = np.concatenate([np.tile(lo4[self.free_axes], n_waypoints), law_lo, [t_f_min_s]])
+        self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), law_hi,
+                                     [float(problem.t_max_s or np.inf)]])
+        self.t_f_bounds = (float(self.lower[-1]), float(self.upper[-1]))
+        if time_factor_max is not None:  # the last variable is a time factor k, not t_f
+            self.lower[-1], self.upper[-1] = 1.0, time_factor_max
+        if self.t_f_bounds[0] >= self.t_f_bounds[1]:
             raise MissionError(
                 f"{problem.name}: t_max_s = {problem.t_max_s:g} s is too short: with its peak speed at "
                 f"{peak_rate:.3f} x the mean, the time law needs t_f >= {t_f_min_s:.3f} s to cover the straight "
@@ -97,22 +137,36 @@ class DecisionSpace:
         return self.lower.size
 
     def knots(self, x: ArrayLike) -> tuple[Array, Array]:
-        """(B, N + 2, 4) knot values and (B,) t_f of decision vectors x (B, n)."""
+        """(B, N + 2, 4) knot values and (B,) last variable (t_f, or the adaptive laws' time factor k) of decision
+        vectors x (B, n)."""
         xa = np.atleast_2d(np.asarray(x, float))
         b = xa.shape[0]
         vals = np.broadcast_to(self.base, (b,) + self.base.shape).copy()
-        wp = xa[:, :-1].reshape(b, self.n_waypoints, self.free_axes.size)
+        wp = xa[:, :self.n_waypoints * self.free_axes.size].reshape(b, self.n_waypoints, self.free_axes.size)
         vals[:, self.free_index[:, None], self.free_axes[None, :]] = wp
         return vals, xa[:, -1].copy()
 
-    def encode(self, waypoints: ArrayLike, t_f: float) -> Array:
-        """Decision vector from intermediate waypoints (N, 4) (or (N, 3)) and t_f."""
+    def law_variables(self, x: ArrayLike) -> Array:
+        """(B, n_law) the time law's own decision variables (between the waypoints and t_f)."""
+        xa = np.atleast_2d(np.asarray(x, float))
+        return xa[:, xa.shape[1] - 1 - self.n_law:-1]
+
+    def encode(self, waypoints: ArrayLike, t_f: float, law: ArrayLike = ()) -> Array:
+        """Decision vector from intermediate waypoints (N, 4) (or (N, 3)), the time law's variables and t_f (or
+        the time factor k)."""
         w = np.asarray(waypoints, float)
-        return np.concatenate([w[:, self.free_axes].ravel(), [t_f]])
+        lv = np.asarray(law, float)
+        if lv.size != self.n_law:
+            raise MissionError(f"{self.problem.name}: the time law takes {self.n_law} decision variables, got {lv.size}")
+        return np.concatenate([w[:, self.free_axes].ravel(), lv, [t_f]])
 
 
 class Evaluator:
     """Evaluates candidates of ``problem`` flown as ``path`` composed with ``time_law`` on a fixed grid.
+
+    ``time_law`` is one law for every candidate (:class:`CruiseTimeLaw`, :class:`LinearTimeLaw`) or the
+    :class:`AdaptiveLaws` family, whose variables (ramp duration, warp strength) each candidate carries in its
+    decision vector and whose warp is fitted to each candidate's own path.
 
     Parameters
     ----------
@@ -120,20 +174,44 @@ class Evaluator:
     clearance_margin_m : float, default 0.02. Extra clearance asked of the sampled trajectory, so that the
         dense certification between samples passes.
     limit_margin : float, default 0.01. Fraction by which the sampled speed and torque limits are tightened.
+    chord_samples : int or None. The sample count the chord rule alone asks (see planner.swarm_sampling); for
+        the adaptive laws, where it is at most their dynamics grid's, the positions are that grid's.
     """
 
-    def __init__(self, problem: MissionProblem, path: PathModel, time_law: TimeLaw, *, n_waypoints: int,
-                 n_samples: int = 96, clearance_margin_m: float = 0.02, limit_margin: float = 0.01) -> None:
+    def __init__(self, problem: MissionProblem, path: PathModel, time_law: TimeLaw | AdaptiveLaws, *,
+                 n_waypoints: int, n_samples: int = 96, clearance_margin_m: float = 0.02,
+                 limit_margin: float = 0.01, chord_samples: int | None = None) -> None:
         self.problem, self.path, self.time_law = problem, path, time_law
         self.n_samples = n_samples
         self.clearance_margin_m, self.limit_margin = clearance_margin_m, limit_margin
-        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate)
+        self.adaptive = isinstance(time_law, AdaptiveLaws)
+        if isinstance(time_law, AdaptiveLaws):
+            # k up to the problem's t_max over its straight-line bound, so that t_f reaches t_max_s as with t_f
+            k_max = max(time_law.time_factor_max, float(problem.t_max_s or 0.0) / max(problem.min_time_s, 1e-9))
+            self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate,
+                                       (time_law.lower, time_law.upper), k_max)
+        else:
+            self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate)
         self.tau = np.linspace(0.0, 1.0, n_samples)
-        self.law = time_law.derivatives(self.tau)
         w = np.full(n_samples, 1.0 / (n_samples - 1))
         w[[0, -1]] *= 0.5
         self.quad = w  # trapezoid weights on tau; integral over t = t_f * sum(w g)
-        self._weights = np.stack([path.weights(self.law[0], k) for k in range(5)])  # (5, M, n_knots)
+        if isinstance(time_law, AdaptiveLaws):
+            # the path and its derivatives up to order 5 on a grid of its parameter (one matmul for the swarm),
+            # interpolated (cubic Hermite) at each candidate's own samples: for the RBF paths, with h = 1/64,
+            # the error h^4/384 |P^(k+4)| is about 1e-7 of each derivative's scale; the fitter reads the same grid
+            self._fitter = WarpFitter(n_grid=TABLE_GRID)
+            # where the chord rule asks no more samples than the dynamics grid has, that grid also serves the
+            # clearance (a candidate it leaves too sparse pays the larger clearance its spacing needs)
+            self._positions_on_dynamics_grid = chord_samples is not None and chord_samples <= 1.25 * (
+                2 * RAMP_SAMPLES + PLATEAU_SAMPLES)
+            self._table_weights = np.stack([path.weights(self._fitter.grid, k) for k in range(6)])  # (6, G, n)
+        else:
+            self.law = time_law.derivatives(self.tau)
+            self._weights = np.stack([path.weights(self.law[0], k) for k in range(5)])  # (5, M, n_knots)
+        # samples closer than this keep the chord between two of them clear (see planner.swarm_sampling)
+        r, m = problem.safety_radius_m, clearance_margin_m
+        self._ds_max_m = 2.0 * np.sqrt(2.0 * r * m + m * m)
         af = problem.airframe
         self._v_lim = np.asarray(problem.v_max_mps) * (1.0 - limit_margin)
         self._tau_hi = af.tau_max_nm * (1.0 - limit_margin)
@@ -153,11 +231,78 @@ class Evaluator:
 
     @property
     def t_f_floor_s(self) -> float:
-        """Shortest t_f worth searching: the straight line at v_max with this time law's peak rate."""
+        """Shortest t_f worth searching: the straight line at v_max with this time law's peak rate (the
+        adaptive laws' peak rate is a candidate's own, >= 1: the straight line at v_max bounds them all)."""
+        if self.adaptive:
+            return self.problem.min_time_s
         return self.problem.min_time_s * self.time_law.peak_rate
 
+    def _dynamics_grid(self, rho: Array) -> tuple[Array, Array]:
+        """Per candidate (B,): tau (B, Md) of the dynamics samples, dense in the ramps (RAMP_SAMPLES each,
+        ends included) and PLATEAU_SAMPLES between, and their trapezoid weights (B, Md) on [0, 1]."""
+        r = rho[:, None]
+        ramp = np.linspace(0.0, 1.0, RAMP_SAMPLES)[None, :]
+        mid = np.linspace(0.0, 1.0, PLATEAU_SAMPLES + 2)[None, 1:-1]
+        tau = np.hstack((r * ramp, r + (1.0 - 2.0 * r) * mid, 1.0 - r * ramp[:, ::-1]))
+        gap = np.diff(tau, axis=1)
+        w = np.zeros_like(tau)
+        w[:, :-1] += 0.5 * gap
+        w[:, 1:] += 0.5 * gap
+        return tau, w
+
+    def _adaptive(self, x: ArrayLike) -> AdaptiveSamples:
+        """The candidates' adaptive laws and their samples (see :class:`AdaptiveSamples`)."""
+        assert isinstance(self.time_law, AdaptiveLaws)
+        vals, k = self.space.knots(x)
+        lv = self.space.law_variables(x)
+        rho = np.minimum(np.exp(lv[:, 0]), 0.5)
+        b, d = vals.shape[0], vals.shape[2]
+        vary = np.flatnonzero(np.ptp(vals, axis=1).max(axis=0) > 0.0)  # fixed altitude or yaw: constant
+        sub = np.ascontiguousarray(vals[:, :, vary])
+        tabulate = isinstance(self.path, SVRPath) and bool(np.all(
+            self.path.engine.is_linear_for(np.moveaxis(sub, 1, 2).reshape(-1, sub.shape[1]))))
+        g = self._fitter.grid.size
+        if tabulate:  # (6, G, B, Dv)
+            table = (self._table_weights.reshape(6 * g, -1) @ np.moveaxis(sub, 1, 0).reshape(sub.shape[1], -1)
+                     ).reshape(6, g, b, vary.size)
+        else:  # the QP path (active box constraints) or a piecewise path model: evaluated directly
+            table = self.path.evaluate(sub, self._fitter.grid, orders=3).transpose(0, 3, 2, 1)
+        d1 = np.zeros((3, b, g))
+        d2 = np.zeros_like(d1)
+        for j, ax in enumerate(vary):
+            if ax < 3:
+                d1[ax], d2[ax] = table[1, :, :, j].T, table[2, :, :, j].T
+        coef = self._fitter.fit(d1, d2, self.problem.v_max_mps, np.full(k.size, self.time_law.lateral_acc_mps2),
+                                lv[:, 1])
+        tau_d, w_d = self._dynamics_grid(rho)
+        law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
+
+        def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
+            if not tabulate:
+                return self.path.evaluate_at(vals, s, orders)
+            p = np.zeros((orders, d, b, s.shape[1]))
+            p[0] = vals[:, 0, :].T[:, :, None]
+            p[:, vary] = np.moveaxis(hermite_rows(table[:orders + 1], s, orders), 3, 1)
+            return p
+
+        p = path_at(law[0], 5)
+        if self._positions_on_dynamics_grid:
+            pos = p[0, :3]
+        else:
+            pos = path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
+        # the duration at which the sampled speed touches the (tightened) limit on its worst axis; a hair
+        # longer so that k = 1 is not a violation by round-off
+        rate = np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]  # (3, B, M) at t_f = 1 s
+        t_v = rate.max(axis=(0, 2)) * (1.0 + 1e-9)
+        t_f = np.clip(k * t_v, *self.space.t_f_bounds)
+        return AdaptiveSamples(compose(p, law, t_f), t_f, t_f[:, None] * w_d, pos, rho, coef)
+
     def derivatives(self, x: ArrayLike) -> tuple[Array, Array]:
-        """(5, 4, B, M) time derivatives of (x, y, z, yaw) on the grid, and t_f (B,)."""
+        """(5, 4, B, M) time derivatives of (x, y, z, yaw) on the grid, and t_f (B,). For the adaptive laws the
+        grid is each candidate's dynamics grid (:meth:`_dynamics_grid`), not the uniform one."""
+        if self.adaptive:
+            a = self._adaptive(x)
+            return a.derivatives, a.t_f
         vals, t_f = self.space.knots(x)
         if isinstance(self.path, SVRPath) and not np.all(
                 self.path.engine.is_linear_for(np.moveaxis(vals, 1, 2).reshape(-1, vals.shape[1]))):
@@ -174,11 +319,17 @@ class Evaluator:
             self.eval_time_s += time.perf_counter() - t0
 
     def _evaluate(self, x: ArrayLike) -> Evaluation:
-        d, t_f = self.derivatives(x)
+        if self.adaptive:  # dynamics on each candidate's own grid, positions on the uniform one
+            a = self._adaptive(x)
+            d, t_f, dt = a.derivatives, a.t_f, a.dt
+            pos = (a.positions[0], a.positions[1], a.positions[2])
+        else:
+            d, t_f = self.derivatives(x)
+            dt = t_f[:, None] * self.quad[None, :]  # (B, M) quadrature weights in s
+            pos = (d[0, 0], d[0, 1], d[0, 2])
         prob, af = self.problem, self.problem.airframe
-        pos, vel, acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d)
+        vel, acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[1:])
         st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
-        dt = t_f[:, None] * self.quad[None, :]  # (B, M) quadrature weights in s
         b = t_f.size
         self.evaluations += b
 
@@ -201,6 +352,14 @@ class Evaluator:
                 pen, o_min = o.penetration_xyz(*pos, need)
                 parts[:, 0] += pen.mean(axis=-1) / scale
                 np.minimum(min_sd, o_min, out=min_sd)
+            # a candidate whose samples lie further apart than the sampling rule assumed (a fast adaptive law,
+            # a detour longer than the rule's route) needs the larger clearance that keeps its chords clear
+            step = np.sqrt(np.diff(pos[0]) ** 2 + np.diff(pos[1]) ** 2 + np.diff(pos[2]) ** 2).max(axis=-1)
+            wide = step > self._ds_max_m
+            if np.any(wide):
+                r = prob.safety_radius_m
+                need_b = r + np.maximum(self.clearance_margin_m, np.sqrt(r * r + 0.25 * step * step) - r)
+                parts[:, 0] += np.where(wide, np.maximum(need_b - min_sd, 0.0), 0.0) / float(np.min(self._scales))
             min_clear = min_sd - prob.safety_radius_m
         else:
             min_clear = np.full(b, np.inf)
@@ -213,6 +372,7 @@ class Evaluator:
             parts[:, 5] = prob.world.bounds_excess_xyz(*pos).mean(axis=-1)
         start, goal = np.asarray(prob.start), np.asarray(prob.goal)
         bnd = np.abs(d[0, :, :, 0].T - start).sum(-1) + np.abs(d[0, :, :, -1].T - goal).sum(-1)
+
         parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
         if prob.moving_obstacles:
             parts[:, 7] = self._separation(pos, t_f)
@@ -256,5 +416,14 @@ class Evaluator:
         return total
 
     def trajectory(self, x: ArrayLike) -> Trajectory:
+        return self.trajectories(np.atleast_2d(np.asarray(x, float))[:1])[0]
+
+    def trajectories(self, x: ArrayLike) -> list[Trajectory]:
+        """The trajectories of decision vectors x (B, n), from one batched evaluation of their laws (so their
+        t_f equal the batch's f3 exactly)."""
         vals, t_f = self.space.knots(x)
-        return Trajectory(self.path, self.time_law, vals[0], float(t_f[0]))
+        if isinstance(self.time_law, AdaptiveLaws):
+            a = self._adaptive(x)
+            return [Trajectory(self.path, AdaptiveTimeLaw(float(a.rho[i]), tuple(a.warp[i])), vals[i], float(a.t_f[i]))
+                    for i in range(t_f.size)]
+        return [Trajectory(self.path, self.time_law, vals[i], float(t_f[i])) for i in range(t_f.size)]

@@ -24,7 +24,9 @@ from .objectives import VIOLATIONS, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
 from .pso import DecompositionPSO, History, MaxIterations, Termination
 from .seeding import inflated_sections, resample_polyline, visibility_shortest_path
-from .trajectory import BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
+from .trajectory import AdaptiveLaws, BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
+
+TIME_LAWS = ("adaptive", "cruise", "linear")
 
 Array = NDArray[np.float64]
 
@@ -34,9 +36,12 @@ class PlannerSettings:
     """How trajectories are represented and sampled.
 
     method : "svr" (the paper) or "bspline" (the earlier method [2]).
-    time_law : "cruise" (rest to rest, default) or "linear" (paper-faithful: SVR directly in time).
+    time_law : "adaptive" (default: rest to rest; each candidate's ramp fraction, warp strength and time factor
+        are searched with its waypoints, its plateau warped to its speed limits, see :class:`AdaptiveLaws`),
+        "cruise" (rest to rest, a fixed share ``accel_fraction`` of t_f speeding up and slowing down) or
+        "linear" (paper-faithful: SVR directly in time).
     n_waypoints : intermediate waypoints N, default 3.
-    accel_fraction : share of t_f spent accelerating (cruise law), default 0.3.
+    accel_fraction : share of t_f spent accelerating (cruise law only), default 0.3.
     svr_C, svr_epsilon, svr_sigma_rel : SVR box constraint, tube (m) and kernel width (x knot spacing).
     n_samples : int or None, default None. Samples per candidate trajectory in the swarm; None chooses them
         from the route (see :func:`swarm_sampling`): the paper scenario gets 96, a 23 m route about 180.
@@ -46,7 +51,7 @@ class PlannerSettings:
     """
 
     method: str = "svr"
-    time_law: str = "cruise"
+    time_law: str = "adaptive"
     n_waypoints: int = 3
     accel_fraction: float = 0.3
     svr_C: float = 1e6
@@ -59,7 +64,7 @@ class PlannerSettings:
 
     def __post_init__(self) -> None:
         constraints: dict[str, Interval | Options] = {
-            "method": Options(("svr", "bspline")), "time_law": Options(("cruise", "linear")),
+            "method": Options(("svr", "bspline")), "time_law": Options(TIME_LAWS),
             "n_waypoints": Interval(int, 1, 50), "accel_fraction": Interval(float, 0.0, 0.5, closed="right"),
             "svr_C": Interval(float, 0.0, None, closed="neither"),
             "svr_epsilon": Interval(float, 0.0, None, closed="left"),
@@ -79,7 +84,9 @@ class PlannerSettings:
             return SVRPath(n, C=self.svr_C, epsilon=self.svr_epsilon, sigma_rel=self.svr_sigma_rel)
         return BSplinePath(n)
 
-    def law(self) -> TimeLaw:
+    def law(self) -> TimeLaw | AdaptiveLaws:
+        if self.time_law == "adaptive":
+            return AdaptiveLaws()
         return CruiseTimeLaw(self.accel_fraction) if self.time_law == "cruise" else LinearTimeLaw()
 
 
@@ -194,6 +201,7 @@ class PlanResult:
 def _solutions(evaluator: Evaluator, x: Array, weights: Array | None = None) -> list[Solution]:
     """Solutions (objectives, constraint figures, trajectory) of decision vectors x (B, n)."""
     ev = evaluator.evaluate(x)
+    trajectories = evaluator.trajectories(x)
     return [Solution(
         x=x[i].copy(),
         objectives={k: float(ev.objectives[i, j]) for j, k in enumerate(OBJECTIVES)},
@@ -201,7 +209,7 @@ def _solutions(evaluator: Evaluator, x: Array, weights: Array | None = None) -> 
         violation_parts={k: float(ev.parts[i, j]) for j, k in enumerate(VIOLATIONS)},
         body_torque_integral=float(ev.body_torque_integral[i]),
         shaft_energy_j=float(ev.shaft_energy_j[i]),
-        trajectory=evaluator.trajectory(x[i]),
+        trajectory=trajectories[i],
         weights=None if weights is None else tuple(float(w) for w in weights[i]),
     ) for i in range(len(ev))]
 
@@ -253,8 +261,8 @@ def seed_legs(problem: MissionProblem, inflation_m: float) -> tuple[list[Array],
 
 
 def swarm_sampling(problem: MissionProblem, planner: PlannerSettings, route_bound_m: float | None = None
-                   ) -> tuple[int, float]:
-    """Samples per candidate and clearance margin (m) for the swarm.
+                   ) -> tuple[int, float, int]:
+    """Samples per candidate, clearance margin (m) for the swarm, and the count the chord rule alone asks.
 
     A straight chord of length ds between two samples that both clear every obstacle by D = r + m stays at
     least sqrt(D^2 - ds^2 / 4) from each obstacle point (each point of an obstacle is >= D from both ends), so
@@ -272,12 +280,13 @@ def swarm_sampling(problem: MissionProblem, planner: PlannerSettings, route_boun
         route_bound_m = float(np.sum(np.linalg.norm(np.diff(problem.route[:, :3], axis=0), axis=1)))
     length = ROUTE_FACTOR * route_bound_m * planner.law().peak_rate
     n = planner.n_samples
+    ds_max = 2.0 * np.sqrt(2.0 * r * m + m * m)
+    chord = int(np.ceil(length / ds_max) + 1) if ds_max > 0 else AUTO_SAMPLES[1]
     if n is None:
-        ds_max = 2.0 * np.sqrt(2.0 * r * m + m * m)
-        n = int(np.clip(np.ceil(length / ds_max) + 1 if ds_max > 0 else AUTO_SAMPLES[1], *AUTO_SAMPLES))
+        n = int(np.clip(chord, *AUTO_SAMPLES))
         ds = length / (n - 1)
         m = max(m, float(np.sqrt(r * r + 0.25 * ds * ds) - r))
-    return n, m
+    return n, m, chord
 
 
 def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
@@ -308,8 +317,17 @@ def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
             length += float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
         t_nom = max(length, 1e-3) * evaluator.time_law.peak_rate / v_xy
         for factor in (1.15, 1.4, 2.0):
-            t_f = float(np.clip(t_nom * factor, space.lower[-1], space.upper[-1]))
-            out.append(np.clip(space.encode(wp[space.free_index], t_f), space.lower, space.upper))
+            if evaluator.adaptive:
+                # warped, at 1.0, 1.2 and 1.7 x t_v; ramps of 30 % of t_f (the cruise law's) and of 1.5 s (about
+                # what the minimum-time OCP's ramps to 2 m/s last on the Table 1 airframe)
+                for rho in (0.3, float(np.clip(1.5 / max(t_nom, 1e-3), 0.01, 0.5))):
+                    out.append(np.clip(space.encode(wp[space.free_index], factor ** 1.5 * 0.85,
+                                                    (np.log(rho), 1.0)), space.lower, space.upper))
+                continue
+            else:
+                x = space.encode(wp[space.free_index], float(np.clip(t_nom * factor, space.lower[-1],
+                                                                      space.upper[-1])))
+            out.append(np.clip(x, space.lower, space.upper))
     return np.asarray(out)
 
 
@@ -319,9 +337,10 @@ def make_evaluator(problem: MissionProblem, planner: PlannerSettings,
     :func:`swarm_sampling`, with the shortest-path bound of ``legs`` (default: computed) as the route)."""
     if legs is None and planner.n_samples is None:
         legs = seed_legs(problem, problem.safety_radius_m + planner.clearance_margin_m)
-    n, margin = swarm_sampling(problem, planner, None if legs is None else legs[2])
+    n, margin, chord = swarm_sampling(problem, planner, None if legs is None else legs[2])
     return Evaluator(problem, planner.path_model(len(problem.via)), planner.law(), n_waypoints=planner.n_waypoints,
-                     n_samples=n, clearance_margin_m=margin, limit_margin=planner.limit_margin)
+                     n_samples=n, clearance_margin_m=margin, limit_margin=planner.limit_margin,
+                     chord_samples=chord if planner.n_samples is None else None)
 
 
 def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,

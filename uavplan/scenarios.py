@@ -25,3 +25,16 @@ def paper_problem(weighting: Weighting | None = None) -> MissionProblem:
         safety_radius_m=0.3, v_max_mps=(2.0, 2.0, 2.0), fixed_altitude=True,
         weighting=weighting or Weighting(), name="paper",
     )
+
+
+def corridor_problem(weighting: Weighting | None = None) -> MissionProblem:
+    """A long route: (0, 0, 2) to (60, 0, 2) m at fixed altitude past vertical cylinders of radius 1 m at
+    (20, 0.4) and (40, -0.4), v_max 2 m/s per axis, safety radius 0.3 m, flight volume x in [-2, 62] m,
+    y in [-6, 6] m, z in [0, 4] m. Long enough that the time law's ramps, not the path, decide t_f."""
+    return MissionProblem(
+        start=(0.0, 0.0, 2.0, 0.0), goal=(60.0, 0.0, 2.0, 0.0),
+        world=World.of((VerticalCylinder("cyl_20", (20.0, 0.4), 1.0), VerticalCylinder("cyl_40", (40.0, -0.4), 1.0)),
+                       (-2.0, -6.0, 0.0), (62.0, 6.0, 4.0)),
+        safety_radius_m=0.3, v_max_mps=(2.0, 2.0, 2.0), fixed_altitude=True,
+        weighting=weighting or Weighting(), name="corridor",
+    )

@@ -41,8 +41,10 @@ def rbf_features(t: ArrayLike, knots: ArrayLike, sigma: float, order: int = 0) -
         he = u * (u2 - 3.0)
     elif order == 4:
         he = u2 * (u2 - 6.0) + 3.0
+    elif order == 5:  # beyond snap: the slope the adaptive laws' Hermite tables interpolate snap with
+        he = u * (u2 * (u2 - 10.0) + 15.0)
     else:
-        raise ParameterError(f"rbf_features: order must be in 0..{MAX_ORDER}, got {order}")
+        raise ParameterError(f"rbf_features: order must be in 0..{MAX_ORDER + 1}, got {order}")
     sign = -1.0 if order % 2 else 1.0
     return sign * he * e / sigma**order
 

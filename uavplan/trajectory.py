@@ -79,6 +79,26 @@ def _smoothstep7(u: Array) -> Array:
     return np.stack((r0, r1 * inside, r2 * inside, r3 * inside, r4 * inside))
 
 
+def cruise_derivatives(tau: ArrayLike, rho: ArrayLike) -> Array:
+    """(5, *S) s and its first four derivatives of the cruise law with ramp fraction ``rho`` at ``tau``; tau and
+    rho broadcast together to S (one rho per candidate of a swarm: rho (B, 1) and tau (M,) give (5, B, M)).
+
+    With rho <= 1/2 the ramps never overlap, so one smoothstep serves both: at v = min(tau, 1 - tau) / rho ramp
+    lengths from the nearer end, the rate is c R(v), the next derivatives c R'(v) / rho, c R''(v) / rho^2 and
+    c R'''(v) / rho^3 with the odd ones negated on the way down, and s(tau) = 1 - s(1 - tau).
+    """
+    t, rho = np.asarray(tau, float), np.asarray(rho, float)
+    c = 1.0 / (1.0 - rho)
+    tc = np.clip(t, 0.0, 1.0)  # at rest before 0 and after 1
+    first = tc <= 0.5
+    v = np.minimum(tc, 1.0 - tc) / rho
+    r = _smoothstep7(v)
+    sign = np.where(first, 1.0, -1.0)
+    half = c * rho * _ss7_integral(v)  # int_0^v of the nearer ramp, continued at slope 1 on the plateau
+    s = np.where(first, half, 1.0 - half)
+    return np.stack((s, c * r[0], sign * c * r[1] / rho, c * r[2] / rho**2, sign * c * r[3] / rho**3))
+
+
 @dataclass(frozen=True)
 class CruiseTimeLaw(TimeLaw):
     """Rest-to-rest time law: ds/dtau = c R(tau / rho) on [0, rho], c on the plateau, mirrored at the end;
@@ -99,18 +119,7 @@ class CruiseTimeLaw(TimeLaw):
                      {"accel_fraction": Interval(float, 0.0, 0.5, closed="right")})
 
     def derivatives(self, tau: ArrayLike) -> Array:
-        t = np.asarray(tau, float)
-        rho = self.accel_fraction
-        c = 1.0 / (1.0 - rho)
-        up = _smoothstep7(t / rho)  # R(u) and derivatives wrt u
-        down = _smoothstep7((1.0 - t) / rho)
-        # s' = c (R(t/rho) + R((1-t)/rho) - 1): on [0, rho] the second term is 1, on [1-rho, 1] the first is 1
-        rate = c * (up[0] + down[0] - 1.0)
-        d2 = c * (up[1] - down[1]) / rho
-        d3 = c * (up[2] + down[2]) / rho**2
-        d4 = c * (up[3] - down[3]) / rho**3
-        s = _cruise_position(t, rho)
-        return np.stack((s, rate, d2, d3, d4))
+        return cruise_derivatives(tau, self.accel_fraction)
 
     @property
     def peak_rate(self) -> float:
@@ -124,16 +133,210 @@ def _ss7_integral(u: Array) -> Array:
     return i + np.maximum(u - 1.0, 0.0)
 
 
-def _cruise_position(t: Array, rho: float) -> Array:
-    t = np.clip(t, 0.0, 1.0)  # at rest before 0 and after 1
-    c = 1.0 / (1.0 - rho)
-    # int_0^t s' = c * (rho I(t/rho) - [integral of (1 - R((1-x)/rho)) term]) evaluated piecewise
-    first = rho * _ss7_integral(t / rho)  # int_0^t R(x/rho) dx (continues with slope 1 past rho)
-    # int_0^t (R((1-x)/rho) - 1) dx = -int over x > 1 - rho of (1 - R((1-x)/rho)) dx
-    tail_total = rho * (1.0 - 0.5)  # int_{1-rho}^{1} (1 - R((1-x)/rho)) dx = rho/2
-    u = np.clip((1.0 - t) / rho, 0.0, 1.0)
-    tail_done = np.where(t > 1.0 - rho, tail_total - rho * (u - _ss7_integral(u)), 0.0)
-    return c * (first - tail_done)
+# ---- the adaptive law: a cruise law warped along the path ----------------------------------------------------
+WARP_MODES = 8
+"""Terms of the warp w(u) = u + sum_j a_j u^(j+1) (1 - u), j = 0..K-1: a polynomial of degree K + 1."""
+WARP_RATE_BOUNDS = (0.25, 3.0)
+"""Bounds on w'(u): the warp may slow the plateau to a quarter or speed it up threefold, never stop it."""
+
+
+def _warp_monomials(warp: Array) -> Array:
+    """(B, K + 2) monomial coefficients c_i of w(u) = sum_i c_i u^i from the warp terms a (B, K)."""
+    b, k = warp.shape
+    c = np.zeros((b, k + 2))
+    c[:, 1] = 1.0
+    c[:, 1:k + 1] += warp  # a_j u^(j+1) ...
+    c[:, 2:k + 2] -= warp  # ... - a_j u^(j+2)
+    return c
+
+
+def _warp_basis(u: ArrayLike, n_modes: int, order: int = 0) -> Array:
+    """(*u.shape, K): d^order/du^order of u^(j+1) (1 - u), j = 0..K-1."""
+    x = np.asarray(u, float)[..., None]
+    j = np.arange(n_modes) + 1.0
+
+    def falling(p: Array, m: int) -> Array:  # d^m/du^m u^p = p (p-1) .. (p-m+1) u^(p-m)
+        f = np.ones_like(p)
+        for i in range(m):
+            f = f * (p - i)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(p - m >= 0, f * x ** np.maximum(p - m, 0.0), 0.0)
+
+    return falling(j, order) - falling(j + 1.0, order)
+
+
+def adaptive_derivatives(tau: ArrayLike, rho: ArrayLike, warp: ArrayLike, orders: int = N_ORDERS) -> Array:
+    """(orders, B, M) s and its first tau-derivatives of s = w(u(tau)) for B candidates at tau (M,) (or per
+    candidate, tau (B, M)).
+
+    u is the cruise law with ramp fraction rho (B,); w(u) = u + sum_j a_j u^(j+1) (1 - u) with terms ``warp``
+    (B, K). w(0) = 0 and w(1) = 1, and every tau-derivative of s carries a factor u^(j), j >= 1 (Faa di Bruno),
+    so s rests at both ends exactly as u does: C^4, rest to rest.
+    """
+    r = np.atleast_1d(np.asarray(rho, float))
+    t = np.asarray(tau, float)
+    c = _warp_monomials(np.atleast_2d(np.asarray(warp, float)))  # (B, K + 2)
+    u = cruise_derivatives(t if t.ndim == 2 else t[None, :], r[:, None])  # (5, B, M)
+    u0 = u[0]
+    deg = c.shape[1] - 1
+    w = np.empty((min(orders, deg + 1),) + u0.shape)
+    for k in range(w.shape[0]):  # Horner on the k-th derivative's coefficients
+        coef = c[:, k:] * _FALLING[k, k:deg + 1]
+        acc = coef[:, -1:] * u0 + coef[:, -2:-1]
+        for i in range(coef.shape[1] - 3, -1, -1):
+            acc *= u0
+            acc += coef[:, i:i + 1]
+        w[k] = acc
+    if orders == 1:
+        return w
+    return compose(w, u, np.ones(r.size))
+
+
+_FALLING = np.array([[math.perm(i, k) for i in range(64)] for k in range(N_ORDERS)], float)
+"""_FALLING[k, i] = i (i - 1) .. (i - k + 1): the factor of u^(i - k) in the k-th derivative of u^i."""
+
+
+@dataclass(frozen=True)
+class AdaptiveTimeLaw(TimeLaw):
+    """Rest-to-rest law s = w(u(tau)) fitted to one path: a cruise law u with ramp fraction ``accel_fraction``
+    (the ramp duration in seconds over t_f), warped by w so that the plateau follows the path's speed limit
+    (see :class:`WarpFitter`). C^4; s', s'', s''', s'''' are zero at tau = 0 and 1.
+
+    Parameters
+    ----------
+    accel_fraction : float, ramp fraction rho in (0, 0.5].
+    warp : tuple of float, coefficients a_j of w(u) = u + sum_j a_j u^(j+1) (1 - u).
+    """
+
+    accel_fraction: float = 0.3
+    warp: tuple[float, ...] = ()
+    name: str = "adaptive"
+    rest_to_rest: bool = True
+
+    def __post_init__(self) -> None:
+        check_params("AdaptiveTimeLaw", {"accel_fraction": self.accel_fraction},
+                     {"accel_fraction": Interval(float, 0.0, 0.5, closed="right")})
+        object.__setattr__(self, "warp", tuple(float(x) for x in self.warp))
+
+    def derivatives(self, tau: ArrayLike) -> Array:
+        t = np.asarray(tau, float)
+        a = np.asarray(self.warp if self.warp else (0.0,), float)
+        d = adaptive_derivatives(t.ravel(), [self.accel_fraction], a[None, :])[:, 0]
+        return d.reshape((N_ORDERS,) + t.shape)
+
+    @property
+    def peak_rate(self) -> float:
+        return float(self.derivatives(np.linspace(0.0, 1.0, 2001))[1].max())
+
+
+def _batched_interp(x: Array, xp: Array, fp: Array) -> Array:
+    """Row-wise np.interp: x (G,) in [0, 1] at increasing rows xp (B, G') in [0, 1], values fp (B, G')."""
+    b, g = xp.shape
+    off = 2.0 * np.arange(b)[:, None]  # rows lie in [0, 1]: shifting row i by 2 i keeps the flat array sorted
+    flat = (xp + off).ravel()
+    q = (x[None, :] + off).ravel()
+    j = np.searchsorted(flat, q, side="right") - 1
+    row = np.repeat(np.arange(b), x.size)
+    j = np.clip(j, row * g, row * g + g - 2)
+    x0, x1 = flat[j], flat[j + 1]
+    f0, f1 = fp.ravel()[j], fp.ravel()[j + 1]
+    w = np.clip((q - x0) / np.where(x1 > x0, x1 - x0, 1.0), 0.0, 1.0)
+    return (f0 + w * (f1 - f0)).reshape(b, x.size)
+
+
+class WarpFitter:
+    """Fits the warp w of :class:`AdaptiveTimeLaw` to many paths at once.
+
+    On a fixed grid of the path parameter, the largest path rate ds/dt that the per-axis speed limits allow is
+    r_v(s) = min_i v_i / |P'_i(s)|, and the one that keeps the lateral acceleration |P'|^2 s'^2 kappa under
+    ``a_lat`` is r_c(s) = sqrt(a_lat |P'| / |P' x P''|). Flying at a rate proportional to r = min(r_v, r_c) means
+    dt ~ ds / r, so the plateau variable u should be u(s) = int_0^s dq / r / int_0^1 dq / r and w = u^-1;
+    w - u is projected (least squares) on the warp's terms, and the terms are shrunk where needed to keep
+    w' within WARP_RATE_BOUNDS. The overall speed is left to t_f (and the torque limits to the swarm).
+    """
+
+    def __init__(self, n_grid: int = 65, n_modes: int = WARP_MODES) -> None:
+        self.grid = np.linspace(0.0, 1.0, n_grid)
+        self.n_modes = n_modes
+        self._proj = np.linalg.pinv(_warp_basis(self.grid, n_modes))  # (K, G)
+        self._slope = _warp_basis(np.linspace(0.0, 1.0, 4 * n_grid + 1), n_modes, 1)  # (G4, K): w' - 1 per term
+
+    def fit(self, d1: Array, d2: Array, v_max: ArrayLike, a_lat: ArrayLike, strength: ArrayLike = 1.0) -> Array:
+        """Warp coefficients (B, K) from P' and P'' (3, B, G) on ``self.grid``, per-axis speed limits v_max (3,)
+        m/s, lateral accelerations a_lat (B,) m/s^2 and a strength in [0, 1] (B,) scaling w - u (0: no warp)."""
+        v = np.asarray(v_max, float)[:, None, None]
+        rv = np.min(v / np.maximum(np.abs(d1), 1e-9), axis=0)  # (B, G)
+        speed = np.sqrt(np.sum(d1 * d1, axis=0))
+        cx = d1[1] * d2[2] - d1[2] * d2[1]
+        cy = d1[2] * d2[0] - d1[0] * d2[2]
+        cz = d1[0] * d2[1] - d1[1] * d2[0]
+        cross = np.sqrt(cx * cx + cy * cy + cz * cz)
+        a = np.asarray(a_lat, float).reshape(-1, 1)
+        rc = np.sqrt(a * speed / np.maximum(cross, 1e-12))
+        dens = 1.0 / np.minimum(rv, rc)
+        h = np.diff(self.grid)
+        cum = np.concatenate([np.zeros((dens.shape[0], 1)),
+                              np.cumsum(0.5 * (dens[:, 1:] + dens[:, :-1]) * h, axis=1)], axis=1)
+        u_of_s = cum / cum[:, -1:]
+        s_of_u = _batched_interp(self.grid, u_of_s, np.broadcast_to(self.grid, u_of_s.shape))
+        coef = (s_of_u - self.grid) @ self._proj.T  # (B, K)
+        coef *= np.asarray(strength, float).reshape(-1, 1)
+        lo, hi = WARP_RATE_BOUNDS
+        dev = coef @ self._slope.T  # (B, G4): w' - 1
+        dmin, dmax = dev.min(axis=1), dev.max(axis=1)
+        shrink = np.minimum(np.where(dmin < lo - 1.0, (1.0 - lo) / np.maximum(-dmin, 1e-300), 1.0),
+                            np.where(dmax > hi - 1.0, (hi - 1.0) / np.maximum(dmax, 1e-300), 1.0))
+        return coef * shrink[:, None]
+
+
+@dataclass(frozen=True)
+class AdaptiveLaws:
+    """The family of :class:`AdaptiveTimeLaw` a swarm searches. Each candidate carries, beside its waypoints,
+    the log of its ramp fraction rho (the ramps last rho t_f seconds each), a warp strength in [0, 1] and, in place of t_f,
+    a time factor k >= 1: its warp is fitted to its own path (:class:`WarpFitter`) so that the plateau follows
+    the per-axis speed limits, and t_f = k t_v with t_v the duration at which the sampled trajectory touches
+    its speed limits (speed scales as 1 / t_f for a fixed shape). k = 1 flies at the speed limit; the torque
+    limits decide how close to 1 a candidate can be.
+
+    Parameters
+    ----------
+    lateral_acc_mps2 : float, default 8.0. Lateral acceleration the warp slows down for in turns (about the
+        Table 1 airframe's thrust-limited g sqrt(1.31^2 - 1)); the per-axis speed limits are the problem's.
+    accel_fraction_bounds : (lo, hi), default (0.01, 0.5). Search range of rho.
+    time_factor_max : float, default 4.0. Largest k searched (t_f is also capped by the problem's t_max_s).
+    """
+
+    lateral_acc_mps2: float = 8.0
+    accel_fraction_bounds: tuple[float, float] = (0.01, 0.5)
+    time_factor_max: float = 4.0
+    name: str = "adaptive"
+    rest_to_rest: bool = True
+    nominal_accel_fraction: float = 0.3
+    """Used only where one figure is needed before any candidate exists (the sample count rule)."""
+
+    def __post_init__(self) -> None:
+        lo, hi = self.accel_fraction_bounds
+        if not (0.0 < lo < hi <= 0.5):
+            raise ParameterError(f"The 'accel_fraction_bounds' parameter of AdaptiveLaws must be (lo, hi) with "
+                                 f"0 < lo < hi <= 0.5. Got {self.accel_fraction_bounds!r} instead.")
+        check_params("AdaptiveLaws", {"lateral_acc_mps2": self.lateral_acc_mps2,
+                                      "time_factor_max": self.time_factor_max},
+                     {"lateral_acc_mps2": Interval(float, 0.0, None, closed="neither"),
+                      "time_factor_max": Interval(float, 1.0, None, closed="neither")})
+
+    @property
+    def peak_rate(self) -> float:
+        return 1.0 / (1.0 - self.nominal_accel_fraction)
+
+    @property
+    def lower(self) -> Array:
+        """Bounds of the decision variables (ln rho, strength): rho is searched on a log scale, since a long
+        route wants a few per cent and a short one a third."""
+        return np.array([math.log(self.accel_fraction_bounds[0]), 0.0])
+
+    @property
+    def upper(self) -> Array:
+        return np.array([math.log(self.accel_fraction_bounds[1]), 1.0])
 
 
 # ---- path models ----------------------------------------------------------------------------------------------
@@ -160,6 +363,16 @@ class PathModel(ABC):
         """(orders, D, B, M) derivatives d^k P / ds^k at s (M,) for values (B, n_knots, D)."""
         w = np.stack([self.weights(s, k) for k in range(orders)])  # (orders, M, n)
         return apply_weights(w, values)
+
+    def evaluate_at(self, values: Array, s: Array, orders: int = N_ORDERS) -> Array:
+        """(orders, D, B, M) derivatives d^k P / ds^k of candidate b at its own parameters s (B, M), for values
+        (B, n_knots, D): one path per candidate, each sampled where its own time law puts the samples."""
+        b, m = s.shape
+        out = np.empty((orders, values.shape[2], b, m))
+        for k in range(orders):
+            w = self.weights(s.ravel(), k).reshape(b, m, -1)
+            out[k] = np.einsum("bmn,bnd->dbm", w, values)
+        return out
 
     def settings(self) -> dict[str, Any]:
         return {"name": self.name}
@@ -209,6 +422,33 @@ class SVRPath(PathModel):
                 out[k, row % d, row // d, :] = vals[:, j]
         return out
 
+    def evaluate_at(self, values: Array, s: Array, orders: int = N_ORDERS) -> Array:
+        b, m = s.shape
+        n, d = values.shape[1], values.shape[2]
+        out = np.zeros((orders, d, b, m))
+        # an output whose knots are all equal (fixed altitude, fixed yaw) is that constant exactly (beta = 0)
+        vary = np.flatnonzero(np.ptp(values, axis=1).max(axis=0) > 0.0)
+        const = np.setdiff1d(np.arange(d), vary)
+        out[0, const] = values[:, 0, const].T[:, :, None]
+        if vary.size == 0:
+            return out
+        sub = values[:, :, vary]
+        flat = np.moveaxis(sub, 1, 2).reshape(b * vary.size, n)
+        beta, bias = self.engine.fit(flat)  # closed form where exact, the QP for the others
+        beta_t = np.ascontiguousarray(beta.reshape(b, vary.size, n).transpose(0, 2, 1))  # (B, n, Dv)
+        bias = bias.reshape(b, vary.size)
+        u = (s[:, :, None] - self.knots[None, None, :]) * (1.0 / self.sigma)  # (B, M, n)
+        e = np.exp(-0.5 * u * u)
+        feats = [e]
+        if orders > 1:
+            u2 = u * u
+            he = (u, u2 - 1.0, u * (u2 - 3.0), u2 * (u2 - 6.0) + 3.0)  # probabilists' Hermite polynomials
+            feats += [he[k - 1] * (e * ((-1.0) ** k / self.sigma**k)) for k in range(1, orders)]
+        vals = np.matmul(np.stack(feats), beta_t[None])  # (orders, B, M, Dv)
+        vals[0] += bias[:, None, :]
+        out[:, vary] = vals.transpose(0, 3, 1, 2)
+        return out
+
     def settings(self) -> dict[str, Any]:
         return {"name": self.name, "n_waypoints": self.n_waypoints, "C": self.C, "epsilon": self.epsilon,
                 "sigma_rel": self.sigma_rel}
@@ -237,6 +477,27 @@ class BSplinePath(PathModel):
 
     def settings(self) -> dict[str, Any]:
         return {"name": self.name, "n_waypoints": self.n_waypoints, "degree": self.degree}
+
+
+def hermite_rows(table: Array, s: Array, orders: int) -> Array:
+    """(orders, B, M, D) derivatives 0..orders-1 of functions tabulated with their derivatives 0..orders on G even
+    points of [0, 1] (``table`` (orders + 1, G, B, D), one function per b and d), at each row's own points s (B, M),
+    by cubic Hermite interpolation of each derivative from its values and slopes at the two nearest points
+    (error <= h^4 / 384 max|f^(k+4)| for derivative k, h = 1 / (G - 1))."""
+    g = table.shape[1]
+    h = 1.0 / (g - 1)
+    f = np.clip(s, 0.0, 1.0) * (g - 1)
+    i = np.minimum(f.astype(np.intp), g - 2)
+    t = (f - i)[:, :, None]
+    t2 = t * t
+    t3 = t2 * t
+    h00, h01 = 2.0 * t3 - 3.0 * t2 + 1.0, 3.0 * t2 - 2.0 * t3
+    h10, h11 = (t3 - 2.0 * t2 + t) * h, (t3 - t2) * h
+    b = s.shape[0]
+    flat = table.reshape(table.shape[0], g * b, table.shape[3])
+    j = i * b + np.arange(b)[:, None]  # (B, M) index of (i, b) in the flattened (G, B) axis
+    lo, hi = np.take(flat, j, axis=1), np.take(flat, j + b, axis=1)  # (orders + 1, B, M, D)
+    return h00 * lo[:orders] + h01 * hi[:orders] + h10 * lo[1:] + h11 * hi[1:]
 
 
 # ---- composition ----------------------------------------------------------------------------------------------

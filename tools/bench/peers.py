@@ -1,6 +1,7 @@
-"""The peers: OMPL (RRT*, BIT*) + minimum snap, and pymoo (NSGA-II, MOEA/D with the seed's eq. 19).
+"""The peers: OMPL (RRT*, BIT*) + minimum snap, and pymoo (NSGA-II, NSGA-III, AGE-MOEA2, SMS-EMOA, and MOEA/D with
+the seed's eq. 19).
 
-Both pymoo algorithms optimise exactly uavplan's objective function (:class:`uavplan.objectives.Evaluator`) on
+The pymoo algorithms optimise exactly uavplan's objective function (:class:`uavplan.objectives.Evaluator`) on
 the same decision vector (waypoints and t_f) and start from the same seeded guesses as uavplan's swarm.
 """
 
@@ -210,12 +211,21 @@ class PymooRun:
     history_best_g: list[float]
 
 
+PYMOO_CONSTRAINED = ("nsga2", "nsga3", "agemoea2", "smsemoa")
+"""The pymoo peers that take the constraint <v_t> <= 0 as such (population 48 each, as uavplan's swarm)."""
+
+
 def pymoo_run(problem: MissionProblem, algorithm: str, n_evaluations: int, seed: int) -> PymooRun:
-    """NSGA-II (constrained: objectives f, constraint <v_t> <= 0) or MOEA/D (which rejects constraints: the
-    relaxed objectives z with z1 = f1 (1 + beta <v_t>), as uavplan's swarm sees them; eq. 19 decomposition
-    on objectives normalised as uavplan normalises them) at ``n_evaluations`` evaluations."""
+    """A pymoo algorithm on uavplan's objective function at ``n_evaluations`` evaluations: NSGA-II, NSGA-III
+    (48 Riesz-energy reference directions), AGE-MOEA2 or SMS-EMOA, constrained (objectives f, constraint
+    <v_t> <= 0), population 48; or MOEA/D (which rejects constraints: the relaxed objectives z with
+    z1 = f1 (1 + beta <v_t>), as uavplan's swarm sees them; eq. 19 decomposition on objectives normalised as
+    uavplan normalises them)."""
+    from pymoo.algorithms.moo.age2 import AGEMOEA2
     from pymoo.algorithms.moo.moead import MOEAD
     from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.algorithms.moo.nsga3 import NSGA3
+    from pymoo.algorithms.moo.sms import SMSEMOA
     from pymoo.core.decomposition import Decomposition
     from pymoo.core.problem import Problem
     from pymoo.optimize import minimize as pymoo_minimize
@@ -224,7 +234,7 @@ def pymoo_run(problem: MissionProblem, algorithm: str, n_evaluations: int, seed:
     t0 = time.perf_counter()
     evaluator = make_evaluator(problem)
     lo, hi = evaluator.space.lower, evaluator.space.upper
-    constrained = algorithm == "nsga2"
+    constrained = algorithm in PYMOO_CONSTRAINED
     counter = [0]
     feasible: dict[bytes, bool] = {}  # MOEA/D sees only z: remember which decision vectors were feasible
     feasible_ideal = np.full(5, np.inf)  # best seen per objective over feasible candidates, as uavplan's ideal
@@ -249,7 +259,11 @@ def pymoo_run(problem: MissionProblem, algorithm: str, n_evaluations: int, seed:
     rng = np.random.default_rng(seed)
     if constrained:
         pop = 48
-        algo: Any = NSGA2(pop_size=pop, sampling=initial_population(problem, evaluator, pop, rng))
+        start = initial_population(problem, evaluator, pop, rng)
+        if algorithm == "nsga3":
+            algo: Any = NSGA3(get_reference_directions("energy", 5, pop, seed=1), pop_size=pop, sampling=start)
+        else:
+            algo = {"nsga2": NSGA2, "agemoea2": AGEMOEA2, "smsemoa": SMSEMOA}[algorithm](pop_size=pop, sampling=start)
     else:
         ref = get_reference_directions("das-dennis", 5, n_partitions=3)  # 35 directions
         dec = WorstCaseDecomposition(problem.weighting.alpha)
