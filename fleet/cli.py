@@ -32,12 +32,14 @@ def _build_parser() -> argparse.ArgumentParser:
                                        "selected plan's objectives and certificate.")
     paper.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     paper.add_argument("--method", choices=("svr", "bspline"), default="svr", help="trajectory model")
-    paper.add_argument("--time-law", choices=("cruise", "linear"), default="cruise",
-                       help="cruise: hover to hover (default); linear: paper-faithful SVR in time")
+    paper.add_argument("--time-law", choices=("adaptive", "cruise", "linear"), default="adaptive",
+                       help="adaptive: hover to hover, ramps and speed profile searched per candidate (default); "
+                            "cruise: hover to hover, 30 %% of t_f speeding up and slowing down; linear: "
+                            "paper-faithful SVR in time")
     paper.add_argument("--favour", choices=("balanced", "length", "harshness", "time", "energy", "aging"),
                        default="balanced", help="objective the selection favours (default: equal weights)")
     paper.add_argument("--particles", type=int, default=None, help="swarm size (default 48)")
-    paper.add_argument("--iterations", type=int, default=None, help="PSO iterations (default 100)")
+    paper.add_argument("--iterations", type=int, default=None, help="PSO iterations (default 70)")
     paper.add_argument("--json", action="store_true", help="print the result as JSON")
 
     plan = sub.add_parser("plan", help="plan, deconflict and certify every vehicle of a mission file",
@@ -127,7 +129,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
     weighting = Weighting() if args.favour == "balanced" else Weighting.favouring(args.favour)
     algo = DecompositionPSO(**({"n_particles": args.particles} if args.particles else {}))
-    term = MaxIterations(args.iterations) if args.iterations is not None else MaxIterations(100)
+    term = MaxIterations(args.iterations) if args.iterations is not None else MaxIterations()
     t0 = time.perf_counter()
     result = minimize(paper_problem(weighting), algo, term, seed=args.seed,
                       planner=PlannerSettings(method=args.method, time_law=args.time_law))

@@ -40,7 +40,7 @@ from uavplan.errors import MissionError, ParameterError
 from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from uavplan.planner import PlannerSettings
 from uavplan.problem import ViolationWeights, Weighting
-from uavplan.pso import DecompositionPSO, MaxIterations
+from uavplan.pso import DEFAULT_ITERATIONS, DecompositionPSO, MaxIterations
 
 from .errortext import NAME_PATTERN, FieldErrors, describe, show
 from .yamlmap import Loc, YamlDocument, YamlProblem, format_loc, parse_yaml
@@ -626,16 +626,17 @@ class PlannerSpec(BaseModel):
     model_config = _CONFIG
     particles: Int = Field(default=48, ge=2, le=100000)
     """Swarm size, in [2, 100000]."""
-    iterations: Int = Field(default=100, ge=1, le=100000)
+    iterations: Int = Field(default=DEFAULT_ITERATIONS, ge=1, le=100000)
     """PSO iterations, in [1, 100000]."""
-    subproblems: Int = Field(default=8, ge=1, le=1000)
+    subproblems: Int = Field(default=DecompositionPSO().n_subproblems, ge=1, le=1000)
     """Decomposition subproblems m-bar, in [1, 1000] and at most particles."""
     seed: Int = Field(default=0, ge=0)
     """Random seed, >= 0."""
     method: Literal["svr", "bspline"] = "svr"
     """Trajectory model: 'svr' (the paper) or 'bspline' (the earlier method)."""
-    time_law: Literal["cruise", "linear"] = "cruise"
-    """'cruise': hover to hover; 'linear': paper-faithful SVR in time."""
+    time_law: Literal["adaptive", "cruise", "linear"] = "adaptive"
+    """'adaptive': hover to hover, ramps and speed profile searched per candidate; 'cruise': hover to hover with
+    a fixed 30 % of t_f speeding up and slowing down; 'linear': paper-faithful SVR in time."""
     waypoints: Int = Field(default=3, ge=1, le=50)
     """Intermediate waypoints N, in [1, 50]."""
 

@@ -1,7 +1,7 @@
 """Plan one vehicle: decomposition-based PSO over waypoints and t_f, SVR (or B-spline) trajectories,
 worst-case decomposition (eq. 19-21), dense certification of the selected plan.
 
-    result = minimize(problem, DecompositionPSO(n_particles=48, n_subproblems=8), MaxIterations(120), seed=7)
+    result = minimize(problem, DecompositionPSO(n_particles=48, n_subproblems=16), MaxIterations(70), seed=7)
     result.success, result.status, result.message, result.pareto_set, result.selected
 """
 
@@ -318,11 +318,18 @@ def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
         t_nom = max(length, 1e-3) * evaluator.time_law.peak_rate / v_xy
         for factor in (1.15, 1.4, 2.0):
             if evaluator.adaptive:
-                # warped, at 1.0, 1.2 and 1.7 x t_v; ramps of 30 % of t_f (the cruise law's) and of 1.5 s (about
-                # what the minimum-time OCP's ramps to 2 m/s last on the Table 1 airframe)
+                # at 1.0, 1.2 and 1.7 x t_v: warped, with ramps of 30 % of t_f and of 1.5 s (about what the
+                # minimum-time OCP's ramps to 2 m/s last on the Table 1 airframe); and the cruise law itself
+                # (30 %, no warp) at the t_f the cruise law's own guesses take
+                k = factor ** 1.5 * 0.85
                 for rho in (0.3, float(np.clip(1.5 / max(t_nom, 1e-3), 0.01, 0.5))):
-                    out.append(np.clip(space.encode(wp[space.free_index], factor ** 1.5 * 0.85,
-                                                    (np.log(rho), 1.0)), space.lower, space.upper))
+                    out.append(np.clip(space.encode(wp[space.free_index], k, (np.log(rho), 1.0)), space.lower,
+                                       space.upper))
+                out.append(np.clip(space.encode(wp[space.free_index], factor, (np.log(0.3), 0.0)), space.lower,
+                                   space.upper))
+                if factor == 2.0:  # and the slowest cruise-law plan, where the harshness corner lies
+                    out.append(np.clip(space.encode(wp[space.free_index], space.upper[-1], (np.log(0.3), 0.0)),
+                                       space.lower, space.upper))
                 continue
             else:
                 x = space.encode(wp[space.free_index], float(np.clip(t_nom * factor, space.lower[-1],
@@ -350,7 +357,7 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     (certified on a dense grid), the convergence history, the seed and settings. Same seed, same plan."""
     t0 = time.perf_counter()
     algorithm = algorithm or DecompositionPSO()
-    termination = termination or MaxIterations(100)
+    termination = termination or MaxIterations()
     planner = planner or PlannerSettings()
     check_params("minimize", {"seed": seed}, {"seed": Interval(int, 0, None)})
     path = planner.path_model(len(problem.via))

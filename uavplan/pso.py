@@ -47,9 +47,14 @@ class Termination(ABC):
     def max_iterations(self, n_particles: int) -> int: ...
 
 
+DEFAULT_ITERATIONS = 70
+"""PSO iterations by default (the adaptive time law's costlier evaluation, at the plan time 100 iterations of the
+fixed cruise law took; see README)."""
+
+
 @dataclass(frozen=True)
 class MaxIterations(Termination):
-    n: int = 100
+    n: int = DEFAULT_ITERATIONS
 
     def __post_init__(self) -> None:
         check_params("MaxIterations", {"n": self.n}, {"n": Interval(int, 0, None)})
@@ -104,7 +109,7 @@ class DecompositionPSO:
     Parameters
     ----------
     n_particles : int, default 48
-    n_subproblems : int, default 8 (m-bar)
+    n_subproblems : int, default 16 (m-bar; the paper's 8 left the front thin in five objectives)
     inertia : (start, end), default (0.9, 0.4)
     c1, c2 : cognitive and social coefficients, default 1.5 each
     velocity_clamp : float, default 0.25 (fraction of each dimension's range)
@@ -112,10 +117,14 @@ class DecompositionPSO:
     guess_spread : float, default 0.02. Std of the noise around guesses, as a fraction of the range.
     archive_size : int, default 48. Bound on the external non-dominated archive; as many as particles by
         default, so that the front is compared with a population-based peer's at equal set size.
+    archive_guides : bool, default False. A subproblem's best (the particles' social guide, and the Pareto set
+        returned) is taken over the personal bests and the archive: a feasible candidate that beat no particle's
+        own best (the subproblems disagree) still guides the subproblem it suits. Off by default: on the paper
+        scenario and a 3-D site its front's hypervolume did not differ measurably from the default's.
     """
 
     n_particles: int = 48
-    n_subproblems: int = 8
+    n_subproblems: int = 16
     inertia: tuple[float, float] = (0.9, 0.4)
     c1: float = 1.5
     c2: float = 1.5
@@ -123,6 +132,7 @@ class DecompositionPSO:
     guess_share: float = 0.25
     guess_spread: float = 0.02
     archive_size: int = 48
+    archive_guides: bool = False
     _constraints: dict[str, Interval] = field(default_factory=lambda: {
         "n_particles": Interval(int, 2, 100000), "n_subproblems": Interval(int, 1, 1000),
         "c1": Interval(float, 0.0, 4.0), "c2": Interval(float, 0.0, 4.0),
@@ -171,29 +181,35 @@ class DecompositionPSO:
 
         hist_e, hist_g, hist_f, hist_v, hist_s = [], [], [], [], []
 
-        def subproblem_bests() -> tuple[NDArray[np.intp], Array]:
-            g_all = decomposition(norm(pb_f)[:, None, :], weights[None, :, :])  # (P, m)
-            feas = pb_v == 0
-            key = np.where(feas[:, None], g_all, np.inf)
+        def subproblem_bests() -> tuple[Array, Array, Array, Array]:
+            """Each subproblem's best (x, f, violation, g) among the personal bests and, with archive_guides,
+            the archive's members (feasible candidates no personal best kept)."""
+            if self.archive_guides and len(archive):
+                px, pf = np.vstack((pb_x, archive.x)), np.vstack((pb_f, archive.f))
+                pv = np.concatenate((pb_v, np.zeros(len(archive))))
+            else:
+                px, pf, pv = pb_x, pb_f, pb_v
+            g_all = decomposition(norm(pf)[:, None, :], weights[None, :, :])  # (P, m)
+            key = np.where((pv == 0)[:, None], g_all, np.inf)
             idx = np.argmin(key, axis=0)
             none = ~np.isfinite(key[idx, np.arange(m)])
             if np.any(none):
-                idx[none] = int(np.argmin(pb_v))
-            return idx, g_all[idx, np.arange(m)]
+                idx[none] = int(np.argmin(pv))
+            return px[idx], pf[idx], pv[idx], g_all[idx, np.arange(m)]
 
-        def record(idx: NDArray[np.intp], g: Array) -> None:
+        def record(g: Array) -> None:
             hist_e.append(evals)
             hist_g.append(g)
-            hist_f.append(pb_f[idx])
-            hist_v.append(pb_v[idx])
+            hist_f.append(gb_f)
+            hist_v.append(gb_v)
             hist_s.append(float(np.mean(pb_v == 0)))
 
-        gb_idx, gb_g = subproblem_bests()
-        record(gb_idx, gb_g)
+        gb_x, gb_f, gb_v, gb_g = subproblem_bests()
+        record(gb_g)
         w0, w1 = self.inertia
         for it in range(n_iter):
             w = w0 + (w1 - w0) * (it / max(n_iter - 1, 1))
-            gb = pb_x[gb_idx][sub]
+            gb = gb_x[sub]
             r1, r2 = rng.random((n_p, n_dim)), rng.random((n_p, n_dim))
             v = w * v + self.c1 * r1 * (pb_x - x) + self.c2 * r2 * (gb - x)
             np.clip(v, -vmax, vmax, out=v)
@@ -217,13 +233,13 @@ class DecompositionPSO:
                 np.where(feas_new, True, np.where(pb_v == 0, False, viol < pb_v)),
             )
             pb_x[better], pb_f[better], pb_v[better] = x[better], f[better], viol[better]
-            gb_idx, gb_g = subproblem_bests()
-            feas_best = pb_v[gb_idx] == 0
-            norm.set_nadir(pb_f[gb_idx][feas_best] if np.any(feas_best) else pb_f[gb_idx])
-            record(gb_idx, gb_g)
+            gb_x, gb_f, gb_v, gb_g = subproblem_bests()
+            feas_best = gb_v == 0
+            norm.set_nadir(gb_f[feas_best] if np.any(feas_best) else gb_f)
+            record(gb_g)
 
         return SwarmOutcome(
-            x=pb_x[gb_idx].copy(), objectives=pb_f[gb_idx].copy(), violation=pb_v[gb_idx].copy(),
+            x=gb_x.copy(), objectives=gb_f.copy(), violation=gb_v.copy(),
             all_x=pb_x, all_objectives=pb_f, all_violation=pb_v, ideal=norm.ideal.copy(),
             nadir=norm.nadir.copy(),
             history=History(np.asarray(hist_e), np.asarray(hist_g), np.asarray(hist_f), np.asarray(hist_v),

@@ -1,10 +1,12 @@
 """Benchmark uavplan against its peers and the physical limit, side by side in one run.
 
-    python -m tools.bench [--quick] [--out DIR] [--seeds N] [--sites N] [--no-plots]
+    python -m tools.bench [--quick] [--out DIR] [--seeds N] [--sites N] [--no-plots] [--no-ocp] [--moead]
 
 Per problem, in this order so that machine noise hits every method alike: uavplan PSO+SVR and PSO+B-spline
-(alternating per seed); OMPL RRT* and BIT* at uavplan's median plan time on that problem and at 1 s, each
-followed by minimum snap and repair; pymoo NSGA-II and MOEA/D at uavplan's evaluation count. Every trajectory
+(alternating per seed); the physical limit (the minimum-time OCP of tools/bench/ocp.py, warm-started from
+uavplan's time-weighted plan, on fixed-altitude problems; not with --quick); OMPL RRT* and BIT* at uavplan's
+median plan time on that problem and at 1 s, each followed by minimum snap and repair; pymoo NSGA-II,
+NSGA-III, AGE-MOEA2 and SMS-EMOA (and MOEA/D with --moead) at uavplan's evaluation count. Every trajectory
 is judged by one certificate and scored by one objective function (tools/bench/scoring.py). Writes
 ``results.md`` (tables), ``results.json`` (raw figures) and PNGs to DIR.
 """
@@ -24,19 +26,24 @@ from typing import Any
 
 import numpy as np
 
-from uavplan import PlannerSettings, minimize
+from uavplan import PlannerSettings, Weighting, minimize
 from uavplan.decomposition import WorstCaseDecomposition
+from uavplan.errors import InfeasibleError
 from uavplan.fleet.world import FCLWorld
 from uavplan.problem import OBJECTIVES
 
-from . import peers, suite
+from . import ocp, peers, suite
 from .scoring import TrajectoryScorer, greedy_subset_hypervolume, hypervolume, shared_certificate
 
 UAVPLAN = ("svr", "bspline")
-MULTI = ("svr", "bspline", "nsga2", "moead")
+OCP_INTERVALS = 100
+PYMOO = ("nsga2", "nsga3", "agemoea2", "smsemoa")
+"""The pymoo peers of every run (MOEA/D only with --moead: it is slow and was never close)."""
+MULTI = ("svr", "bspline", *PYMOO, "moead")
 LABELS = {"svr": "uavplan PSO+SVR", "bspline": "uavplan PSO+B-spline", "rrtstar_med": "RRT* + min-snap (median)",
           "bitstar_med": "BIT* + min-snap (median)", "rrtstar_1s": "RRT* + min-snap (1 s)",
-          "bitstar_1s": "BIT* + min-snap (1 s)", "nsga2": "pymoo NSGA-II", "moead": "pymoo MOEA/D (eq. 19)"}
+          "bitstar_1s": "BIT* + min-snap (1 s)", "nsga2": "pymoo NSGA-II", "nsga3": "pymoo NSGA-III", "agemoea2": "pymoo AGE-MOEA2",
+          "smsemoa": "pymoo SMS-EMOA", "moead": "pymoo MOEA/D (eq. 19)"}
 
 
 def _finite(x: Any) -> Any:
@@ -87,13 +94,17 @@ def _evals_to(hist_e: np.ndarray, g: np.ndarray, target: float) -> float:
     return float(hist_e[hit[0]]) if hit.size else math.nan
 
 
-def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log: Any) -> dict[str, Any]:
+def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log: Any, *, with_ocp: bool = True,
+                pymoo_algos: tuple[str, ...] = PYMOO) -> dict[str, Any]:
     prob = bp.problem
     fw = FCLWorld(prob.world)
     scorer = TrajectoryScorer(prob)
-    runs: dict[str, list[dict[str, Any]]] = {k: [] for k in LABELS if one_second or not k.endswith("_1s")}
-    sets: dict[str, list[np.ndarray]] = {k: [] for k in MULTI}
-    set_trajs: dict[str, list[list[Any]]] = {k: [] for k in MULTI}
+    multi = ("svr", "bspline", *pymoo_algos)
+    runs: dict[str, list[dict[str, Any]]] = {k: [] for k in LABELS if (one_second or not k.endswith("_1s")) and (
+        k in multi or k not in MULTI)}
+    sets: dict[str, list[np.ndarray]] = {k: [] for k in multi}
+    set_trajs: dict[str, list[list[Any]]] = {k: [] for k in multi}
+    time_weighted: list[dict[str, Any]] = []
     hist: dict[str, list[dict[str, Any]]] = {k: [] for k in UAVPLAN}
     n_evals: list[int] = []
     # A: uavplan, both path models, alternating
@@ -120,8 +131,32 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
                                                     if s.feasible for k in OBJECTIVES]).reshape(-1, 5)})
             if method == "svr":
                 n_evals.append(res.n_evaluations)
+                try:  # the time-weighted selection from the same run: what the physical limit is compared with
+                    tw = res.select(Weighting.favouring("time")).trajectory
+                    cert = shared_certificate(tw, prob, fw)
+                    time_weighted.append({"seed": seed, "t_f_s": tw.t_f, "certified": cert["ok"],
+                                          "reasons": cert["reasons"], "_traj": tw})
+                except InfeasibleError as e:
+                    time_weighted.append({"seed": seed, "t_f_s": None, "certified": False, "reasons": [str(e)]})
     budget = _med([r["wall_s"] for r in runs["svr"]])
     log(f"  uavplan done: median plan {budget:.3f} s")
+    limit: dict[str, Any] = {"supported": ocp.supported(prob) is None, "ran": False}
+    warm = next((r["_traj"] for r in time_weighted if r["certified"]), None)
+    if with_ocp and limit["supported"] and warm is not None:
+        o = ocp.solve(prob, warm, n_intervals=OCP_INTERVALS,
+                      certifier=lambda tr: (lambda c: (c["ok"], c["reasons"]))(shared_certificate(tr, prob, fw)))
+        limit.update(ran=True, converged=o.converged, status=o.status, certified=o.certified,
+                     t_f_optimum_s=o.t_f_optimum_s, t_f_s=o.t_f_s, stretch=o.stretch, wall_s=o.wall_s,
+                     n_intervals=o.n_intervals, reasons=o.reasons, notes=o.notes,
+                     warm_start_t_f_s=float(warm.t_f))
+        log(f"  OCP: {o.status}, t_f* {o.t_f_optimum_s:.4f} s, certified {o.certified} "
+            f"(x {o.stretch}) in {o.wall_s:.1f} s")
+    elif not limit["supported"]:
+        limit["reasons"] = [ocp.supported(prob)]
+    for r in time_weighted:
+        r.pop("_traj", None)
+        ok = limit.get("certified") and r["certified"]
+        r["ratio_to_limit"] = r["t_f_s"] / limit["t_f_s"] if ok else None
     # B: OMPL + minimum snap
     budgets = [("med", budget)] + ([("1s", 1.0)] if one_second else [])
     for seed in seeds:
@@ -138,7 +173,7 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
     log("  OMPL done")
     # C: pymoo at uavplan's evaluation count
     for seed, n_ev in zip(seeds, n_evals, strict=True):
-        for algo in ("nsga2", "moead"):
+        for algo in pymoo_algos:
             pr = peers.pymoo_run(prob, algo, n_ev, seed)
             ev = peers.make_evaluator(prob)
             trajs = [ev.trajectory(x) for x in pr.x]
@@ -149,22 +184,22 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
                                "set_size": len(trajs), "certified_in_set": len(idx)})
     log("  pymoo done")
     # common normalisation of every certified final set of this problem (all methods, all seeds)
-    allf = np.vstack([f for k in MULTI for f in sets[k] if f.size]) if any(
-        f.size for k in MULTI for f in sets[k]) else np.empty((0, 5))
+    allf = np.vstack([f for k in multi for f in sets[k] if f.size]) if any(
+        f.size for k in multi for f in sets[k]) else np.empty((0, 5))
     ideal = allf.min(axis=0) if allf.size else np.zeros(5)
     nadir = allf.max(axis=0) if allf.size else np.ones(5)
     span = np.where(nadir - ideal > 1e-12 * np.maximum(np.abs(nadir), 1e-30), nadir - ideal, 1.0)
     dec = WorstCaseDecomposition(prob.weighting.alpha)
     pref = np.asarray(prob.weighting.preference)
-    for k in MULTI:
+    for k in multi:
         for i, f in enumerate(sets[k]):
             rec = runs[k][i]
             rec["hypervolume"] = hypervolume((f - ideal) / span) if f.size else 0.0
-            if k in ("nsga2", "moead"):  # the same with at most as many members as uavplan's set
+            if k in pymoo_algos:  # the same with at most as many members as uavplan's set
                 rec["hypervolume_best_m"] = greedy_subset_hypervolume((f - ideal) / span, int(runs["svr"][i].get(
                     "pareto_size", 8))) if f.size else 0.0
             rec["certified_set"] = ((f - ideal) / span).round(4).tolist() if i == 0 else None
-            if k in ("nsga2", "moead"):  # their single answer: the certified member best for the preference
+            if k in pymoo_algos:  # their single answer: the certified member best for the preference
                 if f.size:
                     j = int(np.argmin(dec((f - ideal) / span, pref)))
                     rec.update(_record(set_trajs[k][i][j], bp, fw, scorer, rec["wall_s"], **{
@@ -193,6 +228,7 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
     return {"name": bp.name, "tags": bp.tags, "lower_bound_m": bp.lower_bound_m, "upper_bound_m": bp.upper_bound_m,
             "straight_m": bp.straight_m, "n_obstacles": len(prob.world.obstacles), "budget_med_s": budget,
             "ompl_budgets_s": [b for _, b in budgets], "runs": runs, "convergence": conv,
+            "time_weighted": time_weighted, "limit": limit,
             "normalisation": {"ideal": ideal.tolist(), "nadir": nadir.tolist()}}
 
 
@@ -239,13 +275,18 @@ def summarise(problems: list[dict[str, Any]]) -> dict[str, Any]:
                          "wall_ratio": pmed(p, "svr", "wall_s") / pmed(p, peer, "wall_s"),
                          **{f"{k}_ratio": pmed(p, "svr", k) / pmed(p, peer, k) for k in ("length", "energy", "time")}})
         h2h[peer] = {"per_problem": rows,
+                     "problems_time_at_most_peer": sum(r["time_ratio"] <= 1.0 for r in rows),
+                     "problems_energy_at_most_peer": sum(r["energy_ratio"] <= 1.0 for r in rows),
+                     "problems_both_at_most_peer": sum(r["time_ratio"] <= 1.0 and r["energy_ratio"] <= 1.0
+                                                       for r in rows),
                      "problems_svr_at_least_as_often_certified": sum(r["svr_success"] >= r["peer_success"]
                                                                     for r in rows),
                      "median_wall_ratio": _med([r["wall_ratio"] for r in rows]),
                      **{f"median_{k}_ratio": _med([r[f"{k}_ratio"] for r in rows])
                         for k in ("length", "energy", "time")}}
     hv: dict[str, Any] = {}
-    for peer in ("nsga2", "moead"):
+    pym = [m for m in methods if m in MULTI and m not in UAVPLAN]
+    for peer in pym:
         wins = [p["name"] for p in problems if pmed(p, "svr", "hypervolume") >= pmed(p, peer, "hypervolume")]
         wins_m = [p["name"] for p in problems
                   if pmed(p, "svr", "hypervolume") >= pmed(p, peer, "hypervolume_best_m")]
@@ -255,6 +296,22 @@ def summarise(problems: list[dict[str, Any]]) -> dict[str, Any]:
                     "median_hv_svr": _med([pmed(p, "svr", "hypervolume") for p in problems]),
                     "median_hv_peer": _med([pmed(p, peer, "hypervolume") for p in problems]),
                     "median_hv_peer_best_m": _med([pmed(p, peer, "hypervolume_best_m") for p in problems])}
+    best4 = [m for m in pym if m in PYMOO]
+    if best4:
+        hv["best_of_pymoo"] = _best_of(problems, best4, pmed)
+    limit_rows = []
+    for p in problems:
+        lim = p.get("limit", {})
+        tw = [r for r in p.get("time_weighted", []) if r.get("t_f_s") is not None]
+        row = {"problem": p["name"], "supported": lim.get("supported"), "ran": lim.get("ran", False),
+               "converged": lim.get("converged"), "certified": lim.get("certified"), "t_f_limit_s": lim.get("t_f_s"),
+               "t_f_optimum_s": lim.get("t_f_optimum_s"), "stretch": lim.get("stretch"), "wall_s": lim.get("wall_s"),
+               "time_weighted_t_f_s": [r["t_f_s"] for r in tw],
+               "ratios": [r["ratio_to_limit"] for r in tw if r.get("ratio_to_limit") is not None]}
+        if row["ratios"]:
+            row.update(median_ratio=statistics.median(row["ratios"]), max_ratio=max(row["ratios"]),
+                       seeds_within_1_05=sum(x <= 1.05 for x in row["ratios"]))
+        limit_rows.append(row)
     faster = [p["name"] for p in problems
               if _med(p["convergence"]["svr_evals_to_target"]) < _med(p["convergence"]["bspline_evals_to_target"])]
     ties = [p["name"] for p in problems
@@ -270,7 +327,43 @@ def summarise(problems: list[dict[str, Any]]) -> dict[str, Any]:
     for k in recs[0]["timings_s"]:
         phases[k] = _med([r["timings_s"][k] for r in recs])
     phases["total_wall"] = _med([r["wall_s"] for r in recs])
-    return {"aggregate": agg, "vs_ompl": h2h, "hypervolume": hv, "convergence": conv, "svr_phases_s": phases}
+    return {"aggregate": agg, "vs_ompl": h2h, "hypervolume": hv, "convergence": conv, "svr_phases_s": phases,
+            "limit": limit_rows}
+
+
+def _wilcoxon(x: list[float], y: list[float]) -> dict[str, Any]:
+    """Wilcoxon signed-rank test of paired x - y (two-sided; and one-sided that x is larger)."""
+    from scipy.stats import wilcoxon
+
+    d = np.asarray(x, float) - np.asarray(y, float)
+    d = d[np.isfinite(d)]
+    out: dict[str, Any] = {"n": int(d.size), "median_difference": float(np.median(d)) if d.size else None}
+    if d.size and np.any(d != 0):
+        out["p_two_sided"] = float(wilcoxon(d).pvalue)
+        out["p_greater"] = float(wilcoxon(d, alternative="greater").pvalue)
+    return out
+
+
+def _best_of(problems: list[dict[str, Any]], peers_: list[str], pmed: Any) -> dict[str, Any]:
+    """uavplan's hypervolume against the best of several peers per problem (per-problem medians over seeds),
+    with paired Wilcoxon tests: over the problems (per-problem medians) and, per problem, over the seeds
+    against the best peer of each seed."""
+    rows, svr_m, best_m = [], [], []
+    for p in problems:
+        meds = {k: pmed(p, k, "hypervolume") for k in peers_}
+        best = max(meds, key=lambda k: meds[k])
+        s = pmed(p, "svr", "hypervolume")
+        per_seed_best = [max(p["runs"][k][i].get("hypervolume", 0.0) for k in peers_)
+                         for i in range(len(p["runs"]["svr"]))]
+        per_seed_svr = [r.get("hypervolume", 0.0) for r in p["runs"]["svr"]]
+        rows.append({"problem": p["name"], "svr": s, "best_peer": best, "best_peer_hv": meds[best],
+                     "svr_at_least_best": s >= meds[best], "seeds": _wilcoxon(per_seed_svr, per_seed_best)})
+        svr_m.append(s)
+        best_m.append(meds[best])
+    return {"peers": peers_, "per_problem": rows, "svr_wins": sum(r["svr_at_least_best"] for r in rows),
+            "problems": len(rows), "over_problems": _wilcoxon(svr_m, best_m),
+            "per_peer_over_problems": {k: _wilcoxon(svr_m, [pmed(p, k, "hypervolume") for p in problems])
+                                       for k in peers_}}
 
 
 def markdown(problems: list[dict[str, Any]], summary: dict[str, Any], meta: dict[str, Any]) -> str:
@@ -299,9 +392,39 @@ def markdown(problems: list[dict[str, Any]], summary: dict[str, Any], meta: dict
         out.append(f"| {LABELS[peer]} | {h['problems_svr_at_least_as_often_certified']}/{n_p} | "
                    f"{_fmt(h['median_wall_ratio'])} | {_fmt(h['median_length_ratio'], 4)} | "
                    f"{_fmt(h['median_energy_ratio'])} | {_fmt(h['median_time_ratio'])} |")
+    out += ["", "OMPL problems where uavplan's t_f and energy are each at most the peer's (per-problem medians): " +
+            "; ".join(f"{LABELS[peer]}: t_f {h['problems_time_at_most_peer']}/{n_p}, energy "
+                      f"{h['problems_energy_at_most_peer']}/{n_p}, both {h['problems_both_at_most_peer']}/{n_p}"
+                      for peer, h in summary["vs_ompl"].items()) + "."]
+    lim = [r for r in summary.get("limit", []) if r.get("ran")]
+    out += ["", "## The physical limit (minimum-time OCP, tools/bench/ocp.py)", "",
+            "t_f* certified: the OCP's optimum stretched by the smallest factor that passes the shared "
+            "certificate (an upper bound on the limit). uavplan: the time-weighted selection (0.96 on t_f) of "
+            "each seed's PSO+SVR run, certified.", "",
+            "| problem | OCP status | t_f* s (optimum, stretch) | uavplan time-weighted t_f s per seed | ratio median | "
+            "ratio max | seeds <= 1.05 x |", "|---|---|---|---|---|---|---|"]
+    for r in lim:
+        tfs = ", ".join(_fmt(t, 2) for t in r["time_weighted_t_f_s"])
+        out.append(f"| {r['problem']} | {'certified' if r['certified'] else 'converged, not certified' if r['converged'] else 'not converged'} | "
+                   f"{_fmt(r['t_f_limit_s'], 3)} ({_fmt(r['t_f_optimum_s'], 4)}, x {r['stretch']}) | {tfs} | "
+                   f"{_fmt(r.get('median_ratio'), 3)} | {_fmt(r.get('max_ratio'), 3)} | "
+                   f"{r.get('seeds_within_1_05', '–')}/{len(r['time_weighted_t_f_s'])} |")
+    skipped = [f"{r['problem']}" for r in summary.get("limit", []) if not r.get("ran")]
+    if skipped:
+        out.append(f"\nNot posed (3-D, or no certified warm start): {', '.join(skipped)}.")
     hv = summary["hypervolume"]
     out += ["", "## Hypervolume at equal evaluations", ""]
-    for peer in ("nsga2", "moead"):
+    b4 = hv.get("best_of_pymoo")
+    if b4:
+        op = b4["over_problems"]
+        out.append(f"- uavplan PSO+SVR >= the best of {', '.join(LABELS[k] for k in b4['peers'])} on "
+                   f"{b4['svr_wins']}/{b4['problems']} problems (per-problem medians over seeds). Wilcoxon "
+                   f"signed-rank over the problems (uavplan minus the best peer): median difference "
+                   f"{_fmt(op['median_difference'], 4)}, n = {op['n']}, p two-sided {_fmt(op.get('p_two_sided'), 4)}, "
+                   f"p (uavplan larger) {_fmt(op.get('p_greater'), 4)}. Per peer: " + "; ".join(
+                       f"{LABELS[k]} median difference {_fmt(w['median_difference'], 4)}, p two-sided "
+                       f"{_fmt(w.get('p_two_sided'), 4)}" for k, w in b4["per_peer_over_problems"].items()) + ".")
+    for peer in [k for k in hv if k != "best_of_pymoo"]:
         h = hv[peer]
         out.append(f"- uavplan PSO+SVR >= {LABELS[peer]} on {h['svr_wins']}/{h['problems']} problems (median HV "
                    f"{_fmt(h['median_hv_svr'])} vs {_fmt(h['median_hv_peer'])}); {peer} ahead on: "
@@ -351,7 +474,8 @@ def plots(problems: list[dict[str, Any]], bps: dict[str, suite.BenchProblem], ou
 
     written = []
     colours = {"svr": "C0", "bspline": "C1", "rrtstar_med": "C2", "bitstar_med": "C3", "rrtstar_1s": "C4",
-               "bitstar_1s": "C5", "nsga2": "C6", "moead": "C7"}
+               "bitstar_1s": "C5", "nsga2": "C6", "moead": "C7", "nsga3": "C8", "agemoea2": "C9",
+               "smsemoa": "k"}
     show = [p for p in problems if p["name"] in ("paper", "site10", "site15", "site03")][:3] or problems[:1]
     fig, axes = plt.subplots(1, len(show), figsize=(5 * len(show), 4.6), squeeze=False)
     for ax, p in zip(axes[0], show, strict=True):
@@ -362,7 +486,7 @@ def plots(problems: list[dict[str, Any]], bps: dict[str, suite.BenchProblem], ou
             for g in getattr(sec, "geoms", [sec]) if sec is not None else []:
                 xs, ys = g.exterior.xy
                 ax.fill(xs, ys, color="0.7")
-        for m in ("svr", "bspline", "rrtstar_med", "bitstar_med", "nsga2", "moead"):
+        for m in ("svr", "bspline", "rrtstar_med", "bitstar_med", *PYMOO, "moead"):
             r = p["runs"].get(m, [{}])[0]
             tr = r.get("_traj")
             if tr is None:
@@ -397,7 +521,7 @@ def plots(problems: list[dict[str, Any]], bps: dict[str, suite.BenchProblem], ou
     written.append("convergence.png")
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     p = problems[0]
-    for m in MULTI:
+    for m in [k for k in MULTI if k in p["runs"]]:
         f = np.asarray(p["runs"][m][0].get("certified_set") or np.empty((0, 5)), float).reshape(-1, 5)
         if f.size:
             axes[0].scatter(f[:, 0], f[:, 3], s=12, color=colours[m], label=LABELS[m])
@@ -422,6 +546,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=None, help="seeds per method and problem (default 5; quick 1)")
     ap.add_argument("--sites", type=int, default=20, help="generated sites besides the paper scenario")
     ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--no-ocp", action="store_true", help="skip the physical-limit OCP (never run with --quick)")
+    ap.add_argument("--moead", action="store_true", help="also run pymoo MOEA/D (slow)")
+    ap.add_argument("--problems", default=None, help="comma-separated problem names to run (default: all)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
     seeds = list(range(args.seeds if args.seeds is not None else (1 if args.quick else 5)))
@@ -435,11 +562,16 @@ def main(argv: list[str] | None = None) -> int:
 
     peers.seed_ompl(12345)
     bps = suite.quick_suite() if args.quick else suite.suite(args.sites)
+    if args.problems:
+        want = args.problems.split(",")
+        bps = [bp for bp in bps if bp.name in want]
     minimize(bps[0].problem, seed=0)  # warm imports and caches so that the first timing is not an outlier
     problems = []
     for bp in bps:
         log(f"{bp.name}: {', '.join(bp.tags.values())}, {len(bp.problem.world.obstacles)} obstacles")
-        problems.append(run_problem(bp, seeds, one_second=not args.quick, log=log))
+        problems.append(run_problem(bp, seeds, one_second=not args.quick, log=log,
+                                    with_ocp=not (args.quick or args.no_ocp),
+                                    pymoo_algos=PYMOO + (("moead",) if args.moead else ())))
     summary = summarise(problems)
     cmd = "python -m tools.bench " + " ".join(argv if argv is not None else sys.argv[1:])
     meta = {"command": cmd.strip(), "seeds": len(seeds), "wall_s": time.perf_counter() - t_start,
@@ -451,9 +583,9 @@ def main(argv: list[str] | None = None) -> int:
         for recs in p["runs"].values():
             for r in recs:
                 r.pop("_traj", None)
-    (args.out / "results.md").write_text(markdown(problems, summary, meta))
     (args.out / "results.json").write_text(json.dumps(_finite({"meta": meta, "summary": summary,
                                                                "problems": problems}), separators=(",", ":")))
+    (args.out / "results.md").write_text(markdown(problems, summary, meta))
     log(f"wrote {args.out / 'results.md'} and results.json")
     svr = summary["aggregate"]["svr"]
     print(f"uavplan PSO+SVR certified {svr['certified_runs']}/{svr['runs']}, median len/LB "

@@ -18,7 +18,7 @@ import trimesh
 from uavplan.errors import MissionError
 from uavplan.obstacles import Box, Obstacle, VerticalCylinder, World
 from uavplan.problem import MissionProblem
-from uavplan.scenarios import paper_problem
+from uavplan.scenarios import corridor_problem, paper_problem
 from uavplan.seeding import shortest_path_bounds
 
 SAFETY_RADIUS_M = 0.3
@@ -143,8 +143,16 @@ def generated(index: int, seed: int = 0, *, pitch_m: float = 0.15) -> BenchProbl
     return BenchProblem(problem.name, problem, tags, lb, ub, problem.straight_distance_m)
 
 
+def corridor() -> BenchProblem:
+    """The 60 m corridor of shared/reference/limits.md: a long route where the time law decides t_f."""
+    p = corridor_problem()
+    lb, ub = _bounds(p)
+    return BenchProblem("corridor", p, {"obstacles": "cylinders", "route": "long", "density": "open",
+                                        "dims": "2-D"}, lb, ub, p.straight_distance_m)
+
+
 def suite(n_sites: int = 20, seed: int = 0) -> list[BenchProblem]:
-    return [paper(), *(generated(i, seed) for i in range(n_sites))]
+    return [paper(), corridor(), *(generated(i, seed) for i in range(n_sites))]
 
 
 def quick_suite() -> list[BenchProblem]:
