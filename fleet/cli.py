@@ -39,7 +39,7 @@ def _build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--favour", choices=("balanced", "length", "harshness", "time", "energy", "aging"),
                        default="balanced", help="objective the selection favours (default: equal weights)")
     paper.add_argument("--particles", type=int, default=None, help="swarm size (default 48)")
-    paper.add_argument("--iterations", type=int, default=None, help="PSO iterations (default 70)")
+    paper.add_argument("--iterations", type=int, default=None, help="PSO iterations (default 60)")
     paper.add_argument("--json", action="store_true", help="print the result as JSON")
 
     plan = sub.add_parser("plan", help="plan, deconflict and certify every vehicle of a mission file",

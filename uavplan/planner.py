@@ -1,7 +1,7 @@
 """Plan one vehicle: decomposition-based PSO over waypoints and t_f, SVR (or B-spline) trajectories,
 worst-case decomposition (eq. 19-21), dense certification of the selected plan.
 
-    result = minimize(problem, DecompositionPSO(n_particles=48, n_subproblems=16), MaxIterations(70), seed=7)
+    result = minimize(problem, DecompositionPSO(n_particles=48, n_subproblems=16), MaxIterations(60), seed=7)
     result.success, result.status, result.message, result.pareto_set, result.selected
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,8 @@ from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weight
 from .errors import InfeasibleError
 from .objectives import VIOLATIONS, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
-from .pso import DecompositionPSO, History, MaxIterations, Termination
+from .front import NondominatedArchive
+from .pso import DecompositionPSO, History, MaxIterations, SwarmOutcome, Termination
 from .seeding import inflated_sections, resample_polyline, visibility_shortest_path
 from .trajectory import AdaptiveLaws, BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
 
@@ -338,6 +339,54 @@ def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
     return np.asarray(out)
 
 
+REFINE_ROUNDS = (((0.75, 1.0, 1.33), (0.92, 0.96, 1.0)), ((0.88, 1.0, 1.14), (0.97, 0.985, 1.0, 1.015)))
+"""The adaptive laws' refinement grid per round: factors on the ramp fraction rho and on the time factor k."""
+
+
+def refine_time_laws(swarm_problem: MissionSwarmProblem, outcome: SwarmOutcome, weights: Array,
+                     decomposition: WorstCaseDecomposition) -> SwarmOutcome:
+    """Each subproblem's best with its adaptive law refined: a small grid of ramp fractions and time factors
+    around it (REFINE_ROUNDS, the second round around the first's best), every candidate evaluated in one batch
+    per round and the best for that subproblem kept (feasible first, then its g under the swarm's final
+    normalisation). The swarm's waypoints stay; what a particle swarm finds slowly in these two coordinates
+    (how close to the limits, how long the ramps) a grid finds in two batches. Feasible candidates also enter
+    the front."""
+    ev = swarm_problem.evaluator
+    space = ev.space
+    i_rho, i_k = space.n_dims - 1 - space.n_law, space.n_dims - 1
+    norm = Normaliser(len(OBJECTIVES))
+    norm.ideal, norm.nadir = outcome.ideal, outcome.nadir
+    x, f, v = outcome.x.copy(), outcome.objectives.copy(), outcome.violation.copy()
+    m = x.shape[0]
+    new_x, new_f = [outcome.archive_x], [outcome.archive_objectives]
+    for rho_f, k_f in REFINE_ROUNDS:
+        grid = np.array([(np.log(a), b) for a in rho_f for b in k_f])  # (G, 2): ln-rho offset, k factor
+        cand = np.repeat(x, grid.shape[0], axis=0)
+        cand[:, i_rho] += np.tile(grid[:, 0], m)
+        cand[:, i_k] *= np.tile(grid[:, 1], m)
+        cand = np.clip(cand, space.lower, space.upper)
+        cf, cv = swarm_problem.evaluate_batch(cand)
+        ok = cv == 0
+        new_x.append(cand[ok])
+        new_f.append(cf[ok])
+        if np.any(ok):  # as in the swarm: the ideal point moves with what is found (|f - o*| in g)
+            norm.observe(cf[ok])
+        g = decomposition(norm(cf), np.repeat(weights, grid.shape[0], axis=0))
+        for j in range(m):
+            sl = slice(j * grid.shape[0], (j + 1) * grid.shape[0])
+            key = np.where(cv[sl] == 0, g[sl], np.inf)
+            best = int(np.argmin(key)) if np.isfinite(key).any() else int(np.argmin(cv[sl]))
+            g_old = float(decomposition(norm(f[j:j + 1]), weights[j:j + 1])[0])
+            if (cv[sl][best] == 0 and (v[j] > 0 or key[best] < g_old)) or (v[j] > 0 and cv[sl][best] < v[j]):
+                x[j], f[j], v[j] = cand[sl][best], cf[sl][best], cv[sl][best]
+    archive = NondominatedArchive(outcome.archive_x.shape[0] or 1, space.n_dims, len(OBJECTIVES))
+    archive.capacity = max(len(outcome.archive_objectives), 1)
+    archive.update(np.vstack(new_x), np.vstack(new_f))
+    norm.set_nadir(f[v == 0] if np.any(v == 0) else f)
+    return replace(outcome, x=x, objectives=f, violation=v, archive_x=archive.x.copy(),
+                   archive_objectives=archive.f.copy(), ideal=norm.ideal.copy(), nadir=norm.nadir.copy())
+
+
 def make_evaluator(problem: MissionProblem, planner: PlannerSettings,
                    legs: tuple[list[Array], list[Array], float] | None = None) -> Evaluator:
     """The swarm's objective function for ``problem`` under ``planner`` (samples and margin by
@@ -377,6 +426,8 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     # extra threads only contend (on 2 shared cores a 213-sample swarm took 2.6 s threaded, 1.2 s on one).
     with threadpool_limits(1, user_api="blas"):
         outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
+        if evaluator.adaptive and np.any(outcome.violation == 0):
+            outcome = refine_time_laws(swarm_problem, outcome, weights, decomposition)
     t3 = time.perf_counter()
     swarm_eval = evaluator.eval_time_s
 

@@ -47,7 +47,7 @@ class Termination(ABC):
     def max_iterations(self, n_particles: int) -> int: ...
 
 
-DEFAULT_ITERATIONS = 70
+DEFAULT_ITERATIONS = 60
 """PSO iterations by default (the adaptive time law's costlier evaluation, at the plan time 100 iterations of the
 fixed cruise law took; see README)."""
 
