@@ -14,7 +14,6 @@ from uavplan import (
     PlannerSettings,
     Weighting,
     World,
-    certify,
     minimize,
     vehicle_state,
 )
@@ -26,8 +25,6 @@ from uavplan.scenarios import paper_problem
 from uavplan.trajectory import (
     WARP_RATE_BOUNDS,
     AdaptiveTimeLaw,
-    SVRPath,
-    Trajectory,
     WarpFitter,
     adaptive_derivatives,
     cruise_derivatives,

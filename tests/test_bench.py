@@ -114,7 +114,10 @@ def test_quick_benchmark_reports_every_method_on_every_problem(quick_run):
     problems = data["problems"]
     assert [p["name"] for p in problems] == ["paper", "site10"]
     for p in problems:
-        assert set(p["runs"]) == {"svr", "bspline", "rrtstar_med", "bitstar_med", "nsga2", "moead"}
+        assert set(p["runs"]) == {"svr", "bspline", "rrtstar_med", "bitstar_med", "nsga2", "nsga3", "agemoea2",
+                                  "smsemoa"}
+        assert p["limit"]["ran"] is False  # the OCP never runs in --quick
+        assert [r["seed"] for r in p["time_weighted"]] == [0] and p["time_weighted"][0]["certified"]
         for m, recs in p["runs"].items():
             assert len(recs) == 1 and recs[0]["wall_s"] > 0
             assert f"| {p['name']} |" in md and any(line.startswith(f"| {p['name']} |") and m in _label(line)
@@ -147,5 +150,34 @@ def test_quick_benchmark_respects_the_physical_limits(quick_run):
                 # the 1000-sample quadrature of the length
                 assert r["objectives"]["length"] >= lb * (1 - 1e-4), (m, r["objectives"]["length"], lb)
                 assert r["objectives"]["time"] >= r["objectives"]["length"] / (2.0 * np.sqrt(2.0))
-                if m in ("svr", "bspline", "nsga2", "moead"):
+                if m in ("svr", "bspline", "nsga2", "nsga3", "agemoea2", "smsemoa"):
                     assert 0.0 <= r["hypervolume"] <= 1.0
+    b4 = data["summary"]["hypervolume"]["best_of_pymoo"]
+    assert b4["peers"] == ["nsga2", "nsga3", "agemoea2", "smsemoa"] and b4["problems"] == 2
+    for row in b4["per_problem"]:  # the best of the four is at least each of them
+        assert row["best_peer_hv"] >= max(p["runs"][k][0]["hypervolume"] for p in data["problems"]
+                                          if p["name"] == row["problem"] for k in b4["peers"]) - 1e-12
+
+
+def test_ocp_on_an_open_route_respects_the_rest_to_rest_bound_and_is_certified():
+    """A tiny minimum-time OCP (20 intervals, a few seconds): 6 m along x with nothing in the way. No
+    trajectory can beat L / v + v / a (a: the thrust-limited acceleration g sqrt(TW^2 - 1)) with per-axis speed
+    2 m/s; the OCP's certified t_f must respect that bound and beat the (feasible) plan it started from."""
+    pytest.importorskip("casadi")
+    import math
+
+    from tools.bench import ocp
+    from uavplan import DecompositionPSO, MaxIterations, Weighting, minimize
+
+    prob = MissionProblem(start=(0.0, 0.0, 2.0), goal=(6.0, 0.0, 2.0), world=World.of([], (-1.0, -2.0, 0.0),
+                                                                                        (7.0, 2.0, 4.0)),
+                          fixed_altitude=True, weighting=Weighting.favouring("time"))
+    warm = minimize(prob, DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(20), seed=0)
+    res = ocp.solve(prob, warm.selected.trajectory, n_intervals=20)
+    af = prob.airframe
+    bound = 6.0 / 2.0 + 2.0 / (af.gravity_mps2 * math.sqrt(af.thrust_to_weight**2 - 1.0))
+    assert res.converged and res.certified, (res.status, res.reasons)
+    assert bound <= res.t_f_s < warm.selected.trajectory.t_f
+    assert res.t_f_s == pytest.approx(res.t_f_optimum_s * res.stretch, rel=1e-12)
+    cert = certify(res.trajectory, prob, dt_s=1e-3)  # the stretched trajectory is the one reported
+    assert cert.ok and cert.boundary_velocity_error_mps < 1e-6

@@ -21,6 +21,7 @@ import numpy as np
 from uavplan import DecompositionPSO, MaxIterations, PlannerSettings, Weighting, minimize, vehicle_state
 from uavplan.decomposition import WorstCaseDecomposition
 from uavplan.problem import OBJECTIVES
+from uavplan.pso import DEFAULT_ITERATIONS
 from uavplan.scenarios import paper_problem
 from uavplan.seeding import shortest_path_bounds
 
@@ -29,8 +30,9 @@ PAPER = {  # Table 2 of the seed paper
     "svr": {"length": 9.4748, "violation": 0.0, "harshness": 0.8003, "energy": 0.0147, "time": 6.5038},
 }
 VARIANTS = {  # label -> planner settings
-    "svr_rest": PlannerSettings(method="svr", time_law="cruise"),
-    "bspline_rest": PlannerSettings(method="bspline", time_law="cruise"),
+    "svr_rest": PlannerSettings(method="svr", time_law="adaptive"),  # the default: hover to hover, adaptive law
+    "bspline_rest": PlannerSettings(method="bspline", time_law="adaptive"),
+    "svr_cruise": PlannerSettings(method="svr", time_law="cruise"),  # hover to hover, fixed 30 % ramps
     "svr_paper": PlannerSettings(method="svr", time_law="linear"),
     "bspline_paper": PlannerSettings(method="bspline", time_law="linear"),
 }
@@ -53,7 +55,7 @@ def run(seeds: int, iterations: int, particles: int) -> dict:
             for name, w in (("balanced", None), ("length", Weighting.favouring("length")),
                             ("time", Weighting.favouring("time"))):
                 try:
-                    sol = res.select(w, certified=planner.time_law == "cruise")
+                    sol = res.select(w, certified=planner.time_law != "linear")
                 except Exception as exc:  # noqa: BLE001 - reported, not hidden
                     rec[name] = {"error": str(exc)}
                     continue
@@ -110,8 +112,8 @@ def report(data: dict) -> list[str]:
     rows = [("length", "Length (m)"), ("violation", "Violation"), ("harshness", "Harshness"),
             ("energy", "Energy, rotor tau^T tau"), ("body_torque_integral", "Energy, body torques"),
             ("time", "t_f (s)")]
-    lines.append("Table 2 (ours: median over seeds of the balanced selection; *_rest hover to hover, *_paper "
-                 "paper-faithful SVR/B-spline in time):")
+    lines.append("Table 2 (ours: median over seeds of the balanced selection; *_rest hover to hover with the "
+                 "adaptive law, svr_cruise with the fixed 30 % ramps, *_paper paper-faithful SVR/B-spline in time):")
     lines.append(f"{'':24s}" + "".join(f"{c:>20s}" for c in cols))
     for key, label in rows:
         vals = [PAPER["bspline"].get(key), PAPER["svr"].get(key)]
@@ -265,7 +267,7 @@ def plots(data: dict, out: Path) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--iterations", type=int, default=100)
+    ap.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS)
     ap.add_argument("--particles", type=int, default=48)
     ap.add_argument("--out", type=Path, default=Path("tools/out"))
     ap.add_argument("--no-plots", action="store_true")

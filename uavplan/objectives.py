@@ -157,7 +157,8 @@ class DecisionSpace:
         w = np.asarray(waypoints, float)
         lv = np.asarray(law, float)
         if lv.size != self.n_law:
-            raise MissionError(f"{self.problem.name}: the time law takes {self.n_law} decision variables, got {lv.size}")
+            raise MissionError(f"{self.problem.name}: the time law takes {self.n_law} decision variables, "
+                               f"got {lv.size}")
         return np.concatenate([w[:, self.free_axes].ravel(), lv, [t_f]])
 
 

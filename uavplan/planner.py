@@ -20,9 +20,9 @@ from ._validation import Interval, Options, check_params
 from .certify import Certificate, certify
 from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weights
 from .errors import InfeasibleError
+from .front import NondominatedArchive
 from .objectives import VIOLATIONS, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
-from .front import NondominatedArchive
 from .pso import DecompositionPSO, History, MaxIterations, SwarmOutcome, Termination
 from .seeding import inflated_sections, resample_polyline, visibility_shortest_path
 from .trajectory import AdaptiveLaws, BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory

@@ -179,7 +179,11 @@ class DecompositionPSO:
         archive = NondominatedArchive(self.archive_size, n_dim, f.shape[1])
         archive.update(x[viol == 0], f[viol == 0])
 
-        hist_e, hist_g, hist_f, hist_v, hist_s = [], [], [], [], []
+        hist_e: list[int] = []
+        hist_g: list[Array] = []
+        hist_f: list[Array] = []
+        hist_v: list[Array] = []
+        hist_s: list[float] = []
 
         def subproblem_bests() -> tuple[Array, Array, Array, Array]:
             """Each subproblem's best (x, f, violation, g) among the personal bests and, with archive_guides,

@@ -153,7 +153,7 @@ def _warp_monomials(warp: Array) -> Array:
 def _warp_basis(u: ArrayLike, n_modes: int, order: int = 0) -> Array:
     """(*u.shape, K): d^order/du^order of u^(j+1) (1 - u), j = 0..K-1."""
     x = np.asarray(u, float)[..., None]
-    j = np.arange(n_modes) + 1.0
+    j: Array = np.arange(n_modes, dtype=np.float64) + 1.0
 
     def falling(p: Array, m: int) -> Array:  # d^m/du^m u^p = p (p-1) .. (p-m+1) u^(p-m)
         f = np.ones_like(p)
@@ -292,11 +292,11 @@ class WarpFitter:
 @dataclass(frozen=True)
 class AdaptiveLaws:
     """The family of :class:`AdaptiveTimeLaw` a swarm searches. Each candidate carries, beside its waypoints,
-    the log of its ramp fraction rho (the ramps last rho t_f seconds each), a warp strength in [0, 1] and, in place of t_f,
-    a time factor k >= 1: its warp is fitted to its own path (:class:`WarpFitter`) so that the plateau follows
-    the per-axis speed limits, and t_f = k t_v with t_v the duration at which the sampled trajectory touches
-    its speed limits (speed scales as 1 / t_f for a fixed shape). k = 1 flies at the speed limit; the torque
-    limits decide how close to 1 a candidate can be.
+    the log of its ramp fraction rho (the ramps last rho t_f seconds each), a warp strength in [0, 1] and, in
+    place of t_f, a time factor k >= 1: its warp is fitted to its own path (:class:`WarpFitter`) so that the
+    plateau follows the per-axis speed limits, and t_f = k t_v with t_v the duration at which the sampled
+    trajectory touches its speed limits (speed scales as 1 / t_f for a fixed shape). k = 1 flies at the speed
+    limit; the torque limits decide how close to 1 a candidate can be.
 
     Parameters
     ----------

@@ -42,8 +42,8 @@ PYMOO = ("nsga2", "nsga3", "agemoea2", "smsemoa")
 MULTI = ("svr", "bspline", *PYMOO, "moead")
 LABELS = {"svr": "uavplan PSO+SVR", "bspline": "uavplan PSO+B-spline", "rrtstar_med": "RRT* + min-snap (median)",
           "bitstar_med": "BIT* + min-snap (median)", "rrtstar_1s": "RRT* + min-snap (1 s)",
-          "bitstar_1s": "BIT* + min-snap (1 s)", "nsga2": "pymoo NSGA-II", "nsga3": "pymoo NSGA-III", "agemoea2": "pymoo AGE-MOEA2",
-          "smsemoa": "pymoo SMS-EMOA", "moead": "pymoo MOEA/D (eq. 19)"}
+          "bitstar_1s": "BIT* + min-snap (1 s)", "nsga2": "pymoo NSGA-II", "nsga3": "pymoo NSGA-III",
+          "agemoea2": "pymoo AGE-MOEA2", "smsemoa": "pymoo SMS-EMOA", "moead": "pymoo MOEA/D (eq. 19)"}
 
 
 def _finite(x: Any) -> Any:
@@ -401,11 +401,12 @@ def markdown(problems: list[dict[str, Any]], summary: dict[str, Any], meta: dict
             "t_f* certified: the OCP's optimum stretched by the smallest factor that passes the shared "
             "certificate (an upper bound on the limit). uavplan: the time-weighted selection (0.96 on t_f) of "
             "each seed's PSO+SVR run, certified.", "",
-            "| problem | OCP status | t_f* s (optimum, stretch) | uavplan time-weighted t_f s per seed | ratio median | "
-            "ratio max | seeds <= 1.05 x |", "|---|---|---|---|---|---|---|"]
+            "| problem | OCP status | t_f* s (optimum, stretch) | uavplan time-weighted t_f s per seed | "
+            "ratio median | ratio max | seeds <= 1.05 x |", "|---|---|---|---|---|---|---|"]
     for r in lim:
         tfs = ", ".join(_fmt(t, 2) for t in r["time_weighted_t_f_s"])
-        out.append(f"| {r['problem']} | {'certified' if r['certified'] else 'converged, not certified' if r['converged'] else 'not converged'} | "
+        status = "certified" if r["certified"] else "converged, not certified" if r["converged"] else "not converged"
+        out.append(f"| {r['problem']} | {status} | "
                    f"{_fmt(r['t_f_limit_s'], 3)} ({_fmt(r['t_f_optimum_s'], 4)}, x {r['stretch']}) | {tfs} | "
                    f"{_fmt(r.get('median_ratio'), 3)} | {_fmt(r.get('max_ratio'), 3)} | "
                    f"{r.get('seeds_within_1_05', '–')}/{len(r['time_weighted_t_f_s'])} |")
@@ -539,6 +540,36 @@ def plots(problems: list[dict[str, Any]], bps: dict[str, suite.BenchProblem], ou
     return written
 
 
+def merge(dirs: list[Path], out: Path) -> int:
+    """One report from the results.json of several runs (problems in suite order; the plots of the first)."""
+    import shutil
+
+    parts = [json.loads((d / "results.json").read_text()) for d in dirs]
+    problems = [p for part in parts for p in part["problems"]]
+    order = {bp: i for i, bp in enumerate(["paper", "corridor", *(f"site{i:02d}" for i in range(100))])}
+    problems.sort(key=lambda p: order.get(p["name"], len(order)))
+    for p in problems:  # JSON has None for nan; the summary reads floats
+        for recs in p["runs"].values():
+            for r in recs:
+                for k in ("hypervolume", "hypervolume_best_m", "wall_s"):
+                    if k in r and r[k] is None:
+                        r[k] = math.nan
+    summary = summarise(problems)
+    metas = [part["meta"] for part in parts]
+    meta = {"command": " + ".join(m["command"] for m in metas) + " (merged with --merge)",
+            "seeds": metas[0]["seeds"], "wall_s": max(m["wall_s"] for m in metas), "machine": metas[0]["machine"],
+            "shards": [str(d) for d in dirs]}
+    out.mkdir(parents=True, exist_ok=True)
+    for png in ("paths.png", "convergence.png", "pareto.png"):
+        if (dirs[0] / png).exists() and dirs[0].resolve() != out.resolve():
+            shutil.copy(dirs[0] / png, out / png)
+    (out / "results.json").write_text(json.dumps(_finite({"meta": meta, "summary": summary, "problems": problems}),
+                                                 separators=(",", ":")))
+    (out / "results.md").write_text(markdown(problems, summary, meta))
+    print(f"merged {len(problems)} problems from {len(dirs)} runs into {out / 'results.md'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="2 problems, 1 seed, no 1 s OMPL budget (CI smoke test)")
@@ -549,7 +580,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-ocp", action="store_true", help="skip the physical-limit OCP (never run with --quick)")
     ap.add_argument("--moead", action="store_true", help="also run pymoo MOEA/D (slow)")
     ap.add_argument("--problems", default=None, help="comma-separated problem names to run (default: all)")
+    ap.add_argument("--merge", nargs="+", type=Path, default=None, metavar="DIR",
+                    help="combine the results.json of runs over disjoint problem sets (e.g. shards run in parallel) "
+                         "into one report in --out, without planning anything")
     args = ap.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, args.out)
     t_start = time.perf_counter()
     seeds = list(range(args.seeds if args.seeds is not None else (1 if args.quick else 5)))
     if not seeds:
@@ -561,10 +597,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{time.perf_counter() - t_start:7.1f} s] {msg}", flush=True)
 
     peers.seed_ompl(12345)
-    bps = suite.quick_suite() if args.quick else suite.suite(args.sites)
-    if args.problems:
+    if args.quick:
+        bps = suite.quick_suite()
+    elif args.problems:  # build only what is asked (the generated sites build their meshes)
         want = args.problems.split(",")
-        bps = [bp for bp in bps if bp.name in want]
+        named = {"paper": suite.paper, "corridor": suite.corridor}
+        bps = [named[n]() if n in named else suite.generated(int(n.removeprefix("site"))) for n in want]
+    else:
+        bps = suite.suite(args.sites)
     minimize(bps[0].problem, seed=0)  # warm imports and caches so that the first timing is not an outlier
     problems = []
     for bp in bps:
