@@ -18,7 +18,6 @@ import csv
 import datetime as dt
 import os
 import sqlite3
-import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -26,7 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from uavplan.aging import COMPONENTS, Damage
-from uavplan.errors import UavplanError
+from uavplan.io.atomic import atomic_write
+
+from .errors import LedgerError
 
 SCHEMA_VERSION = 1
 LEDGER_FILE = "ledger.sqlite3"
@@ -52,10 +53,6 @@ CREATE TABLE IF NOT EXISTS replacements (
     component TEXT NOT NULL, recorded_utc TEXT NOT NULL, damage_before REAL NOT NULL,
     record_seq INTEGER NOT NULL);
 """
-
-
-class LedgerError(UavplanError):
-    """The ledger cannot be read or written as asked."""
 
 
 @dataclass(frozen=True)
@@ -278,15 +275,8 @@ def export_csv(rows: Iterable[dict[str, Any]], path: Path) -> int:
     rows = list(rows)
     cols = ["seq", "recorded_utc", "serial", "airframe", "run_id", "source", "site", "vehicle", "mission_hash",
             "flight_time_s", "arm_cycles", "electrical_energy_j", "depth_of_discharge", "f5", *COMPONENTS]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rows)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path, newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
     return len(rows)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
@@ -11,11 +12,28 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from .mission import MeshSpec, MissionFileError, ObstacleSpec
+from .errors import MissionFileError
 
 # A face is degenerate when its area is below this fraction of the squared size of the mesh: far below any
 # modelling resolution, yet well above the rounding of float64 cross products.
 _DEGENERATE_AREA_REL = 1e-12
+
+
+@dataclass(frozen=True)
+class MeshSource:
+    """Where a mesh obstacle's triangles come from and how they are placed (a mission file's ``mesh`` section).
+
+    file: as written in the mission file; path: the file itself; scale applied first, then the rotation
+    R = Rz(yaw) Ry(pitch) Rx(roll), then the translation position_m (ENU, m). obstacle and where name the
+    obstacle and its place in the mission file ('file', line, 'obstacles[i]') for messages."""
+
+    file: str
+    path: Path
+    position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    obstacle: str | None = None
+    where: tuple[str | None, int | None, str] | None = None
 
 
 class MeshArrays(NamedTuple):
@@ -36,14 +54,14 @@ def rpy_matrix(roll_rad: float, pitch_rad: float, yaw_rad: float) -> NDArray[np.
     return rz @ ry @ rx
 
 
-def _fail(owner: ObstacleSpec | None, mesh: MeshSpec, what: str) -> MissionFileError:
-    text = f"mesh file {mesh.file} {what}"
-    if owner is None:
+def _fail(src: MeshSource, what: str) -> MissionFileError:
+    text = f"mesh file {src.file} {what}"
+    if src.obstacle is None:
         return MissionFileError(text)
-    text = f"obstacle {owner.name!r}: {text}"
-    if owner._where is None:
+    text = f"obstacle {src.obstacle!r}: {text}"
+    if src.where is None:
         return MissionFileError(text)
-    source, line, path = owner._where
+    source, line, path = src.where
     return MissionFileError(text, source=source, line=line, path=path)
 
 
@@ -84,14 +102,12 @@ def _triangles(fail: Callable[[str], MissionFileError], resolved_path: Path
     return np.concatenate(verts), np.concatenate(faces)
 
 
-def load_mesh(spec: ObstacleSpec | MeshSpec, resolved_path: Path) -> MeshArrays:
+def load_mesh(src: MeshSource) -> MeshArrays:
     """Read a mesh obstacle's triangles and place them: scale, then rotate by rpy, then translate.
 
     Parameters
     ----------
-    spec : an obstacle with a ``mesh`` section (or that section itself; messages then cannot name the
-        obstacle and its line).
-    resolved_path : the mesh file (``spec.mesh.resolved_path`` for a loaded mission).
+    src : the file and its placement (without an obstacle name, messages name the file only).
 
     Returns
     -------
@@ -105,19 +121,12 @@ def load_mesh(spec: ObstacleSpec | MeshSpec, resolved_path: Path) -> MeshArrays:
         Unreadable file, no triangles, non-finite vertices, a mesh of zero size or only degenerate faces; the
         message names the obstacle, the file and, for a loaded mission, the obstacle's line.
     """
-    if isinstance(spec, MeshSpec):
-        owner, mesh = None, spec
-    elif spec.mesh is None:
-        raise MissionFileError(f"obstacle {spec.name!r} is a {spec.kind}, not a mesh")
-    else:
-        owner, mesh = spec, spec.mesh
-
     def fail(what: str) -> MissionFileError:
-        return _fail(owner, mesh, what)
+        return _fail(src, what)
 
-    v, f = _triangles(fail, resolved_path)
+    v, f = _triangles(fail, src.path)
     with np.errstate(over="ignore", invalid="ignore"):
-        v = (v * np.asarray(mesh.scale)) @ rpy_matrix(*mesh.rpy_rad).T + np.asarray(mesh.position_m)
+        v = (v * np.asarray(src.scale)) @ rpy_matrix(*src.rpy_rad).T + np.asarray(src.position_m)
     if not np.all(np.isfinite(v)):
         raise fail("has vertex coordinates that overflow once scaled and placed")
     used = v[np.unique(f)]

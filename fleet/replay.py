@@ -7,23 +7,25 @@ import math
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from uavplan.errors import UavplanError
-from uavplan.io.archive import ArchiveWarning, read_archive
+from uavplan.aging import AgingParameters, Damage, Environment, PhysicalAging
+from uavplan.airframe import Airframe
+from uavplan.io.archive import ArchiveContents, ArchiveWarning, read_archive
+
+from .errors import ReplayError
+
+if TYPE_CHECKING:
+    import zenoh
 
 
-class ReplayError(UavplanError):
-    """The archive or flight log cannot be used as asked."""
-
-
-def _vehicles(contents: Any) -> list[str]:
+def _vehicles(contents: ArchiveContents) -> list[str]:
     return sorted({t.split("/")[1] for t in contents.messages if t.endswith("/trajectory")})
 
 
-def _plan_samples(contents: Any, vid: str) -> tuple[np.ndarray, np.ndarray]:
+def _plan_samples(contents: ArchiveContents, vid: str) -> tuple[np.ndarray, np.ndarray]:
     """(t s, ENU positions (n, 3)) of a vehicle's archived plan (its /<id>/plan samples, else /tf)."""
     if f"/{vid}/plan" in contents.messages:
         s = np.asarray(contents.messages[f"/{vid}/plan"][0][1]["samples"], float)
@@ -34,7 +36,7 @@ def _plan_samples(contents: Any, vid: str) -> tuple[np.ndarray, np.ndarray]:
             np.array([[m[1]["translation"][k] for k in "xyz"] for m in tf]))
 
 
-def flight_report(contents: Any, vid: str, flight: Path) -> dict[str, Any]:
+def flight_report(contents: ArchiveContents, vid: str, flight: Path) -> dict[str, Any]:
     """Align a flight log's LOCAL_POSITION_NED (NED, t = 0 at its first sample = the plan's t = 0) with the
     archived plan and report tracking error and the flown figures."""
     from pymavlink import mavutil
@@ -65,7 +67,7 @@ def flight_report(contents: Any, vid: str, flight: Path) -> dict[str, Any]:
     }
 
 
-def _aging_message(contents: Any, vid: str) -> dict[str, Any]:
+def _aging_message(contents: ArchiveContents, vid: str) -> dict[str, Any]:
     msgs = contents.messages.get(f"/{vid}/aging")
     if not msgs:
         raise ReplayError(f"archive: no /{vid}/aging channel (written by uavplan before aging was recorded): "
@@ -73,11 +75,8 @@ def _aging_message(contents: Any, vid: str) -> dict[str, Any]:
     return dict(msgs[-1][1])
 
 
-def aging_model(contents: Any, vid: str) -> tuple[Any, Any]:
+def aging_model(contents: ArchiveContents, vid: str) -> tuple[PhysicalAging, Airframe]:
     """(PhysicalAging, Airframe) the plan of ``vid`` was scored with, from its /<vid>/aging message."""
-    from uavplan.aging import AgingParameters, Damage, Environment, PhysicalAging
-    from uavplan.airframe import Airframe
-
     msg = _aging_message(contents, vid)
     model = msg["model"]
     aging = PhysicalAging(parameters=AgingParameters(**model["parameters"]),
@@ -85,7 +84,7 @@ def aging_model(contents: Any, vid: str) -> tuple[Any, Any]:
     return aging, Airframe(**msg["airframe_parameters"])
 
 
-def flown_assessment(contents: Any, vid: str, t: np.ndarray, flown_enu: np.ndarray,
+def flown_assessment(contents: ArchiveContents, vid: str, t: np.ndarray, flown_enu: np.ndarray,
                      window_s: float = 1.0) -> dict[str, Any]:
     """Aging and shaft energy of a flown track: positions smoothed and differentiated up to snap by a
     Savitzky-Golay filter (order 5, ``window_s``), yaw from the plan, then flatness gives the rotor thrusts and
@@ -121,13 +120,12 @@ def flown_assessment(contents: Any, vid: str, t: np.ndarray, flown_enu: np.ndarr
 
 
 def _worst(damage: dict[str, float]) -> str:
-    from uavplan.aging import Damage
-
     k, v = Damage.from_dict(damage).worst
     return f"{k} {v:.3e}"
 
 
-def _commit(contents: Any, path: Path, vehicles: list[str], state: str, flown: dict[str, Any] | None) -> None:
+def _commit(contents: ArchiveContents, path: Path, vehicles: list[str], state: str,
+            flown: dict[str, Any] | None) -> None:
     from .ledger import Ledger, Record, state_dir
 
     meta = contents.metadata.get("uavplan", {})
@@ -153,7 +151,7 @@ def _commit(contents: Any, path: Path, vehicles: list[str], state: str, flown: d
         f"{k} worst {_worst(v.damage.to_dict())}" for k, v in after.items()))
 
 
-def plots(contents: Any, out: Path) -> list[Path]:
+def plots(contents: ArchiveContents, out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -234,7 +232,7 @@ def plots(contents: Any, out: Path) -> list[Path]:
 
 
 def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = None, vehicle: str | None = None,
-           publish_conf: Any = None, commit_state: str | None = None) -> int:
+           publish_conf: zenoh.Config | None = None, commit_state: str | None = None) -> int:
     """``commit_state``: record in the ledger of that state folder ('' for the default) — the flown figure of
     ``vehicle`` with a flight log, else the archived plans."""
     if not path.exists():

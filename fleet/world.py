@@ -1,12 +1,11 @@
-"""The site world for fleet planning: mesh obstacles behind the core Obstacle interface (a conservative
-signed-distance grid for the swarm), and exact certification with FCL (python-fcl) of every trajectory.
+"""Mesh obstacles behind the core Obstacle interface: a conservative signed-distance grid for the swarm.
 
-Surrogate: each mesh is voxelised (trimesh), filled, and turned into a signed distance grid by Euclidean
-distance transforms (scipy); the grid value is lowered by its worst-case error (surface quantisation plus
-trilinear interpolation, 1.74 x pitch), so the surrogate never reports more clearance than there is. Grids
-are cached on disk by content hash. Certification never trusts the surrogate: distances come from FCL on the
-original triangles; the grid only decides inside/outside far from the surface (where FCL's surface distance
-cannot tell).
+Surrogate: each mesh is voxelised, filled, and turned into a signed distance grid by Euclidean distance
+transforms (scipy); the grid value is lowered by its worst-case error (surface quantisation plus trilinear
+interpolation, 1.74 x pitch), so the surrogate never reports more clearance than there is. Grids are cached on
+disk by content hash. Certification never trusts the surrogate (:mod:`uavplan.fleet.collision`): distances come
+from FCL on the original triangles; the grid only decides inside/outside far from the surface (where FCL's
+surface distance cannot tell).
 """
 
 from __future__ import annotations
@@ -14,20 +13,17 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import fcl
 import numpy as np
 import scipy.ndimage as ndi
 import shapely
 import trimesh
 from numpy.typing import NDArray
 
-from uavplan.errors import MissionError
-from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder, World
+from uavplan.io.atomic import atomic_write
+from uavplan.obstacles import Obstacle
 
 Array = NDArray[np.float64]
 SURROGATE_ERROR_FACTOR = math.sqrt(3.0)  # voxel quantisation (sqrt(3)/2 pitch) + interpolation (sqrt(3)/2 pitch)
@@ -106,14 +102,11 @@ class MeshObstacle(Obstacle):
         sd = np.where(occ, -inside, outside) - SURROGATE_ERROR_FACTOR * p
         grid = sd.astype(np.float32)
         if self.cache:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-            os.close(fd)
             try:
-                np.savez(tmp, grid=grid, origin=origin)
-                os.replace(tmp, path)
+                with atomic_write(path, "wb") as fh:
+                    np.savez(fh, grid=grid, origin=origin)
             except OSError:
-                Path(tmp).unlink(missing_ok=True)
+                pass  # a cache that cannot be written only costs the next run the build
         return grid, origin, False
 
     @property
@@ -257,86 +250,3 @@ def build_meshes(items: list[tuple[str, Array, NDArray[np.int64]]], *, pitch_m: 
         with cf.ProcessPoolExecutor(max_workers=workers) as pool:
             list(pool.map(_build_one, [(n, v, f, pitch_m, band_m) for n, v, f in items]))
     return [MeshObstacle(n, v, f, pitch_m=pitch_m, band_m=band_m) for n, v, f in items]
-
-
-# ---- FCL certification ---------------------------------------------------------------------------------------
-def _fcl_object(o: Obstacle, z_span: tuple[float, float]) -> fcl.CollisionObject:
-    if isinstance(o, MeshObstacle):
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(o.vertices), len(o.faces))
-        bvh.addSubModel(np.asarray(o.vertices, float), np.asarray(o.faces, np.int32))
-        bvh.endModel()
-        return fcl.CollisionObject(bvh, fcl.Transform())
-    if isinstance(o, Sphere):
-        return fcl.CollisionObject(fcl.Sphere(o.radius_m), fcl.Transform(np.asarray(o.center_m)))
-    if isinstance(o, Box):
-        c, s = math.cos(o.yaw_rad), math.sin(o.yaw_rad)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        return fcl.CollisionObject(fcl.Box(*o.size_m), fcl.Transform(rot, np.asarray(o.center_m)))
-    if isinstance(o, VerticalCylinder):
-        z0 = o.z_min_m if math.isfinite(o.z_min_m) else z_span[0]
-        z1 = o.z_max_m if math.isfinite(o.z_max_m) else z_span[1]
-        return fcl.CollisionObject(fcl.Cylinder(o.radius_m, z1 - z0),
-                                   fcl.Transform(np.array([*o.center_xy_m, 0.5 * (z0 + z1)])))
-    raise MissionError(f"obstacle {o.name!r}: no FCL geometry for {type(o).__name__}")
-
-
-@dataclass
-class ClearanceReport:
-    ok: bool
-    min_clearance_m: float  # exact distance to the nearest obstacle surface minus the safety radius
-    nearest_obstacle: str | None
-    n_samples: int
-    spacing_m: float
-    inside: str | None = None  # name of an obstacle a sample lies inside, if any
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(vars(self))
-
-
-class FCLWorld:
-    """The static obstacles as FCL objects in a broad-phase manager, for exact clearance certification."""
-
-    def __init__(self, world: World) -> None:
-        lo, hi = world.bounds_min_m[2], world.bounds_max_m[2]
-        z_span = (lo - 10.0 if math.isfinite(lo) else -1e4, hi + 10.0 if math.isfinite(hi) else 1e4)
-        self.world = world
-        self.objects = [_fcl_object(o, z_span) for o in world.obstacles]
-        self.manager = fcl.DynamicAABBTreeCollisionManager()
-        if self.objects:
-            self.manager.registerObjects(self.objects)
-            self.manager.setup()
-        self.meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
-
-    def __reduce__(self) -> tuple[type[FCLWorld], tuple[World]]:
-        # FCL objects do not pickle: a worker that receives the site rebuilds them from the same triangles
-        return FCLWorld, (self.world,)
-
-    def clearance(self, points: Array, safety_radius_m: float) -> ClearanceReport:
-        """Exact minimum over points (N, 3) of (distance to the nearest obstacle) - safety_radius_m; a point
-        inside a solid counts as -inf."""
-        n = points.shape[0]
-        spacing = float(np.max(np.linalg.norm(np.diff(points, axis=0), axis=1), initial=0.0))
-        if not self.objects:
-            return ClearanceReport(True, math.inf, None, n, spacing)
-        # a point probe: FCL reports the exact distance to the nearest surface (0 on contact)
-        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
-        best, best_i = math.inf, 0
-        for i, p in enumerate(points):
-            probe.setTranslation(p)
-            data = fcl.DistanceData()
-            self.manager.distance(probe, data, fcl.defaultDistanceCallback)
-            d = max(float(data.result.min_distance), 0.0) - safety_radius_m
-            if d < best:
-                best, best_i = d, i
-        probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample
-        per = [fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult()) for obj in self.objects]
-        best_name = self.world.obstacles[int(np.argmin(per))].name
-        inside = None
-        for m in self.meshes:
-            if np.any(m.occupied(points)):
-                inside = m.name
-                break
-        if inside is not None:
-            best, best_name = -math.inf, inside
-        return ClearanceReport(best >= 0.0, best, best_name, n, spacing, inside)

@@ -10,20 +10,18 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import struct
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import pymap3d
 from numpy.typing import NDArray
 
 from uavplan.trajectory import Trajectory
+
+from .atomic import atomic_write
 
 Array = NDArray[np.float64]
 
@@ -46,20 +44,6 @@ class MissionItem:
     command: int
     frame: int
     params: tuple[float, float, float, float, float, float, float]  # p1..p4, x/lat, y/lon, z/alt
-
-
-@contextmanager
-def atomic_file(path: Path, mode: str = "w") -> Iterator[IO[Any]]:
-    """Write to a temporary file beside ``path`` and rename it into place only when complete."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def enu_to_ned(p_enu: Array) -> Array:
@@ -138,7 +122,7 @@ def write_waypoints(path: Path, items: list[MissionItem], origin: Origin) -> Non
         p = it.params
         rows.append("\t".join([str(i), "0", str(it.frame), str(it.command), *(f"{v:.6f}" for v in p[:4]),
                                f"{p[4]:.8f}", f"{p[5]:.8f}", f"{p[6]:.3f}", "1"]))
-    with atomic_file(path) as fh:
+    with atomic_write(path) as fh:
         fh.write("\n".join(rows) + "\n")
 
 
@@ -161,7 +145,7 @@ def write_plan(path: Path, items: list[MissionItem], origin: Origin, *, cruise_s
         "geoFence": {"version": 2, "circles": [], "polygons": []},
         "rallyPoints": {"version": 2, "points": []},
     }
-    with atomic_file(path) as fh:
+    with atomic_write(path) as fh:
         json.dump(plan, fh, indent=2, allow_nan=False)
 
 
@@ -180,7 +164,7 @@ def write_setpoints(path: Path, traj: Trajectory, *, rate_hz: float = 50.0, star
     p, v, a = enu_to_ned(d[0, :, :3]), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3])
     yaw = yaw_enu_to_ned(d[0, :, 3])
     next_hb = 0.0
-    with atomic_file(path, "wb") as fh:
+    with atomic_write(path, "wb") as fh:
         for k in range(n):
             t_us = start_time_us + int(round(t[k] * 1e6))
             if t[k] >= next_hb:

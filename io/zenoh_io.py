@@ -17,15 +17,7 @@ from typing import Any
 
 import zenoh
 
-PLAN_SCHEMA = "uavplan.Plan/1"
-FLEET_SCHEMA = "uavplan.FleetSummary/1"
-
-
-def plan_json_schema() -> dict[str, Any]:
-    """The JSON Schema of plan payloads (shipped in the package as schemas/uavplan.Plan-1.json)."""
-    from importlib import resources
-
-    return dict(json.loads(resources.files("uavplan.io").joinpath("schemas", "uavplan.Plan-1.json").read_text()))
+from .messages import FLEET_SCHEMA, PLAN_SCHEMA
 
 
 def session_config(*, mode: str = "peer", listen: Sequence[str] = ("tcp/127.0.0.1:0",),
@@ -96,58 +88,3 @@ def wait_for_peers(session: zenoh.Session, n: int = 1, timeout_s: float = 3.0) -
             return True
         time.sleep(0.02)
     return False
-
-
-def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, objectives: dict[str, Any],
-                 trajectory: Any, origin: tuple[float, float, float], mission_items: list[Any],
-                 certified: bool, dt_s: float = 0.1, aging: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The JSON of one certified plan: ENU samples every dt_s (t, x, y, z, yaw), the MAVLink items and the
-    predicted aging (see :func:`aging_payload`)."""
-    import numpy as np
-
-    t = np.arange(0.0, trajectory.t_f + 1e-9, dt_s)
-    d = trajectory.derivatives(t)
-    return {
-        "schema": PLAN_SCHEMA, "site": site, "mission_id": mission_id, "vehicle": vehicle, "airframe": airframe,
-        "certified": certified, "objectives": objectives, "t_f_s": float(trajectory.t_f),
-        "origin": {"latitude_deg": origin[0], "longitude_deg": origin[1], "altitude_amsl_m": origin[2]},
-        "frame": "ENU (x east, y north, z up), m; yaw rad from east towards north",
-        "samples": [[float(t[k]), *map(float, d[0, k, :4])] for k in range(len(t))],
-        "mission_items": [{"command": it.command, "frame": it.frame, "params": list(it.params)}
-                          for it in mission_items],
-        "aging": aging,
-    }
-
-
-def aging_payload(run_id: str, row: dict[str, Any]) -> dict[str, Any] | None:
-    """The predicted aging of one vehicle's plan from its fleet-summary row: serial, the exact increment per
-    component, f5, and the damage before and after (life fractions)."""
-    inc = row.get("aging_increment")
-    if inc is None:
-        return None
-    return {"run_id": run_id, "serial": row["serial"], "predicted_increment": inc["damage"], "f5": inc["f5"],
-            "flight_time_s": inc["flight_time_s"], "depth_of_discharge": inc["depth_of_discharge"],
-            "before": row["aging_before"], "after": row["aging_after"]}
-
-
-def publish_run(pub: PlanPublisher, mission: Any, run: Any, data: dict[str, Any]) -> int:
-    """Publish every vehicle plan of a certified fleet run and its summary; returns the plans sent."""
-    from .mavlink import Origin, mission_items
-
-    o = mission.site.origin
-    origin = (o.latitude_deg, o.longitude_deg, o.altitude_amsl_m)
-    sent = 0
-    for spec in run.specs:
-        plan = run.result.plans[spec.id]
-        if not plan.certified or plan.trajectory is None:
-            continue
-        items, _ = mission_items(plan.trajectory, Origin(*origin))
-        pub.publish_plan(spec.id, plan_payload(
-            site=mission.site.name, mission_id=mission.content_hash(), vehicle=spec.id,
-            airframe=mission.vehicle(spec.id).airframe,
-            objectives=next(x for x in data["vehicles"] if x["id"] == spec.id), trajectory=plan.trajectory,
-            origin=origin, mission_items=items, certified=plan.certified,
-            aging=aging_payload(run.run_id, next(x for x in data["vehicles"] if x["id"] == spec.id))))
-        sent += 1
-    pub.publish_fleet({k: v for k, v in data.items() if k != "exports"})
-    return sent

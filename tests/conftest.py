@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from uavplan import TABLE1, Airframe, DecompositionPSO, MaxIterations, PlannerSe
 from uavplan.scenarios import paper_problem
 
 # A small swarm: enough to find a certified plan of the paper mission, small enough for a fast suite.
-SMALL_SWARM = {"n_particles": 24, "n_subproblems": 4}
+SMALL_SWARM: dict[str, Any] = {"n_particles": 24, "n_subproblems": 4}
 SMALL_ITERATIONS = 30
 
 

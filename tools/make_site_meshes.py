@@ -68,7 +68,10 @@ def water_tower() -> trimesh.Trimesh:
     col.apply_translation((0, 0, 5.0))
     tank = trimesh.creation.cylinder(radius=3.0, height=4.0, sections=32)
     tank.apply_translation((0, 0, 12.0))
-    return _refine(trimesh.util.concatenate([col, tank]))
+    both = trimesh.util.concatenate([col, tank])
+    if not isinstance(both, trimesh.Trimesh):
+        raise TypeError("concatenating two meshes gave no mesh")
+    return _refine(both)
 
 
 def main() -> None:

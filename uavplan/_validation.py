@@ -37,6 +37,15 @@ class Interval:
                 return False
         return True
 
+    def as_bounds(self) -> dict[str, float]:
+        """The range as comparison keywords (``ge``, ``gt``, ``le``, ``lt``), e.g. for a schema's field."""
+        out: dict[str, float] = {}
+        if self.left is not None:
+            out["ge" if self.closed in ("both", "left") else "gt"] = self.left
+        if self.right is not None:
+            out["le" if self.closed in ("both", "right") else "lt"] = self.right
+        return out
+
     def __str__(self) -> str:
         lo = "-inf" if self.left is None else repr(float(self.left)) if self.kind is float else str(self.left)
         hi = "inf" if self.right is None else repr(float(self.right)) if self.kind is float else str(self.right)
@@ -57,6 +66,15 @@ class Options:
 
     def __str__(self) -> str:
         return "one of " + ", ".join(repr(v) for v in self.values)
+
+
+def constraints_of(owner: type) -> Mapping[str, Interval | Options]:
+    """The parameter constraints a class declares as data (its ``_constraints`` class attribute): the one
+    declaration that validation, mission schemas and their tests all read."""
+    declared = getattr(owner, "_constraints", None)
+    if not isinstance(declared, Mapping):
+        raise TypeError(f"{owner.__name__} declares no parameter constraints")
+    return declared
 
 
 def check_params(owner: str, values: Mapping[str, Any], constraints: Mapping[str, Interval | Options]) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,10 +19,11 @@ from threadpoolctl import threadpool_limits
 from ._validation import Interval, Options, check_params
 from .certify import Certificate, certify
 from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weights
-from .errors import InfeasibleError
+from .errors import InfeasibleError, ParameterError
 from .objectives import VIOLATIONS, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
 from .pso import DecompositionPSO, History, MaxIterations, Termination
+from .resolution import Resolution
 from .seeding import inflated_sections, resample_polyline, visibility_shortest_path
 from .trajectory import BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
 
@@ -43,6 +44,7 @@ class PlannerSettings:
     clearance_margin_m : float, default 0.02. Extra clearance asked of the samples (see :class:`Evaluator`);
         raised by :func:`swarm_sampling` when the samples cannot be close enough for it.
     limit_margin : tightening of the sampled speed and torque limits (see :class:`Evaluator`).
+    resolution : how finely the selected plan is certified (:class:`uavplan.resolution.Resolution`).
     """
 
     method: str = "svr"
@@ -55,20 +57,24 @@ class PlannerSettings:
     n_samples: int | None = None
     clearance_margin_m: float = 0.02
     limit_margin: float = 0.01
-    certify_dt_s: float = 1e-3
+    resolution: Resolution = field(default_factory=Resolution)
+
+    _constraints: ClassVar[dict[str, Interval | Options]] = {
+        "method": Options(("svr", "bspline")), "time_law": Options(("cruise", "linear")),
+        "n_waypoints": Interval(int, 1, 50), "accel_fraction": Interval(float, 0.0, 0.5, closed="right"),
+        "svr_C": Interval(float, 0.0, None, closed="neither"),
+        "svr_epsilon": Interval(float, 0.0, None, closed="left"),
+        "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
+        "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
+        "limit_margin": Interval(float, 0.0, 0.5)}
 
     def __post_init__(self) -> None:
-        constraints: dict[str, Interval | Options] = {
-            "method": Options(("svr", "bspline")), "time_law": Options(("cruise", "linear")),
-            "n_waypoints": Interval(int, 1, 50), "accel_fraction": Interval(float, 0.0, 0.5, closed="right"),
-            "svr_C": Interval(float, 0.0, None, closed="neither"),
-            "svr_epsilon": Interval(float, 0.0, None, closed="left"),
-            "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
-            "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
-            "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right")}
-        if self.n_samples is None:  # chosen from the route by swarm_sampling
-            del constraints["n_samples"]
-        check_params("PlannerSettings", asdict(self), constraints)
+        # n_samples None: chosen from the route by swarm_sampling
+        given = {k: getattr(self, k) for k in self._constraints if not (k == "n_samples" and self.n_samples is None)}
+        check_params("PlannerSettings", given, {k: self._constraints[k] for k in given})
+        if not isinstance(self.resolution, Resolution):
+            raise ParameterError(f"The 'resolution' parameter of PlannerSettings must be a Resolution. Got "
+                                 f"{self.resolution!r} instead.")
 
     def path_model(self, n_via: int = 0) -> PathModel:
         """The path model through start, n_waypoints free knots, n_via fixed via knots and goal."""
@@ -182,7 +188,7 @@ class PlanResult:
             if not certified:
                 return sol
             if sol.certificate is None:
-                sol = _with_certificate(sol, self.problem, self.settings["planner"]["certify_dt_s"])
+                sol = _with_certificate(sol, self.problem, Resolution(**self.settings["planner"]["resolution"]))
                 self.pareto_set[i] = sol
             if sol.certificate is not None and sol.certificate.ok:
                 return sol
@@ -206,10 +212,10 @@ def _solutions(evaluator: Evaluator, x: Array, weights: Array | None = None) -> 
     ) for i in range(len(ev))]
 
 
-def _with_certificate(sol: Solution, problem: MissionProblem, dt_s: float = 1e-3) -> Solution:
+def _with_certificate(sol: Solution, problem: MissionProblem, resolution: Resolution) -> Solution:
     from dataclasses import replace
 
-    return replace(sol, certificate=certify(sol.trajectory, problem, dt_s=dt_s))
+    return replace(sol, certificate=certify(sol.trajectory, problem, resolution=resolution))
 
 
 class MissionSwarmProblem:

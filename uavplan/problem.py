@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -12,8 +12,10 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import Interval, check_params
 from .aging import AgingModel, PhysicalAging
 from .airframe import TABLE1, Airframe
+from .certify import CLEARANCE, StateCheck, WorldClearance
 from .errors import MissionError, ParameterError
 from .obstacles import World
+from .resolution import Resolution
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -36,9 +38,12 @@ class ViolationWeights:
     separation: float = 1.0
     energy_budget: float = 1.0
 
+    _constraints: ClassVar[dict[str, Interval]] = {k: Interval(float, 0.0, None, closed="left") for k in (
+        "obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
+        "energy_budget")}
+
     def __post_init__(self) -> None:
-        nonneg = Interval(float, 0.0, None, closed="left")
-        check_params("ViolationWeights", vars(self), {k: nonneg for k in vars(self)})
+        check_params("ViolationWeights", vars(self), self._constraints)
 
     def as_array(self) -> Array:
         return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
@@ -55,6 +60,9 @@ class Weighting:
     beta: float = 100.0
     omega: ViolationWeights = field(default_factory=ViolationWeights)
 
+    _constraints: ClassVar[dict[str, Interval]] = {"alpha": Interval(float, 0.0, 1.0),
+                                                   "beta": Interval(float, 0.0, None, closed="left")}
+
     def __post_init__(self) -> None:
         lam = np.asarray(self.preference, float)
         with np.errstate(over="ignore"):
@@ -65,8 +73,7 @@ class Weighting:
                 f"(length, harshness, time, energy, aging). Got {self.preference!r} instead."
             )
         object.__setattr__(self, "preference", tuple(float(x) for x in lam / lam.sum()))
-        check_params("Weighting", {"alpha": self.alpha, "beta": self.beta},
-                     {"alpha": Interval(float, 0.0, 1.0), "beta": Interval(float, 0.0, None, closed="left")})
+        check_params("Weighting", {"alpha": self.alpha, "beta": self.beta}, self._constraints)
 
     @classmethod
     def favouring(cls, objective: str, share: float = 0.96, **kw: Any) -> Weighting:
@@ -139,8 +146,8 @@ class MissionProblem:
     aging : AgingModel for f5.
     """
 
-    start: tuple[float, float, float, float]
-    goal: tuple[float, float, float, float]
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
     world: World = field(default_factory=World)
     airframe: Airframe = TABLE1
     safety_radius_m: float = 0.3
@@ -153,20 +160,32 @@ class MissionProblem:
     aging: AgingModel = field(default_factory=PhysicalAging)
     name: str = "mission"
     moving_obstacles: tuple[MovingObstacle, ...] = ()
-    via: tuple[tuple[float, float, float, float], ...] = ()
+    via: tuple[tuple[float, ...], ...] = ()
     """Points to pass through (not stop at), in order: (x, y, z) m or (x, y, z, yaw) m/rad each."""
     energy_budget_j: float | None = None
     """Largest rotor shaft energy (J) the mission may use (the battery's usable energy), or None."""
+    checks: tuple[StateCheck, ...] = ()
+    """State checks the certificate applies to the sampled positions (e.g. exact clearance on the original
+    geometry, a geofence); without a clearance check the world's own signed distance is used. Injected by the
+    caller: the planner never knows the collision backend."""
+
+    _constraints: ClassVar[dict[str, Interval]] = {
+        "safety_radius_m": Interval(float, 0.0, None, closed="left"),
+        "energy_budget_j": Interval(float, 0.0, None, closed="neither"),
+        "t_max_s": Interval(float, 0.0, None, closed="neither"),
+    }
+
+    @property
+    def clearance_check(self) -> StateCheck:
+        """The check that measures clearance to the static obstacles (:data:`uavplan.certify.CLEARANCE`)."""
+        return next((c for c in self.checks if c.name == CLEARANCE), None) or WorldClearance()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose("start", self.start))
         object.__setattr__(self, "goal", _pose("goal", self.goal))
         object.__setattr__(self, "via", tuple(_pose(f"via[{i}]", v) for i, v in enumerate(self.via)))
-        check_params("MissionProblem", {"safety_radius_m": self.safety_radius_m},
-                     {"safety_radius_m": Interval(float, 0.0, None, closed="left")})
-        if self.energy_budget_j is not None:
-            check_params("MissionProblem", {"energy_budget_j": self.energy_budget_j},
-                         {"energy_budget_j": Interval(float, 0.0, None, closed="neither")})
+        given = {k: getattr(self, k) for k in self._constraints if getattr(self, k) is not None}
+        check_params("MissionProblem", given, {k: self._constraints[k] for k in given})
         v = np.asarray(self.v_max_mps, float)
         if v.shape != (3,) or np.any(~(v > 0)) or np.any(~np.isfinite(v)):
             raise ParameterError(f"v_max_mps must be 3 finite speeds > 0 m/s (x, y, z); got {self.v_max_mps!r}")
@@ -190,20 +209,15 @@ class MissionProblem:
                     f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies outside the flight volume "
                     f"{self.world.bounds_min_m} .. {self.world.bounds_max_m}"
                 )
-            if self.world.obstacles:
-                d = self.world.signed_distances(p)
-                i = int(np.argmin(d))
-                if d[i] < self.safety_radius_m:
-                    raise MissionError(
-                        f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies inside obstacle "
-                        f"{self.world.obstacles[i].name!r} (clearance {d[i] - self.safety_radius_m:.2f} m with "
-                        f"safety radius {self.safety_radius_m} m)"
-                    )
+            clear = self.clearance_check.check(p[None, :], self, Resolution())
+            if not clear.ok:
+                where = f"{label} {tuple(round(float(x), 3) for x in pose[:3])}"
+                depth = "" if not math.isfinite(clear.margin_m) else (
+                    f" (clearance {clear.margin_m:.2f} m with safety radius {self.safety_radius_m} m)")
+                raise MissionError(f"vehicle {self.name!r}: {where} lies inside obstacle {clear.binding!r}{depth}")
         t_min = self.min_time_s
         if self.t_max_s is None:
             object.__setattr__(self, "t_max_s", 4.0 * t_min + 5.0)
-        elif not (self.t_max_s > 0 and math.isfinite(self.t_max_s)):
-            raise ParameterError(f"t_max_s must be a finite time > 0 s, got {self.t_max_s!r}")
         elif self.t_max_s < t_min:
             d = np.abs(np.subtract(self.goal[:3], self.start[:3]))
             raise MissionError(

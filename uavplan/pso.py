@@ -13,8 +13,8 @@ Beside the swarm, every feasible candidate evaluated is offered to an external n
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import asdict, dataclass, field
-from typing import Any, Protocol
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,8 +51,10 @@ class Termination(ABC):
 class MaxIterations(Termination):
     n: int = 100
 
+    _constraints: ClassVar[dict[str, Interval]] = {"n": Interval(int, 0, None)}
+
     def __post_init__(self) -> None:
-        check_params("MaxIterations", {"n": self.n}, {"n": Interval(int, 0, None)})
+        check_params("MaxIterations", {"n": self.n}, self._constraints)
 
     def max_iterations(self, n_particles: int) -> int:
         return self.n
@@ -123,11 +125,11 @@ class DecompositionPSO:
     guess_share: float = 0.25
     guess_spread: float = 0.02
     archive_size: int = 48
-    _constraints: dict[str, Interval] = field(default_factory=lambda: {
+    _constraints: ClassVar[dict[str, Interval]] = {
         "n_particles": Interval(int, 2, 100000), "n_subproblems": Interval(int, 1, 1000),
         "c1": Interval(float, 0.0, 4.0), "c2": Interval(float, 0.0, 4.0),
         "velocity_clamp": Interval(float, 0.0, 1.0, closed="right"), "guess_share": Interval(float, 0.0, 1.0),
-        "guess_spread": Interval(float, 0.0, 1.0), "archive_size": Interval(int, 1, 100000)}, repr=False, compare=False)
+        "guess_spread": Interval(float, 0.0, 1.0), "archive_size": Interval(int, 1, 100000)}
 
     def __post_init__(self) -> None:
         check_params("DecompositionPSO", {k: getattr(self, k) for k in self._constraints}, self._constraints)
@@ -136,9 +138,7 @@ class DecompositionPSO:
                              f"({self.n_particles})")
 
     def settings(self) -> dict[str, Any]:
-        d = asdict(self)
-        d.pop("_constraints")
-        return d
+        return asdict(self)
 
     def run(self, problem: SwarmProblem, weights: Array, decomposition: WorstCaseDecomposition,
             termination: Termination, rng: np.random.Generator) -> SwarmOutcome:

@@ -77,7 +77,7 @@ def test_three_committed_runs_of_the_site_give_three_increments(tmp_path, capsys
 
 
 def test_a_run_recorded_twice_counts_once_and_a_flight_replaces_its_plan(tmp_path, rng):
-    from test_replay import _flight_log
+    from tests.fleet.test_replay import _flight_log
 
     state, out = tmp_path / "state", tmp_path / "out"
     mission = fast_paper(tmp_path)

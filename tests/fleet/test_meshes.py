@@ -11,8 +11,8 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from uavplan.fleet.meshes import load_mesh, rpy_matrix
-from uavplan.fleet.mission import MissionFileError, ObstacleSpec, load_mission
+from uavplan.fleet.meshes import MeshSource, load_mesh, rpy_matrix
+from uavplan.fleet.mission import MissionFileError, ObstacleSpec, adapter, load_mission
 
 CUBE = Path(__file__).parent / "data" / "meshes" / "cube.obj"
 
@@ -33,8 +33,8 @@ def test_rpy_matrix_is_extrinsic_xyz() -> None:
 
 def test_scale_then_rotate_then_translate() -> None:
     spec = obstacle(CUBE.parent, file="cube.obj", scale=[8, 12, 6], rpy_deg=[10, 20, 30], position_m=[10, 5, -1])
-    v, f = load_mesh(spec, spec.mesh.resolved_path)  # type: ignore[union-attr]
-    raw = trimesh.load(CUBE, process=False)
+    v, f = load_mesh(adapter.mesh_source(spec))
+    raw = trimesh.load_mesh(CUBE, process=False)
     want = Rotation.from_euler("xyz", [10, 20, 30], degrees=True).apply(raw.vertices * [8, 12, 6]) + [10, 5, -1]
     np.testing.assert_allclose(v, want, atol=1e-12)  # vertex order is the file's
     np.testing.assert_array_equal(f, raw.faces)
@@ -46,7 +46,7 @@ def test_scale_then_rotate_then_translate() -> None:
 def test_uniform_scale() -> None:
     spec = obstacle(CUBE.parent, file="cube.obj", scale=2.5)
     assert spec.mesh is not None and spec.mesh.scale == (2.5, 2.5, 2.5)
-    v, _ = load_mesh(spec, spec.mesh.resolved_path)
+    v, _ = load_mesh(adapter.mesh_source(spec))
     np.testing.assert_allclose(np.ptp(v, axis=0), [2.5, 2.5, 2.5])
 
 
@@ -55,7 +55,7 @@ def test_formats_agree(suffix: str, tmp_path: Path) -> None:
     box = trimesh.creation.box(extents=(2.0, 3.0, 4.0))
     box.export(tmp_path / f"box.{suffix}")
     spec = obstacle(tmp_path, file=f"box.{suffix}", position_m=[1, 2, 3])
-    v, f = load_mesh(spec, spec.mesh.resolved_path)  # type: ignore[union-attr]
+    v, f = load_mesh(adapter.mesh_source(spec))
     assert len(f) == 12
     assert _area(v, f) == pytest.approx(2 * (2 * 3 + 3 * 4 + 4 * 2), rel=1e-6)  # float32 in STL / GLB
     np.testing.assert_allclose(v.min(axis=0), [0, 0.5, 1], atol=1e-6)
@@ -73,7 +73,7 @@ def test_scene_geometry_is_concatenated_with_node_transforms(tmp_path: Path) -> 
                        transform=turn)
     scene.export(tmp_path / "two.glb")
     spec = obstacle(tmp_path, file="two.glb")
-    v, f = load_mesh(spec, spec.mesh.resolved_path)  # type: ignore[union-attr]
+    v, f = load_mesh(adapter.mesh_source(spec))
     assert len(f) == 24
     assert _area(v, f) == pytest.approx(6 * 1 + 2 * (4 + 4 + 1), rel=1e-6)
     np.testing.assert_allclose(v.min(axis=0), [-0.5, -2.0, -0.5], atol=1e-6)  # the bar turned to lie along y
@@ -83,7 +83,7 @@ def test_scene_geometry_is_concatenated_with_node_transforms(tmp_path: Path) -> 
 def test_degenerate_faces_are_dropped_when_others_remain(tmp_path: Path) -> None:
     (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n")
     spec = obstacle(tmp_path, file="m.obj")
-    v, f = load_mesh(spec, spec.mesh.resolved_path)  # type: ignore[union-attr]
+    v, f = load_mesh(adapter.mesh_source(spec))
     np.testing.assert_array_equal(f, [[0, 1, 2]])
 
 
@@ -98,7 +98,7 @@ def test_unusable_meshes(content: bytes, message: str, tmp_path: Path) -> None:
     (tmp_path / "m.obj").write_bytes(content)
     spec = obstacle(tmp_path, file="m.obj")
     with pytest.raises(MissionFileError, match="^" + re.escape(f"obstacle 'thing': mesh file m.obj {message}")):
-        load_mesh(spec, spec.mesh.resolved_path)  # type: ignore[union-attr]
+        load_mesh(adapter.mesh_source(spec))
 
 
 def test_garbage_stl_and_a_mesh_section_alone(tmp_path: Path) -> None:
@@ -106,12 +106,12 @@ def test_garbage_stl_and_a_mesh_section_alone(tmp_path: Path) -> None:
     spec = obstacle(tmp_path, file="junk.stl")
     assert spec.mesh is not None
     with pytest.raises(MissionFileError, match=r"^mesh file junk\.stl (contains no triangles|cannot be read)"):
-        load_mesh(spec.mesh, spec.mesh.resolved_path)  # without the obstacle, the message names the file only
+        load_mesh(MeshSource(spec.mesh.file, spec.mesh.resolved_path))  # without the obstacle: the file only
 
 
 def test_mesh_errors_of_a_loaded_mission_name_the_obstacle_line(tmp_path: Path) -> None:
-    (tmp_path / "flat.stl").write_bytes(trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]],
-                                                        process=False).export(file_type="stl"))
+    flat = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]], process=False)
+    (tmp_path / "flat.stl").write_bytes(trimesh.exchange.stl.export_stl(flat))
     (tmp_path / "m.yaml").write_text(
         "version: 1\nsite:\n  name: s\n  origin: {latitude_deg: 0, longitude_deg: 0, altitude_amsl_m: 0}\n"
         "  bounds: {min_enu_m: [0, 0, 0], max_enu_m: [9, 9, 9]}\n"

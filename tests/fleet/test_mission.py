@@ -17,14 +17,15 @@ from pydantic import BaseModel
 
 from uavplan import TABLE1, Airframe, Box, MissionProblem, Sphere, VerticalCylinder, Weighting, World
 from uavplan.errors import MissionError
+from uavplan.fleet.cli import main
 from uavplan.fleet.mission import (
     Mission,
     MissionFileError,
     ObstacleSpec,
     VehicleSpec,
+    adapter,
     load_mission,
-    schema_command,
-    validate_command,
+    mission_meshes,
     validate_file,
 )
 from uavplan.problem import ViolationWeights
@@ -45,21 +46,21 @@ def full(tmp_path: Path) -> Path:
 
 def test_paper_mission_is_the_table2_scenario() -> None:
     m = load_mission(REPO / "missions" / "paper.yaml")
-    assert m.primitive_obstacles() == PAPER_OBSTACLES  # same names, centres, radii; cylinders infinite in z
+    assert adapter.primitives(m) == PAPER_OBSTACLES  # same names, centres, radii; cylinders infinite in z
     (v,) = m.vehicles
     b = m.site.bounds
     problem = MissionProblem(
-        start=v.start_pose_rad(), goal=v.goal_pose_rad(),
-        world=World.of(m.primitive_obstacles(), b.min_enu_m, b.max_enu_m), airframe=m.airframe(v.airframe),
-        safety_radius_m=v.safety_radius_m, v_max_mps=m.v_max(v.airframe), t_max_s=v.t_max_s,
-        fixed_altitude=v.fixed_altitude, weighting=v.weighting_core(), name="paper")
+        start=adapter.pose(v.start), goal=adapter.pose(v.goal),
+        world=World.of(adapter.primitives(m), b.min_enu_m, b.max_enu_m), airframe=adapter.airframe(m, v.airframe),
+        safety_radius_m=v.safety_radius_m, v_max_mps=adapter.v_max(m, v.airframe), t_max_s=v.t_max_s,
+        fixed_altitude=v.fixed_altitude, weighting=adapter.weighting(v), name="paper")
     assert problem == paper_problem()
     assert (m.planner.particles, m.planner.iterations, m.planner.subproblems) == (48, 100, 8)
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "missions").glob("*.yaml")), ids=lambda p: p.name)
 def test_bundled_missions_validate(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert validate_command(str(path)) == 0
+    assert main(["validate", str(path)]) == 0
     out = capsys.readouterr().out
     assert out.startswith(f"OK: {path}: site '") and out.endswith(" obstacles\n")
 
@@ -118,36 +119,36 @@ def test_round_trip_keeps_every_value(full: Path) -> None:
 def test_poses_are_converted_to_radians(full: Path) -> None:
     m = load_mission(full)
     uav1, uav2 = m.vehicles
-    assert uav1.start_pose_rad() == (0.0, 0.0, 2.0, 0.0)
-    assert uav1.goal_pose_rad() == pytest.approx((30.0, 30.0, 2.0, math.pi / 2), abs=0, rel=1e-15)
-    (via,) = uav1.via_poses_rad()
+    assert adapter.pose(uav1.start) == (0.0, 0.0, 2.0, 0.0)
+    assert adapter.pose(uav1.goal) == pytest.approx((30.0, 30.0, 2.0, math.pi / 2), abs=0, rel=1e-15)
+    (via,) = adapter.via_poses(uav1)
     assert via == pytest.approx((15.0, -10.0, 2.0, math.pi / 4), rel=1e-15)
-    assert uav2.start_pose_rad() == (5.0, 0.0, 2.0, 0.0)  # yaw_deg defaults to 0
-    assert uav2.goal_pose_rad()[3] == pytest.approx(-math.pi / 2, rel=1e-15)
-    assert all(isinstance(x, float) for x in uav2.goal_pose_rad())
+    assert adapter.pose(uav2.start) == (5.0, 0.0, 2.0, 0.0)  # yaw_deg defaults to 0
+    assert adapter.pose(uav2.goal)[3] == pytest.approx(-math.pi / 2, rel=1e-15)
+    assert all(isinstance(x, float) for x in adapter.pose(uav2.goal))
 
 
 def test_weighting_is_normalised_like_the_core(full: Path) -> None:
     uav1, uav2 = load_mission(full).vehicles
-    w = uav1.weighting_core()
+    w = adapter.weighting(uav1)
     raw = np.array([2.0, 1.0, 1.0, 0.5, 0.0])
     np.testing.assert_allclose(w.preference, raw / raw.sum(), rtol=1e-15)  # lambda / sum(lambda)
     assert w == Weighting(preference=(2.0, 1.0, 1.0, 0.5, 0.0), alpha=0.3, beta=50.0,
                           omega=ViolationWeights(obstacle=2.0, boundary=3.0, separation=2.0, energy_budget=1.5))
-    assert uav2.weighting_core() == Weighting()  # every key defaults to 1: the core's equal preference
+    assert adapter.weighting(uav2) == Weighting()  # every key defaults to 1: the core's equal preference
 
 
 def test_airframes(full: Path) -> None:
     m = load_mission(full)
-    assert m.airframe("table1") is TABLE1
-    assert m.airframe("heavy") == Airframe(mass_kg=0.8, ixx_kg_m2=0.08, iyy_kg_m2=0.08, izz_kg_m2=0.15,
+    assert adapter.airframe(m, "table1") is TABLE1
+    assert adapter.airframe(m, "heavy") == Airframe(mass_kg=0.8, ixx_kg_m2=0.08, iyy_kg_m2=0.08, izz_kg_m2=0.15,
                                            arm_m=0.25, tau_max_nm=0.07)
-    assert m.airframe("heavy").name == "heavy"
-    assert m.v_max("heavy") == (2.0, 2.0, 1.0)
-    assert m.v_max("table1") == (2.0, 2.0, 2.0)
+    assert adapter.airframe(m, "heavy").name == "heavy"
+    assert adapter.v_max(m, "heavy") == (2.0, 2.0, 1.0)
+    assert adapter.v_max(m, "table1") == (2.0, 2.0, 2.0)
     assert m.airframes[0].serial == "HV-0001"
     with pytest.raises(MissionError, match=r"^unknown airframe 'light' \(defined: table1, heavy\)$"):
-        m.airframe("light")
+        adapter.airframe(m, "light")
     assert m.vehicle("uav2").airframe == "table1"
     with pytest.raises(MissionError, match="unknown vehicle 'uav9'"):
         m.vehicle("uav9")
@@ -157,15 +158,15 @@ def test_obstacle_primitives(full: Path) -> None:
     m = load_mission(full)
     hangar, tower, tree, pole = m.obstacles
     assert [o.kind for o in m.obstacles] == ["mesh", "box", "sphere", "cylinder"]
-    assert tower.to_core() == Box("tower", (0.0, 20.0, 10.0), (4.0, 4.0, 20.0), math.radians(15))
-    assert tree.to_core() == Sphere("tree", (-20.0, 5.0, 3.0), 2.0)
-    assert pole.to_core() == VerticalCylinder("pole", (1.0, -20.0), 0.3, 0.0, 12.0)
-    assert m.primitive_obstacles() == (tower.to_core(), tree.to_core(), pole.to_core())
+    assert adapter.primitive(tower) == Box("tower", (0.0, 20.0, 10.0), (4.0, 4.0, 20.0), math.radians(15))
+    assert adapter.primitive(tree) == Sphere("tree", (-20.0, 5.0, 3.0), 2.0)
+    assert adapter.primitive(pole) == VerticalCylinder("pole", (1.0, -20.0), 0.3, 0.0, 12.0)
+    assert adapter.primitives(m) == (adapter.primitive(tower), adapter.primitive(tree), adapter.primitive(pole))
     assert m.mesh_obstacles() == (hangar,)
     with pytest.raises(MissionError, match="obstacle 'hangar' is a mesh, not a primitive"):
-        hangar.to_core()
+        adapter.primitive(hangar)
     open_cyl = ObstacleSpec.model_validate({"name": "c", "cylinder": {"center_xy_m": [0, 0], "radius_m": 1}})
-    assert open_cyl.to_core() == VerticalCylinder("c", (0.0, 0.0), 1.0)  # unbounded in z
+    assert adapter.primitive(open_cyl) == VerticalCylinder("c", (0.0, 0.0), 1.0)  # unbounded in z
 
 
 def test_mesh_path_is_resolved_against_the_mission_file(full: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -176,7 +177,7 @@ def test_mesh_path_is_resolved_against_the_mission_file(full: Path, monkeypatch:
     assert hangar.resolved_path == hangar.mesh.resolved_path == full.parent / "meshes" / "cube.obj"
     assert hangar.resolved_path.is_absolute()
     assert m.obstacles[1].resolved_path is None
-    assert set(m.meshes()) == {"hangar"}
+    assert set(mission_meshes(m)) == {"hangar"}
     assert m.location("obstacles", 0) == "site/full.yaml:31: obstacles[0]"
     assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:55: vehicles[1].goal.position_m"
 
@@ -212,9 +213,10 @@ def test_validating_a_mapping_directly() -> None:
 
 def test_planner_helpers(full: Path) -> None:
     p = load_mission(full).planner
-    assert (p.settings().method, p.settings().time_law, p.settings().n_waypoints) == ("bspline", "linear", 4)
-    assert (p.algorithm().n_particles, p.algorithm().n_subproblems) == (24, 4)
-    assert p.termination().n == 10
+    settings = adapter.planner_settings(p)
+    assert (settings.method, settings.time_law, settings.n_waypoints) == ("bspline", "linear", 4)
+    assert (adapter.algorithm(p).n_particles, adapter.algorithm(p).n_subproblems) == (24, 4)
+    assert adapter.termination(p).n == 10
 
 
 def test_models_are_frozen_and_closed(full: Path) -> None:
@@ -234,7 +236,7 @@ def test_validate_file_is_load_mission(full: Path) -> None:
 # ---- the JSON schema --------------------------------------------------------------------------------------------
 
 def test_schema_command(capsys: pytest.CaptureFixture[str]) -> None:
-    assert schema_command() == 0
+    assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
     assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
     assert schema["title"] == "uavplan mission file"
@@ -244,7 +246,7 @@ def test_schema_command(capsys: pytest.CaptureFixture[str]) -> None:
     vehicle = schema["$defs"]["VehicleSpec"]["properties"]
     assert vehicle["safety_radius_m"] == {"default": 0.3, "description": vehicle["safety_radius_m"]["description"],
                                           "exclusiveMinimum": 0, "maximum": 10, "title": "Safety Radius M",
-                                          "type": "number"}
+                                          "type": "number", "x-core-parameter": "MissionProblem.safety_radius_m"}
     assert ", m, in (0, 10]" in vehicle["safety_radius_m"]["description"]
     assert schema["properties"]["version"]["const"] == 1
 
@@ -256,7 +258,7 @@ def test_readme_example_is_valid(tmp_path: Path, capsys: pytest.CaptureFixture[s
     (tmp_path / "meshes").mkdir()
     trimesh.load(DATA / "meshes" / "cube.obj").export(tmp_path / "meshes" / "hangar.stl")
     (tmp_path / "example.yaml").write_text(example.group(1))
-    assert validate_command(str(tmp_path / "example.yaml")) == 0, capsys.readouterr().err
+    assert main(["validate", str(tmp_path / "example.yaml")]) == 0, capsys.readouterr().err
 
 
 def test_readme_documents_every_aging_coefficient() -> None:

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from uavplan.errors import MissionError
-from uavplan.fleet.mission import MissionFileError, load_mission, validate_command
+from uavplan.fleet.cli import main
+from uavplan.fleet.mission import MissionFileError, load_mission
 
 # A valid mission; every case below edits some of its lines (by number, so that the expected line is exact).
 # Replacing a line by "" removes it without moving the others.
@@ -235,7 +236,7 @@ def _check(text: str | bytes, expected: str, capsys: pytest.CaptureFixture[str],
         Path(name).write_text(text)
     pattern = "^" + re.escape(f"{name}:{expected}" if expected[:1].isdigit() else f"{name}: {expected}")
 
-    assert validate_command(name) == 2
+    assert main(["validate", name]) == 2
     out, err = capsys.readouterr()
     assert out == ""
     assert err.count("\n") == 1, err  # exactly one line
@@ -249,7 +250,7 @@ def _check(text: str | bytes, expected: str, capsys: pytest.CaptureFixture[str],
 
 def test_base_is_valid(mission_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     Path("m.yaml").write_text(BASE)
-    assert validate_command("m.yaml") == 0
+    assert main(["validate", "m.yaml"]) == 0
     assert capsys.readouterr().out == "OK: m.yaml: site 'harbour', 2 vehicles, 3 obstacles\n"
 
 
@@ -278,7 +279,7 @@ def test_unreadable_documents(text: str | bytes, expected: str, mission_dir: Pat
 
 
 def test_missing_file(mission_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert validate_command("missions/nope.yaml") == 2
+    assert main(["validate", "missions/nope.yaml"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("missions/nope.yaml: mission file not found (looked for ")
     with pytest.raises(MissionFileError, match=r"^missions/nope\.yaml: mission file not found"):

@@ -1,7 +1,40 @@
-"""``python -m tools.bench``: see :mod:`tools.bench.run`."""
+"""``python -m tools.bench [SUBCOMMAND] [ARGS]``: every benchmark of uavplan, one subcommand each.
+
+    peers     uavplan against OMPL + minimum snap and pymoo, and the physical limit (the default)
+    plan      planning time of the paper scenario: in-process medians, evaluations per second, cold process
+    fleet     generated fleets among mesh obstacles: wall time by phase, scaling with vehicles and triangles
+    cluster   local processes against a Dask LocalCluster, projected to more workers
+    outputs   MCAP archive size and write time, Zenoh publish-to-receive latency
+    aging     aging per mission, surrogate against exact f5, the cost of f5 in the swarm
+    paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
+    hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
+"""
+
+from __future__ import annotations
 
 import sys
+from collections.abc import Callable
+from importlib import import_module
 
-from .run import main
+SUBCOMMANDS = {"peers": "run", "plan": "plan", "fleet": "fleet", "cluster": "cluster", "outputs": "outputs",
+               "aging": "aging", "paper": "paper", "hash": "planhash"}
 
-sys.exit(main())
+
+def entry(name: str) -> Callable[[list[str] | None], int]:
+    """The ``main`` of a subcommand's module."""
+    main: Callable[[list[str] | None], int] = import_module(f"tools.bench.{SUBCOMMANDS[name]}").main
+    return main
+
+
+def dispatch(argv: list[str]) -> int:
+    if argv and argv[0] in ("-h", "--help") and len(argv) == 1:
+        print(__doc__)
+        return 0
+    # no subcommand: the peers benchmark, so that `python -m tools.bench --quick` stays as it was
+    name = argv[0] if argv and argv[0] in SUBCOMMANDS else "peers"
+    sys.argv[0] = f"python -m tools.bench {name}"  # argparse's prog in every subcommand's usage line
+    return entry(name)(argv[1:] if argv and argv[0] in SUBCOMMANDS else argv)
+
+
+if __name__ == "__main__":
+    sys.exit(dispatch(sys.argv[1:]))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,35 +47,38 @@ def seed_ompl(seed: int) -> None:
 def _scalar_distance(problem: MissionProblem) -> Any:
     """A fast scalar signed-distance function of the world (pure Python for primitives; a mesh's conservative
     grid only when the point is within its band), for OMPL's per-state Python callback."""
-    funcs = []
+    funcs: list[Callable[..., float]] = []
     for o in problem.world.obstacles:
         if isinstance(o, VerticalCylinder):
             cx, cy, r, z0, z1 = *o.center_xy_m, o.radius_m, o.z_min_m, o.z_max_m
             inf = math.isinf(z0) and math.isinf(z1)
 
-            def f(x: float, y: float, z: float, cx: float = cx, cy: float = cy, r: float = r, z0: float = z0,
-                  z1: float = z1, inf: bool = inf) -> float:
+            def cylinder(x: float, y: float, z: float, cx: float = cx, cy: float = cy, r: float = r, z0: float = z0,
+                         z1: float = z1, inf: bool = inf) -> float:
                 radial = math.hypot(x - cx, y - cy) - r
                 if inf:
                     return radial
                 axial = max(z0 - z, z - z1)
                 return math.hypot(max(radial, 0.0), max(axial, 0.0)) + min(max(radial, axial), 0.0)
+            funcs.append(cylinder)
         elif isinstance(o, Sphere):
             (cx, cy, cz), r = o.center_m, o.radius_m
 
-            def f(x: float, y: float, z: float, cx: float = cx, cy: float = cy, cz: float = cz,
-                  r: float = r) -> float:
+            def sphere(x: float, y: float, z: float, cx: float = cx, cy: float = cy, cz: float = cz,
+                       r: float = r) -> float:
                 return math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) - r
+            funcs.append(sphere)
         elif isinstance(o, Box):
             (cx, cy, cz), (sx, sy, sz), yaw = o.center_m, o.size_m, o.yaw_rad
             c, s = math.cos(yaw), math.sin(yaw)
 
-            def f(x: float, y: float, z: float, cx: float = cx, cy: float = cy, cz: float = cz, hx: float = sx / 2,
-                  hy: float = sy / 2, hz: float = sz / 2, c: float = c, s: float = s) -> float:
+            def box(x: float, y: float, z: float, cx: float = cx, cy: float = cy, cz: float = cz, hx: float = sx / 2,
+                    hy: float = sy / 2, hz: float = sz / 2, c: float = c, s: float = s) -> float:
                 px, py, pz = x - cx, y - cy, z - cz
                 qx, qy, qz = abs(c * px + s * py) - hx, abs(-s * px + c * py) - hy, abs(pz) - hz
                 out = math.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2 + max(qz, 0.0) ** 2)
                 return out + min(max(qx, qy, qz), 0.0)
+            funcs.append(box)
         else:  # a mesh: the same conservative grid the swarm reads, trilinear in pure Python for one point
             g = o._grid  # type: ignore[attr-defined]
             org = [float(v) for v in o._origin]  # type: ignore[attr-defined]
@@ -82,8 +86,8 @@ def _scalar_distance(problem: MissionProblem) -> Any:
             n = [int(v) - 1 for v in g.shape]
             hi = [org[a] + n[a] * pitch for a in range(3)]
 
-            def f(x: float, y: float, z: float, g: Any = g, org: list[float] = org, hi: list[float] = hi,
-                  pitch: float = pitch, band: float = band, n: list[int] = n) -> float:
+            def mesh(x: float, y: float, z: float, g: Any = g, org: list[float] = org, hi: list[float] = hi,
+                     pitch: float = pitch, band: float = band, n: list[int] = n) -> float:
                 ex = max(org[0] - x, x - hi[0], org[1] - y, y - hi[1], org[2] - z, z - hi[2])
                 if ex > 0.0:  # outside the grid: as MeshObstacle.distance_xyz
                     return band + ex
@@ -95,7 +99,7 @@ def _scalar_distance(problem: MissionProblem) -> Any:
                 c01 = g[i, j, k + 1] * (1 - tx) + g[i + 1, j, k + 1] * tx
                 c11 = g[i, j + 1, k + 1] * (1 - tx) + g[i + 1, j + 1, k + 1] * tx
                 return float((c00 * (1 - ty) + c10 * ty) * (1 - tz) + (c01 * (1 - ty) + c11 * ty) * tz)
-        funcs.append(f)
+            funcs.append(mesh)
     return funcs
 
 

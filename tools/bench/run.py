@@ -26,7 +26,7 @@ import numpy as np
 
 from uavplan import PlannerSettings, minimize
 from uavplan.decomposition import WorstCaseDecomposition
-from uavplan.fleet.world import FCLWorld
+from uavplan.fleet.collision import FCLWorld
 from uavplan.problem import OBJECTIVES
 
 from . import peers, suite
@@ -181,9 +181,9 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
     for i in range(len(seeds)):
         g = {}
         for k in UAVPLAN:
-            h = hist[k][i]
-            gi = dec((h["objectives"] - c_ideal) / c_span, pref)
-            g[k] = np.where(h["violation"] == 0, gi, np.inf)
+            hk = hist[k][i]
+            gi = dec((hk["objectives"] - c_ideal) / c_span, pref)
+            g[k] = np.where(hk["violation"] == 0, gi, np.inf)
         target = max(float(g["svr"][-1]), float(g["bspline"][-1]))
         for k in UAVPLAN:
             conv[f"{k}_evals_to_target"].append(_evals_to(hist[k][i]["evaluations"], g[k], target))

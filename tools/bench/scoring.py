@@ -1,8 +1,9 @@
 """One certification and one scoring for every method's trajectories, and the hypervolume of certified sets.
 
 Certification: :func:`uavplan.certify.certify` for speed, rotor torques, flight volume and boundary states
-(every 5 ms, finer if needed for 5 cm spacing), and FCL (python-fcl) on the original geometry for clearance,
-at the fleet's sample spacing (a quarter of the safety radius, at most 5 cm).
+(every 5 ms, finer if needed for the clearance step), with FCL (python-fcl) on the original geometry as its
+clearance check, at the resolution's clearance step (a quarter of the safety radius, at most 5 cm): the
+fleet's certificate.
 Scoring: the five objectives of :class:`uavplan.objectives.Evaluator` (so f5 is whatever aging model the
 problem carries) on a 1000-sample grid of the trajectory itself, whatever produced it.
 """
@@ -16,31 +17,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavplan.certify import certify
-from uavplan.fleet.orchestrate import _dense_positions
-from uavplan.fleet.world import FCLWorld
+from uavplan.fleet.collision import FCLClearance, FCLWorld
 from uavplan.objectives import Evaluation, Evaluator
-from uavplan.obstacles import World
 from uavplan.problem import MissionProblem
+from uavplan.resolution import Resolution
 from uavplan.trajectory import CruiseTimeLaw, SVRPath
 
 Array = NDArray[np.float64]
-CERTIFY_DT_S = 5e-3
+RESOLUTION = Resolution(dt_s=5e-3)
 
 
 def shared_certificate(traj: Any, problem: MissionProblem, fcl_world: FCLWorld) -> dict[str, Any]:
-    """Whether ``traj`` (anything with the Trajectory interface) is flyable: every limit on a dense grid."""
-    bare = replace(problem, world=World.of([], problem.world.bounds_min_m, problem.world.bounds_max_m))
-    core = certify(traj, bare, dt_s=CERTIFY_DT_S)
-    pos = _dense_positions(traj, problem.safety_radius_m)
-    clr = fcl_world.clearance(pos, problem.safety_radius_m)
-    reasons = list(core.reasons)
-    if not clr.ok:
-        reasons.insert(0, f"FCL clearance {clr.min_clearance_m:.4f} m to {clr.nearest_obstacle!r}")
-    return {"ok": bool(core.ok and clr.ok), "reasons": reasons, "min_clearance_m": clr.min_clearance_m,
-            "max_speed_mps": list(core.max_speed_mps), "rotor_torque_nm": [core.min_rotor_torque_nm,
-                                                                           core.max_rotor_torque_nm],
-            "boundary_position_error_m": core.boundary_position_error_m,
-            "boundary_velocity_error_mps": core.boundary_velocity_error_mps, "shaft_energy_j": core.shaft_energy_j}
+    """Whether ``traj`` (anything with the Trajectory interface) is flyable: every limit on a dense grid, and
+    clearance by FCL on the original geometry."""
+    cert = certify(traj, replace(problem, checks=(FCLClearance(fcl_world),)), resolution=RESOLUTION)
+    return {"ok": cert.ok, "reasons": list(cert.reasons), "min_clearance_m": cert.min_clearance_m,
+            "max_speed_mps": list(cert.max_speed_mps), "rotor_torque_nm": [cert.min_rotor_torque_nm,
+                                                                           cert.max_rotor_torque_nm],
+            "boundary_position_error_m": cert.boundary_position_error_m,
+            "boundary_velocity_error_mps": cert.boundary_velocity_error_mps, "shaft_energy_j": cert.shaft_energy_j}
 
 
 class TrajectoryScorer(Evaluator):

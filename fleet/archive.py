@@ -1,0 +1,146 @@
+"""The MCAP archive of a fleet run (one file per run), assembled from the run and its summary and written with
+:class:`uavplan.io.archive.ArchiveWriter`.
+
+Channels: /scene (foxglove.SceneUpdate: meshes as triangle lists, primitives, planned paths as line strips),
+/tf (foxglove.FrameTransform map -> <vehicle> along the plan, 10 Hz), /<vehicle>/trajectory
+(foxglove.PosesInFrame), /<vehicle>/location (foxglove.LocationFix, 1 Hz), /<vehicle>/objectives, /margins
+(10 Hz), /setpoints (10 Hz; the .tlog has the full rate), /pareto, /convergence, /plan (uavplan.Plan/1), /aging,
+and /fleet/summary. Frame: one root frame "map" (ENU, z up). Log times: the plan's flight time (t = 0 at
+take-off) added to the run's wall-clock start, stated in every channel's metadata ("epoch_ns"). The mission file
+and its meshes are attachments; seed, version, settings and the mission's content hash are metadata.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pymap3d
+
+from uavplan import __version__, vehicle_state
+from uavplan.io import foxglove, messages
+from uavplan.io.archive import ArchiveWriter
+from uavplan.io.atomic import finite
+from uavplan.io.mavlink import enu_to_ned, mission_items, yaw_enu_to_ned
+
+from .publish import aging_payload
+from .summary import FleetSummary
+
+if TYPE_CHECKING:
+    from .pipeline import FleetRun
+
+ARCHIVE_DT_S = 0.1
+"""Spacing of the archived trajectory, transform, margin and setpoint messages, s."""
+
+
+def _ns(epoch: int, t_s: float) -> int:
+    return epoch + int(round(t_s * 1e9))
+
+
+def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, committed: bool = False,
+                      epoch_ns: int | None = None, chunk_size: int = 1 << 20) -> Path:
+    """Write the archive of a fleet run to ``path`` atomically. ``committed``: the run is being recorded in
+    the aging ledger (its /<vehicle>/aging messages say so)."""
+    epoch = int(time.time() * 1e9) if epoch_ns is None else int(epoch_ns)
+    mission, origin = run.mission, run.origin
+    meta = {"epoch_ns": str(epoch), "frame": "map (ENU, z up)"}
+    data = summary.to_json()
+    with ArchiveWriter(path, channel_metadata=meta, chunk_size=chunk_size) as w:
+        for name in foxglove.SCHEMAS:
+            w.schema(name, foxglove.schema(name))
+        w.schema(messages.PLAN_SCHEMA, messages.plan_json_schema())
+        for s in messages.CHANNEL_SCHEMAS:
+            w.schema(str(s["title"]), s)
+        w.metadata("uavplan", {"version": __version__, "seed": str(run.seed), "workers": str(run.workers),
+                               "run_id": run.run_id, "site": run.result.site, "success": str(run.result.success),
+                               "content_hash": mission.content_hash(),
+                               "settings": json.dumps({"specs": [
+                                   {"id": t.id, "planner": vars(t.planner), "iterations": t.iterations,
+                                    "algorithm": t.algorithm.settings()} for t in run.tasks]}, default=str)})
+        if mission.source_text is not None and mission.source_path is not None:
+            w.attach(mission.source_path.name, "application/yaml", mission.source_text.encode(), epoch)
+            for ob in mission.mesh_obstacles():
+                p = ob.mesh.resolved_path  # type: ignore[union-attr]
+                w.attach(f"meshes/{ob.name}{p.suffix}", "model/octet-stream", p.read_bytes(), epoch)
+        paths: dict[str, np.ndarray] = {}
+        w.channel("/tf", "foxglove.FrameTransform")
+        for task in run.tasks:
+            vid, problem = task.id, task.problem
+            plan, row = run.result.plans[vid], summary.vehicle(vid)
+            row_json = row.to_json()
+            topic = f"/{vid}/"
+            w.channel(topic + "objectives", "uavplan.Objectives")
+            w.put(topic + "objectives", epoch, {k: row_json[k] for k in messages.OBJECTIVES_SCHEMA["properties"]})
+            w.channel(topic + "aging", "uavplan.AgingState")
+            w.put(topic + "aging", epoch, finite({
+                "run_id": run.run_id, "serial": row.serial, "airframe": mission.vehicle(vid).airframe,
+                "committed": committed, "before": row.aging_before, "increment": row.aging_increment,
+                "after": row.aging_after, "model": problem.aging.settings(),
+                "airframe_parameters": problem.airframe.to_dict()}))
+            w.channel(topic + "pareto", "uavplan.ParetoSet")
+            w.put(topic + "pareto", epoch, {"solutions": [
+                {**m.objectives, "violation": m.violation, "weights": list(m.weights)} for m in plan.pareto]})
+            if plan.convergence is not None:
+                w.channel(topic + "convergence", "uavplan.Convergence")
+                cv = plan.convergence
+                for i, (e, g, fs) in enumerate(zip(cv.evaluations, cv.best_g, cv.feasible_share, strict=True)):
+                    w.put(topic + "convergence", epoch + i * 1_000_000, {
+                        "evaluations": int(e), "best_g": float(g) if math.isfinite(g) else None,
+                        "feasible_share": float(fs)})
+            traj = plan.trajectory
+            if traj is None:
+                continue
+            if plan.certified:
+                items, _ = mission_items(traj, origin)
+                w.channel(topic + "plan", messages.PLAN_SCHEMA)
+                w.put(topic + "plan", epoch, messages.plan_payload(
+                    site=run.result.site, mission_id=mission.content_hash(), vehicle=vid,
+                    airframe=mission.vehicle(vid).airframe, objectives=row_json, trajectory=traj,
+                    origin=origin, mission_items=items, certified=plan.certified,
+                    aging=aging_payload(run.run_id, row)))
+            t = np.arange(0.0, traj.t_f + 1e-9, ARCHIVE_DT_S)
+            d = traj.derivatives(t)
+            pos, yaw = d[0, :, :3], d[0, :, 3]
+            paths[vid] = pos
+            w.channel(topic + "trajectory", "foxglove.PosesInFrame")
+            w.put(topic + "trajectory", epoch, foxglove.poses_in_frame(epoch, pos, yaw))
+            tau = vehicle_state(traj.flat_outputs(t), problem.airframe).rotor_torques_nm
+            clear = problem.world.clearance(pos) - problem.safety_radius_m
+            w.channel(topic + "setpoints", "uavplan.Setpoint")
+            p_ned, v_ned, a_ned = enu_to_ned(pos), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3])
+            y_ned = yaw_enu_to_ned(yaw)
+            for k, tk in enumerate(t):
+                w.put(topic + "setpoints", _ns(epoch, tk), {
+                    "t_s": float(tk), "position_ned_m": [float(x) for x in p_ned[k]],
+                    "velocity_ned_mps": [float(x) for x in v_ned[k]],
+                    "acceleration_ned_mps2": [float(x) for x in a_ned[k]], "yaw_ned_rad": float(y_ned[k])})
+            w.channel(topic + "margins", "uavplan.Margins")
+            v_max, tau_max = np.asarray(problem.v_max_mps), problem.airframe.tau_max_nm
+            for k, tk in enumerate(t):
+                tn = _ns(epoch, tk)
+                w.put("/tf", tn, foxglove.frame_transform(tn, vid, pos[k], float(yaw[k])))
+                w.put(topic + "margins", tn, {
+                    "t_s": float(tk), "velocity_mps": [float(x) for x in d[1, k, :3]],
+                    "rotor_torques_nm": [float(x) for x in tau[k]], "v_max_mps": list(problem.v_max_mps),
+                    "tau_max_nm": tau_max, "speed_margin_mps": float(np.min(v_max - np.abs(d[1, k, :3]))),
+                    "torque_margin_nm": float(min(tau[k].min(), tau_max - tau[k].max())),
+                    "clearance_m": float(min(clear[k], 1e6))})
+            w.channel(topic + "location", "foxglove.LocationFix")
+            for k in range(0, len(t), 10):
+                lat, lon, alt = pymap3d.enu2geodetic(*pos[k], origin.latitude_deg, origin.longitude_deg,
+                                                     origin.altitude_amsl_m)
+                w.put(topic + "location", _ns(epoch, t[k]),
+                      foxglove.location_fix(_ns(epoch, t[k]), lat, lon, alt, float(yaw[k]), d[1, k, :3]))
+        world = run.site.world
+        lo, hi = world.bounds_min_m[2], world.bounds_max_m[2]
+        span = (lo, hi) if math.isfinite(lo) and math.isfinite(hi) else (0.0, 10.0)
+        w.channel("/scene", "foxglove.SceneUpdate")
+        w.put("/scene", epoch, foxglove.scene_update(world.obstacles, paths, epoch, z_span_m=span))
+        w.channel("/fleet/summary", "uavplan.FleetSummary")
+        w.put("/fleet/summary", epoch, data)
+    return path
+

@@ -1,0 +1,5 @@
+"""``python -m uavplan.fleet.cli``: the same as ``uavplan-fleet``."""
+
+from . import main
+
+raise SystemExit(main())

@@ -1,0 +1,47 @@
+"""What every ``uavplan-fleet`` command shares: exit codes, the argument parser's one-line errors, and the
+Zenoh session every networked command opens."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NoReturn
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from ..mission import ZenohSpec
+
+EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
+STATE_HELP = "folder of the aging ledger (default: $UAVPLAN_STATE_DIR, else the user's data folder)"
+PROG = "uavplan-fleet"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse exits 2 on a usage error too; keep its one-line form."""
+
+    def error(self, message: str) -> NoReturn:
+        self.print_usage(sys.stderr)
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+
+def fail(command: str, text: str) -> int:
+    """Print one line on stderr for a usage error of ``command`` and return the usage exit code."""
+    print(f"{PROG} {command}: {text}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def zenoh_config(config_file: str | None, spec: ZenohSpec | None = None, *,
+                 listen: Sequence[str] = ("tcp/127.0.0.1:0",), connect: Sequence[str] = ()) -> zenoh.Config:
+    """The session a command opens: a Zenoh JSON5 file used unchanged, else the mission's ``outputs.zenoh``
+    (its endpoints, or the command's defaults), else a peer on the given endpoints without scouting."""
+    from uavplan.io.zenoh_io import session_config
+
+    if config_file:
+        return session_config(config_file=config_file)
+    if spec is not None:
+        return session_config(mode=spec.mode, listen=spec.listen or listen, connect=spec.connect or connect)
+    return session_config(listen=listen, connect=connect)

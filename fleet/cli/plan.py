@@ -1,0 +1,158 @@
+"""``uavplan-fleet plan FILE``: plan, deconflict and certify every vehicle of a mission file, deliver the
+certified fleet (exports, archive, Zenoh, ledger) and print the summary."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .common import EXIT_INFEASIBLE, EXIT_OK, STATE_HELP, Parser, fail, zenoh_config
+
+if TYPE_CHECKING:
+    from uavplan.io.zenoh_io import PlanPublisher
+
+    from ..mission import Mission
+    from ..summary import FleetSummary
+
+
+def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
+    p = sub.add_parser("plan", help="plan, deconflict and certify every vehicle of a mission file",
+                       description="Plan every vehicle of a mission file with the decomposition PSO, deconflict "
+                                   "the fleet, certify every plan with FCL, print a summary and write "
+                                   "summary.json. Exit 0: all certified; 1: infeasible; 2: bad input.")
+    p.add_argument("file", help="mission file (YAML)")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: the mission's outputs.dir)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the mission's planner.seed)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--cluster", default=None, metavar="ADDRESS",
+                   help="plan on Dask: tcp://HOST:PORT of a running scheduler, or local:N to start N local worker "
+                        "processes on 127.0.0.1 for this run (instead of --workers)")
+    p.add_argument("--no-publish", action="store_true", help="do not publish the certified plans over Zenoh")
+    p.add_argument("--zenoh-config", default=None, metavar="FILE",
+                   help="a Zenoh JSON5 config file, used unchanged (default: the mission's outputs.zenoh, else a "
+                        "peer on 127.0.0.1 without scouting)")
+    p.add_argument("--commit", action="store_true",
+                   help="record the certified plans as flown in the aging ledger (planning alone ages nothing)")
+    p.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+    p.set_defaults(run=run)
+
+
+@contextmanager
+def _progress(site: str, vehicles: list[str]) -> Iterator[Callable[[str, str], None] | None]:
+    """A live table of every vehicle's state on a terminal (stderr); nothing otherwise."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    from rich.console import Console
+    from rich.live import Live
+    from rich.table import Table
+
+    state = {v: "waiting" for v in vehicles}
+
+    def render() -> Table:
+        t = Table(title=f"planning {site}", show_edge=False)
+        t.add_column("vehicle")
+        t.add_column("status")
+        for k, v in state.items():
+            t.add_row(k, v)
+        return t
+
+    live = Live(render(), console=Console(stderr=True), refresh_per_second=8, transient=True)
+    live.start()
+
+    def progress(vid: str, event: str) -> None:
+        state[vid] = event
+        live.update(render())
+
+    try:
+        yield progress
+    finally:
+        live.stop()
+
+
+@contextmanager
+def _publisher(args: argparse.Namespace, mission: Mission) -> Iterator[PlanPublisher | None]:
+    """The Zenoh publisher of this run, open for as long as the block (None with --no-publish)."""
+    if args.no_publish:
+        yield None
+        return
+    import zenoh
+
+    from uavplan.io.zenoh_io import PlanPublisher, wait_for_peers
+
+    spec = mission.outputs.zenoh
+    session = zenoh.open(zenoh_config(args.zenoh_config, spec))
+    try:
+        if spec is not None and spec.connect:
+            wait_for_peers(session)
+        pub = PlanPublisher(session, mission.site.name)
+        try:
+            yield pub
+        finally:
+            pub.close()
+    finally:
+        session.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..executors import parse_executor
+    from ..mission import load_mission
+    from ..pipeline import plan_and_deliver
+
+    if args.seed is not None and args.seed < 0:
+        return fail("plan", f"--seed must be >= 0, got {args.seed}")
+    parse_executor(args.workers, args.cluster)  # usage errors before the mission is read
+    mission = load_mission(args.file)
+    out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
+    with _progress(mission.site.name, [v.id for v in mission.vehicles]) as progress, \
+            _publisher(args, mission) as pub:
+        outcome = plan_and_deliver(mission, seed=args.seed, workers=args.workers, cluster=args.cluster,
+                                   progress=progress, state=args.state, out_dir=out_dir,
+                                   publisher=pub, commit=args.commit)
+    summary, delivery = outcome.summary, outcome.delivery
+    print_summary(summary)
+    for note in [*(summary.execution or {}).get("notes", []), *delivery.notes]:  # e.g. a lost worker
+        print(f"uavplan-fleet: {note}", file=sys.stderr)
+    exported = f" and {len(delivery.exports)} vehicles' .waypoints, .plan and .tlog" if delivery.exports else ""
+    print(f"wrote {out_dir / 'summary.json'}{exported}")
+    if delivery.ledger is not None:
+        print(f"recorded run {summary.run_id} for {len(delivery.ledger['after'])} airframes in "
+              f"{delivery.ledger['path']}")
+    if not summary.success:
+        for v in summary.uncertified:
+            print(f"uavplan-fleet: vehicle {v.id!r} not certified: {v.message}", file=sys.stderr)
+        if summary.min_separation_margin_m < 0:
+            print(f"uavplan-fleet: vehicles {summary.closest_pair} keep {summary.min_separation_margin_m:.3f} m "
+                  f"less than the required separation", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    return EXIT_OK
+
+
+def print_summary(summary: FleetSummary) -> None:
+    """The run as a table per vehicle and a line each for separation and time by phase."""
+    from rich.console import Console
+    from rich.table import Table
+
+    def f(x: float | None, d: int = 3) -> str:
+        return "-" if x is None else f"{x:.{d}f}"
+
+    t = Table(title=f"site {summary.site}: {len(summary.vehicles)} vehicles, seed {summary.seed}")
+    for col in ("vehicle", "length m", "t_f s", "energy", "harshness", "aging", "min clear. m", "plan s",
+                "certified"):
+        t.add_column(col, justify="right" if col != "vehicle" else "left")
+    for v in summary.vehicles:
+        t.add_row(v.id, f(v.length_m, 2), f(v.t_f_s, 2), f(v.energy, 4), f(v.harshness, 2),
+                  "-" if v.aging is None else f"{v.aging:.2e}", f(v.min_clearance_m), f(v.plan_time_s, 2),
+                  "yes" if v.certified else "NO")
+    console = Console(width=120)
+    console.print(t)
+    clearances = [v.min_clearance_m for v in summary.vehicles if v.min_clearance_m is not None]
+    sep = summary.min_separation_margin_m
+    console.print(f"min separation margin {f(sep if sep != float('inf') else None)} m "
+                  f"(closest pair {summary.closest_pair}); conflicts resolved {summary.conflicts_resolved} in "
+                  f"{summary.deconfliction_rounds} rounds; min clearance {f(min(clearances, default=None))} m")
+    console.print("time (s): " + ", ".join(f"{k} {v:.2f}" for k, v in summary.timings_s.items()))

@@ -1,0 +1,40 @@
+"""``uavplan-fleet replay FILE.mcap``: post-flight analysis of an archived run."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .common import STATE_HELP, Parser, zenoh_config
+
+
+def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
+    rep = sub.add_parser("replay", help="summarise, plot and check an archived run against a flight log",
+                         description="Post-flight analysis of an MCAP archive: a summary per vehicle, PNG plots, "
+                                     "tracking error against a flight log of LOCAL_POSITION_NED, re-publishing.")
+    rep.add_argument("file", help="archive (.mcap) written by uavplan-fleet plan")
+    rep.add_argument("--plots", default=None, metavar="DIR", help="write PNG plots to DIR")
+    rep.add_argument("--flight", default=None, metavar="FLIGHT.tlog",
+                     help="flight log (LOCAL_POSITION_NED, t = 0 at its first sample = the plan's take-off)")
+    rep.add_argument("--vehicle", default=None, help="vehicle the flight log belongs to (default: the first)")
+    rep.add_argument("--publish", action="store_true", help="re-publish the archived plans over Zenoh")
+    rep.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                     help="with --publish: Zenoh endpoint to listen on (default tcp/127.0.0.1:0)")
+    rep.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                     help="with --publish: Zenoh endpoint to connect to")
+    rep.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
+    rep.add_argument("--commit", action="store_true",
+                     help="record the run in the aging ledger: with --flight, the flown trajectory of --vehicle "
+                          "(replacing its planned record); without, the archived plans")
+    rep.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+    rep.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..replay import replay
+
+    conf = zenoh_config(args.zenoh_config, listen=args.listen or ["tcp/127.0.0.1:0"], connect=args.connect or []) \
+        if args.publish else None
+    return replay(Path(args.file), plots_dir=Path(args.plots) if args.plots else None,
+                  flight=Path(args.flight) if args.flight else None, vehicle=args.vehicle, publish_conf=conf,
+                  commit_state=(args.state or "") if args.commit else None)

@@ -1,0 +1,100 @@
+"""Exact clearance with FCL (python-fcl) on the original geometry: the collision backend the fleet plugs into
+the certificate (:class:`FCLClearance`, a :class:`uavplan.certify.StateCheck`)."""
+
+from __future__ import annotations
+
+import math
+
+import fcl
+import numpy as np
+from numpy.typing import NDArray
+
+from uavplan.certify import CLEARANCE, CheckResult, StateCheck
+from uavplan.errors import MissionError
+from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder, World
+from uavplan.problem import MissionProblem
+from uavplan.resolution import Resolution
+
+from .world import MeshObstacle
+
+Array = NDArray[np.float64]
+
+
+def _fcl_object(o: Obstacle, z_span: tuple[float, float]) -> fcl.CollisionObject:
+    if isinstance(o, MeshObstacle):
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(o.vertices), len(o.faces))
+        bvh.addSubModel(np.asarray(o.vertices, float), np.asarray(o.faces, np.int32))
+        bvh.endModel()
+        return fcl.CollisionObject(bvh, fcl.Transform())
+    if isinstance(o, Sphere):
+        return fcl.CollisionObject(fcl.Sphere(o.radius_m), fcl.Transform(np.asarray(o.center_m)))
+    if isinstance(o, Box):
+        c, s = math.cos(o.yaw_rad), math.sin(o.yaw_rad)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return fcl.CollisionObject(fcl.Box(*o.size_m), fcl.Transform(rot, np.asarray(o.center_m)))
+    if isinstance(o, VerticalCylinder):
+        z0 = o.z_min_m if math.isfinite(o.z_min_m) else z_span[0]
+        z1 = o.z_max_m if math.isfinite(o.z_max_m) else z_span[1]
+        return fcl.CollisionObject(fcl.Cylinder(o.radius_m, z1 - z0),
+                                   fcl.Transform(np.array([*o.center_xy_m, 0.5 * (z0 + z1)])))
+    raise MissionError(f"obstacle {o.name!r}: no FCL geometry for {type(o).__name__}")
+
+
+class FCLWorld:
+    """The static obstacles as FCL objects in a broad-phase manager, for exact clearance certification."""
+
+    def __init__(self, world: World) -> None:
+        lo, hi = world.bounds_min_m[2], world.bounds_max_m[2]
+        z_span = (lo - 10.0 if math.isfinite(lo) else -1e4, hi + 10.0 if math.isfinite(hi) else 1e4)
+        self.world = world
+        self.objects = [_fcl_object(o, z_span) for o in world.obstacles]
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        if self.objects:
+            self.manager.registerObjects(self.objects)
+            self.manager.setup()
+        self.meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
+
+    def __reduce__(self) -> tuple[type[FCLWorld], tuple[World]]:
+        # FCL objects do not pickle: a worker that receives the site rebuilds them from the same triangles
+        return FCLWorld, (self.world,)
+
+    def clearance(self, points: Array, safety_radius_m: float) -> CheckResult:
+        """Exact minimum over points (N, 3) of (distance to the nearest obstacle surface) - safety_radius_m; a
+        point inside a solid counts as -inf (and names that obstacle)."""
+        n = points.shape[0]
+        if not self.objects:
+            return CheckResult(CLEARANCE, True, math.inf, n_samples=n)
+        # a point probe: FCL reports the exact distance to the nearest surface (0 on contact)
+        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
+        best, best_i = math.inf, 0
+        for i, p in enumerate(points):
+            probe.setTranslation(p)
+            data = fcl.DistanceData()
+            self.manager.distance(probe, data, fcl.defaultDistanceCallback)
+            d = max(float(data.result.min_distance), 0.0) - safety_radius_m
+            if d < best:
+                best, best_i = d, i
+        probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample
+        per = [fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult()) for obj in self.objects]
+        best_name = self.world.obstacles[int(np.argmin(per))].name
+        inside = next((m.name for m in self.meshes if np.any(m.occupied(points))), None)
+        if inside is not None:
+            best, best_name = -math.inf, inside
+        reason = None if best >= 0.0 else (
+            f"inside obstacle {inside!r}" if inside is not None else
+            f"clearance {best:.4f} m below the safety radius {safety_radius_m} m (FCL, obstacle {best_name!r})")
+        return CheckResult(CLEARANCE, best >= 0.0, best, best_name, reason, n, inside)
+
+
+class FCLClearance(StateCheck):
+    """Clearance by FCL on the original triangles and primitives (exact), at the resolution's clearance step."""
+
+    name = CLEARANCE
+
+    def __init__(self, fcl_world: FCLWorld) -> None:
+        self.fcl_world = fcl_world
+
+    def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
+        keep = resolution.thin(positions_m, resolution.clearance_step_m(problem.safety_radius_m))
+        return self.fcl_world.clearance(positions_m[keep], problem.safety_radius_m)

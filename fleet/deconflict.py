@@ -1,0 +1,233 @@
+"""Plan a whole fleet: one certified plan per vehicle, deconflicted in waves, the fleet certified as a whole.
+
+Deconfliction (plan, then repair by priority, in waves):
+1. Wave 0 plans every vehicle on its own, all in parallel. A vehicle's plan depends only on the mission, its
+   seed (mission seed, vehicle index, wave, attempt) and the plans it must avoid, and every task of a wave
+   is given its inputs before the wave starts: so the plans do not depend on the executor (this process,
+   local processes, a Dask cluster), the number of workers or the order in which tasks finish.
+2. Each plan is certified where it is computed, by the site's checks (exact FCL clearance, geofence) as well
+   as every limit; a plan the surrogate passed but the certificate refuses is replanned with a larger clearance
+   margin, then reported infeasible (:func:`uavplan.fleet.task.plan_vehicle`).
+3. Separation between every pair of vehicles is checked on their time-aligned trajectories (both start at
+   t = 0 and hover at their goals after t_f). Of each conflicting pair, the lower-ranked vehicle (priority,
+   then file order) is replanned in the next wave, with the higher-ranked vehicles' plans of the previous
+   wave as moving obstacles. The vehicles of one wave plan in parallel, and a conflict among them (two
+   vehicles replanned in the same wave) is found by the next wave's check and repaired there. Waves repeat
+   up to ``max_rounds``; if conflicts remain, a last pass replans the remaining vehicles one by one in rank
+   order against every higher-ranked plan (classic prioritised planning, sequential).
+4. The fleet is certified as a whole at the end: FCL separation over every pair and instant. A fleet is
+   reported successful only if that certificate holds, whatever the waves did; otherwise the remaining
+   conflicts are named.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavplan.trajectory import Trajectory
+
+from .executors import ExecutionReport, Executor, InlineExecutor, ProcessExecutor
+from .separation import Plan, SeparationReport, separation
+from .site import Site
+from .task import Avoid, VehiclePlan, VehicleTask, init_worker, plan_vehicle
+
+Progress = Callable[[str, str], None]
+"""(vehicle id, event text)."""
+CORRIDOR_M = 5.0  # how far a replan may stray from its previous swept box before others count as in reach
+REACH_WINDOW_S = 5.0  # time windows of the reach test between a replanned vehicle and the plans it avoids
+REACH_SLACK_S = 5.0  # least time a replan may shift its passage by (else a quarter of its t_f)
+WINDOW_SAMPLES = 16  # samples per reach window: at 2 m/s, 0.6 m apart
+
+
+@dataclass
+class FleetResult:
+    """Every vehicle's plan, the fleet's separation certificate and how deconfliction got there."""
+
+    site: str
+    plans: dict[str, VehiclePlan]
+    separation: SeparationReport
+    conflicts_resolved: int
+    rounds: int
+    timings_s: dict[str, float]
+    messages: list[str]
+    execution: ExecutionReport | None = None  # where the plans ran; worker losses and re-runs
+
+    @property
+    def min_separation_m(self) -> float:
+        """Smallest centre distance minus the required separation, over all pairs and times (m)."""
+        return self.separation.min_margin_m
+
+    @property
+    def closest_pair(self) -> tuple[str, str] | None:
+        return self.separation.closest
+
+    @property
+    def success(self) -> bool:
+        return all(p.certified for p in self.plans.values()) and self.min_separation_m >= 0.0
+
+
+class Deconfliction:
+    """One fleet's planning run: waves of vehicle plans on ``executor`` until the fleet is separated."""
+
+    def __init__(self, site: Site, tasks: Sequence[VehicleTask], *, separation_margin_m: float, max_rounds: int,
+                 executor: Executor, progress: Progress | None = None) -> None:
+        self.site, self.tasks, self.executor, self.progress = site, list(tasks), executor, progress
+        self.margin_m, self.max_rounds = separation_margin_m, max_rounds
+        ranked = sorted(self.tasks, key=lambda s: (-s.priority, s.index))
+        self.rank = {s.id: r for r, s in enumerate(ranked)}
+        self.by_id = {s.id: s for s in self.tasks}
+        self.radius = {s.id: s.problem.safety_radius_m for s in self.tasks}
+        self.plans: dict[str, VehiclePlan] = {}
+        self._boxes: dict[str, tuple[Trajectory, np.ndarray, np.ndarray]] = {}
+
+    # ---- waves ----------------------------------------------------------------------------------------------
+    def wave(self, batch: Sequence[tuple[VehicleTask, list[Avoid]]], round_: int) -> None:
+        """Plan ``batch`` (task, plans it must avoid) in parallel; every input is fixed before it starts."""
+        for task, _ in batch:
+            self._note(task.id, f"planning (round {round_})")
+        items = [(task.detached(self.site), avoid, round_) for task, avoid in batch]
+        outs = self.executor.map(plan_vehicle, items, [task.id for task, _ in batch], context=f"round {round_}")
+        self.executor.report.batches[-1]["task_s"] = [p.plan_time_s for p in outs]  # compute time in each task
+        for plan in outs:
+            self.plans[plan.vehicle_id] = plan
+            self._note(plan.vehicle_id, "certified" if plan.certified else f"failed: {plan.message}")
+
+    def _note(self, vehicle_id: str, event: str) -> None:
+        if self.progress:
+            self.progress(vehicle_id, event)
+
+    def fleet(self) -> list[Plan]:
+        """(id, trajectory, safety radius) of every vehicle that has a trajectory, in file order."""
+        out = []
+        for s in self.tasks:
+            traj = self.plans[s.id].trajectory
+            if traj is not None:
+                out.append((s.id, traj, self.radius[s.id]))
+        return out
+
+    def separation_of(self, a: str, b: str) -> float:
+        """Centre distance vehicles ``a`` and ``b`` must keep (m)."""
+        return self.radius[a] + self.radius[b] + self.margin_m
+
+    # ---- the reach test: whom a replanned vehicle must avoid --------------------------------------------------
+    def windows(self, vid: str, n_win: int) -> tuple[np.ndarray, np.ndarray]:
+        """(n_win, 3) lower and upper corners of the space vehicle ``vid`` sweeps in each REACH_WINDOW_S of
+        time (hovering at its goal after t_f); cached per plan."""
+        traj = self.plans[vid].trajectory
+        if traj is None:
+            raise ValueError(f"vehicle {vid!r} has no plan")
+        hit = self._boxes.get(vid)
+        if hit is None or hit[0] is not traj or hit[1].shape[0] < n_win:
+            per = WINDOW_SAMPLES
+            t = np.linspace(0.0, n_win * REACH_WINDOW_S, n_win * per + 1)
+            p = traj.positions(t)
+            blocks = np.stack([p[k * per:(k + 1) * per + 1] for k in range(n_win)])  # (n_win, per + 1, 3)
+            hit = (traj, blocks.min(axis=1), blocks.max(axis=1))
+            self._boxes[vid] = hit
+        return hit[1][:n_win], hit[2][:n_win]
+
+    def avoid(self, vid: str) -> list[Avoid]:
+        """Higher-ranked plans this vehicle must avoid: those that come within reach of its current plan at
+        about the same time. Time is cut into REACH_WINDOW_S windows; the other vehicle counts if in some
+        window its swept box comes within separation + CORRIDOR_M of this vehicle's box over that window and
+        max(REACH_SLACK_S, 0.25 t_f) either side (a replan may stray in space and time). A replan that strays
+        further is caught by the next round's check, and the fleet is certified as a whole at the end."""
+        others = [o for o in sorted(self.rank, key=self.rank.__getitem__)
+                  if self.rank[o] < self.rank[vid] and self.plans[o].trajectory is not None]
+        trajs = {o: t for o in others if (t := self.plans[o].trajectory) is not None}
+        mine = self.plans[vid].trajectory
+        if mine is None or not others:
+            return [(o, trajs[o], self.separation_of(vid, o)) for o in others]
+        horizon = max([mine.t_f] + [t.t_f for t in trajs.values()])
+        slack = max(REACH_SLACK_S, 0.25 * mine.t_f)
+        k = int(math.ceil(slack / REACH_WINDOW_S))
+        n_win = int(math.ceil((horizon + slack) / REACH_WINDOW_S)) + 1
+        lo, hi = self.windows(vid, n_win)
+        pad_lo = np.concatenate([np.repeat(lo[:1], k, 0), lo, np.repeat(lo[-1:], k, 0)])
+        pad_hi = np.concatenate([np.repeat(hi[:1], k, 0), hi, np.repeat(hi[-1:], k, 0)])
+        grown_lo = np.min(np.stack([pad_lo[i:i + n_win] for i in range(2 * k + 1)]), axis=0)
+        grown_hi = np.max(np.stack([pad_hi[i:i + n_win] for i in range(2 * k + 1)]), axis=0)
+        olo, ohi = zip(*(self.windows(o, n_win) for o in others), strict=True)
+        olo_a, ohi_a = np.stack(olo), np.stack(ohi)  # (n_others, n_win, 3)
+        sep = np.array([self.separation_of(vid, o) for o in others])
+        reach = (sep + CORRIDOR_M)[:, None, None]
+        apart = (olo_a > grown_hi[None] + reach) | (grown_lo[None] > ohi_a + reach)  # per axis
+        near = ~np.all(np.any(apart, axis=-1), axis=-1)  # some window where no axis separates them
+        return [(o, trajs[o], float(d)) for o, d, n in zip(others, sep, near, strict=True) if n]
+
+    # ---- the run ----------------------------------------------------------------------------------------------
+    def run(self, site_name: str, t_start: float | None = None) -> FleetResult:
+        """Plan, repair and certify; ``t_start`` (perf_counter) is when the run began (default: now)."""
+        t_start = time.perf_counter() if t_start is None else t_start
+        messages: list[str] = []
+        timings = {"surrogate_build": self.site.surrogate_build_s, "planning": 0.0, "deconfliction": 0.0,
+                   "certification": 0.0}
+        res = self.site.resolution
+        t0 = time.perf_counter()
+        self.wave([(s, []) for s in self.tasks], 0)
+        timings["planning"] += time.perf_counter() - t0
+        resolved, rounds = 0, 0
+        t0 = time.perf_counter()
+        for round_ in range(1, self.max_rounds + 2):
+            current = self.fleet()
+            conflicts = separation(current, self.margin_m, res, with_fcl=False).conflicts
+            if not conflicts:
+                break
+            rounds = round_
+            losers = sorted({max(current[c.i][0], current[c.j][0], key=self.rank.__getitem__) for c in conflicts},
+                            key=self.rank.__getitem__)
+            for c in conflicts:
+                messages.append(f"round {round_}: {current[c.i][0]} and {current[c.j][0]} come "
+                                f"{-c.shortfall_m:.2f} m too close")
+            if round_ <= self.max_rounds:
+                self.wave([(self.by_id[v], self.avoid(v)) for v in losers], round_)
+            else:  # last resort: strictly sequential prioritised planning of what still conflicts
+                for v in losers:
+                    self.wave([(self.by_id[v], self.avoid(v))], round_)
+            resolved += len(conflicts)
+        timings["deconfliction"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        final = self.fleet()
+        report = separation(final, self.margin_m, res)
+        timings["certification"] = time.perf_counter() - t0 + sum(
+            p.timings_s.get("selection_certification", 0.0) for p in self.plans.values())
+        if report.conflicts:
+            resolved -= len(report.conflicts)
+            for c in report.conflicts:
+                messages.append(f"unresolved: {final[c.i][0]} and {final[c.j][0]} come {-c.shortfall_m:.2f} m "
+                                f"too close")
+        timings["total"] = time.perf_counter() - t_start + self.site.surrogate_build_s
+        return FleetResult(site=site_name, plans=self.plans, separation=report, conflicts_resolved=max(resolved, 0),
+                           rounds=rounds, timings_s=timings, messages=messages, execution=self.executor.report)
+
+
+def plan_fleet(site: Site, tasks: Sequence[VehicleTask], *, separation_margin_m: float, max_rounds: int,
+               workers: int = 1, progress: Progress | None = None, site_name: str = "site",
+               executor: Executor | None = None) -> FleetResult:
+    """Plan, deconflict (in waves, see the module docstring) and certify a fleet.
+
+    Parameters
+    ----------
+    site : the shared world and its checks, built once (:func:`uavplan.fleet.site.build_site`).
+    tasks : one per vehicle; their problems travel to workers without the site.
+    separation_margin_m : required gap (m) between safety spheres.
+    max_rounds : parallel repair waves before the sequential last pass.
+    workers : local processes when no ``executor`` is given (1: this process).
+    executor : where to run the vehicle plans (kept open: the caller closes it); default from ``workers``.
+    """
+    t_start = time.perf_counter()
+    own = executor is None
+    ex: Executor = executor if executor is not None else (
+        InlineExecutor() if workers <= 1 else ProcessExecutor(workers, init_worker))
+    ex.start(site)
+    try:
+        return Deconfliction(site, tasks, separation_margin_m=separation_margin_m, max_rounds=max_rounds,
+                             executor=ex, progress=progress).run(site_name, t_start)
+    finally:
+        if own:
+            ex.close()

@@ -1,0 +1,59 @@
+"""Executors on this machine: this process (``--workers 1``) and a pool of local worker processes."""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from .base import Executor
+
+
+class InlineExecutor(Executor):
+    """Everything in this process, one task after the other (``--workers 1``)."""
+
+    def __init__(self) -> None:
+        super().__init__("in-process", 1)
+        self._site: Any = None
+
+    def _start(self, site: Any) -> None:
+        self._site = site
+
+    def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
+             context: str) -> list[Any]:
+        return [fn(*item, self._site) for item in items]
+
+
+class ProcessExecutor(Executor):
+    """A pool of local worker processes (``--workers N``), each given the site once when it starts.
+
+    Parameters
+    ----------
+    workers : number of processes, >= 1.
+    initializer : called in each process with the site (stores it where ``fn`` finds it when given None).
+    """
+
+    def __init__(self, workers: int, initializer: Callable[[Any], None]) -> None:
+        super().__init__(f"{workers} local processes", workers)
+        self._initializer = initializer
+        self._pool: Any = None
+
+    def _start(self, site: Any) -> None:
+        import concurrent.futures as cf
+
+        self.close()
+        self._pool = cf.ProcessPoolExecutor(max_workers=self.report.workers, initializer=self._initializer,
+                                            initargs=(site,))
+
+    def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
+             context: str) -> list[Any]:
+        if self._pool is None:
+            raise RuntimeError("ProcessExecutor.map before start")
+        self.report.task_payload_bytes.extend(len(pickle.dumps(item, protocol=5)) for item in items)
+        columns = [list(c) for c in zip(*items, strict=True)] if items else []
+        return list(self._pool.map(fn, *columns, [None] * len(items)))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None

@@ -1,0 +1,118 @@
+"""The one adapter from mission-file sections to core objects: airframes, aging models, weightings, poses,
+primitive obstacles, planner settings. Angles are degrees in the file and radians in the core."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from uavplan.aging import AgingParameters, Environment
+from uavplan.airframe import TABLE1, Airframe
+from uavplan.errors import MissionError
+from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
+from uavplan.planner import PlannerSettings
+from uavplan.problem import ViolationWeights, Weighting
+from uavplan.pso import DecompositionPSO, MaxIterations
+from uavplan.resolution import Resolution
+
+from ..meshes import MeshSource
+
+if TYPE_CHECKING:
+    from .model import Mission
+    from .obstacles import ObstacleSpec
+    from .settings import PlannerSpec
+    from .site import EnvironmentSpec
+    from .vehicles import AirframeSpec, PoseSpec, VehicleSpec
+
+Pose = tuple[float, float, float, float]
+DEFAULT_V_MAX_MPS = (2.0, 2.0, 2.0)
+"""Per-axis speed limits of the built-in airframe (the paper's v_max), m/s."""
+
+
+def airframe_of(spec: AirframeSpec) -> Airframe:
+    """The core :class:`uavplan.Airframe` of an airframe section (raises ParameterError if it cannot hover)."""
+    params = spec.model_dump(exclude={"name", "v_max_mps", "serial", "aging"})
+    return Airframe(**params, name=spec.name)
+
+
+def airframe(m: Mission, name: str) -> Airframe:
+    """The airframe called ``name`` ('table1' is :data:`uavplan.airframe.TABLE1`)."""
+    spec = m.airframe_spec(name)
+    return TABLE1 if spec is None else airframe_of(spec)
+
+
+def v_max(m: Mission, name: str) -> tuple[float, float, float]:
+    """Per-axis speed limits (x, y, z) of airframe ``name``, m/s."""
+    spec = m.airframe_spec(name)
+    return DEFAULT_V_MAX_MPS if spec is None else spec.v_max_mps
+
+
+def aging_parameters(m: Mission, name: str) -> AgingParameters:
+    """Aging coefficients of airframe ``name``."""
+    spec = m.airframe_spec(name)
+    return AgingParameters() if spec is None else AgingParameters(**spec.aging.model_dump())
+
+
+def environment(spec: EnvironmentSpec) -> Environment:
+    """The aging model's :class:`uavplan.aging.Environment` (wind is not part of it)."""
+    return Environment(spec.temperature_c, spec.relative_humidity_pct, spec.corrosivity)
+
+
+def pose(p: PoseSpec) -> Pose:
+    """(x, y, z) in m and yaw in rad, as the core's MissionProblem takes them."""
+    x, y, z = p.position_m
+    return (float(x), float(y), float(z), math.radians(p.yaw_deg))
+
+
+def via_poses(v: VehicleSpec) -> tuple[Pose, ...]:
+    return tuple(pose(p) for p in v.via)
+
+
+def weighting(v: VehicleSpec) -> Weighting:
+    """The core :class:`uavplan.Weighting` of a vehicle (preference normalised to sum 1)."""
+    w = v.weighting
+    return Weighting(preference=w.preference.as_tuple(), alpha=w.alpha, beta=w.beta,
+                     omega=ViolationWeights(**w.omega.model_dump()))
+
+
+def primitive(o: ObstacleSpec) -> Obstacle:
+    """The core primitive (:class:`uavplan.Box`, ``Sphere``, ``VerticalCylinder``) of a non-mesh obstacle."""
+    if o.box is not None:
+        return Box(o.name, o.box.center_m, o.box.size_m, math.radians(o.box.yaw_deg))
+    if o.sphere is not None:
+        return Sphere(o.name, o.sphere.center_m, o.sphere.radius_m)
+    if o.cylinder is not None:
+        c = o.cylinder
+        lo = -math.inf if c.z_min_m is None else c.z_min_m
+        hi = math.inf if c.z_max_m is None else c.z_max_m
+        return VerticalCylinder(o.name, c.center_xy_m, c.radius_m, lo, hi)
+    raise MissionError(f"obstacle {o.name!r} is a mesh, not a primitive: its triangles come from "
+                       f"uavplan.fleet.meshes.load_mesh")
+
+
+def primitives(m: Mission) -> tuple[Obstacle, ...]:
+    """Core primitives of every non-mesh obstacle, in file order."""
+    return tuple(primitive(o) for o in m.obstacles if o.mesh is None)
+
+
+def planner_settings(spec: PlannerSpec, resolution: Resolution | None = None) -> PlannerSettings:
+    return PlannerSettings(method=spec.method, time_law=spec.time_law, n_waypoints=spec.waypoints,
+                           resolution=Resolution() if resolution is None else resolution)
+
+
+def algorithm(spec: PlannerSpec) -> DecompositionPSO:
+    return DecompositionPSO(n_particles=spec.particles, n_subproblems=spec.subproblems)
+
+
+def termination(spec: PlannerSpec) -> MaxIterations:
+    return MaxIterations(spec.iterations)
+
+
+def mesh_source(o: ObstacleSpec) -> MeshSource:
+    """Where a mesh obstacle's triangles come from and how they are placed (for
+    :func:`uavplan.fleet.meshes.load_mesh`)."""
+    if o.mesh is None:
+        raise MissionError(f"obstacle {o.name!r} is a {o.kind}, not a mesh")
+    where = o._where
+    return MeshSource(o.mesh.file, o.mesh.resolved_path, o.mesh.position_m, o.mesh.rpy_rad, o.mesh.scale,
+                      obstacle=o.name, where=where)

@@ -1,0 +1,206 @@
+"""Airframes and vehicles in a mission file: the physical parameters (defaults: the Table 1 airframe), the
+aging coefficients, and each vehicle's start, via points, goal, limits and preferences."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Any, Self
+
+from pydantic import BaseModel, ConfigDict, create_model, model_validator
+
+from uavplan._validation import Interval
+from uavplan.aging import AgingParameters
+from uavplan.airframe import TABLE1, Airframe
+from uavplan.errors import ParameterError
+from uavplan.problem import MissionProblem, ViolationWeights, Weighting
+
+from . import adapter
+from .errortext import FieldErrors
+from .fields import CONFIG, AngleDeg, Bool, Finite, Int, Name, NonNegative, Serial, SpeedMps, Vec3, in_range, ranged
+from .yamlmap import Loc
+
+BUILTIN_AIRFRAME = "table1"
+
+
+def _aging_spec() -> type[BaseModel]:
+    """The ``airframes[].aging`` section, declared once by :class:`uavplan.aging.AgingParameters` (defaults,
+    ranges, units and sources)."""
+    defs: dict[str, Any] = {}
+    for f in dataclasses.fields(AgingParameters):
+        rng: Interval = f.metadata["range"]
+        defs[f.name] = (Finite, in_range(AgingParameters, f.name, rng, f.default,
+                                         description=f"{f.metadata['doc']}; {f.metadata['unit']}"))
+    return create_model("AgingSpec", __config__=ConfigDict(extra="forbid", frozen=True),
+                        __doc__="Coefficients of the aging model; every one defaults to the Table 1 airframe's.",
+                        **defs)
+
+
+if TYPE_CHECKING:
+    AgingSpec = BaseModel
+else:
+    AgingSpec = _aging_spec()
+
+
+# ---- airframes --------------------------------------------------------------------------------------------------
+
+class AirframeSpec(BaseModel):
+    """A named airframe; every parameter defaults to the Table 1 airframe ('+' quadrotor, SI units)."""
+
+    model_config = CONFIG
+    name: Name
+    """Airframe name, unique; 'table1' is built in and may not be redefined."""
+    mass_kg: Finite = ranged(Airframe, "mass_kg", TABLE1.mass_kg)
+    """Mass, kg."""
+    ixx_kg_m2: Finite = ranged(Airframe, "ixx_kg_m2", TABLE1.ixx_kg_m2)
+    """Moment of inertia about body x, kg m^2."""
+    iyy_kg_m2: Finite = ranged(Airframe, "iyy_kg_m2", TABLE1.iyy_kg_m2)
+    """Moment of inertia about body y, kg m^2."""
+    izz_kg_m2: Finite = ranged(Airframe, "izz_kg_m2", TABLE1.izz_kg_m2)
+    """Moment of inertia about body z, kg m^2."""
+    gravity_mps2: Finite = ranged(Airframe, "gravity_mps2", TABLE1.gravity_mps2)
+    """Gravitational acceleration, m/s^2."""
+    drag_coef_nms2: Finite = ranged(Airframe, "drag_coef_nms2", TABLE1.drag_coef_nms2)
+    """Rotor drag torque coefficient d (tau = d w^2), N m s^2."""
+    thrust_coef_ns2: Finite = ranged(Airframe, "thrust_coef_ns2", TABLE1.thrust_coef_ns2)
+    """Rotor thrust coefficient b (f = b w^2), N s^2."""
+    arm_m: Finite = ranged(Airframe, "arm_m", TABLE1.arm_m)
+    """Arm length from the centre of mass to each rotor axis, m."""
+    tau_max_nm: Finite = ranged(Airframe, "tau_max_nm", TABLE1.tau_max_nm)
+    """Largest rotor drag torque, N m."""
+    v_max_mps: tuple[SpeedMps, SpeedMps, SpeedMps] = (2.0, 2.0, 2.0)
+    """Per-axis speed limits (x, y, z), m/s, each in (0, 30]."""
+    serial: Serial | None = None
+    """Identity of the physical vehicle for the aging ledger, when one vehicle flies this airframe; optional."""
+    aging: AgingSpec = AgingSpec()
+    """Coefficients of the aging model (arm fatigue, bearings, battery, exposure, derating)."""
+
+    @model_validator(mode="after")
+    def _can_hover(self) -> Self:
+        try:
+            adapter.airframe_of(self)
+        except ParameterError as exc:
+            raise FieldErrors([(("tau_max_nm",), str(exc))]) from None
+        return self
+
+
+# ---- vehicles ---------------------------------------------------------------------------------------------------
+
+class PoseSpec(BaseModel):
+    """A position in the site's ENU frame and a heading."""
+
+    model_config = CONFIG
+    position_m: Vec3
+    """Position (east, north, up), m."""
+    yaw_deg: AngleDeg = 0.0
+    """Heading, degrees counter-clockwise from east (ENU), in [-360, 360]."""
+
+
+class PreferenceSpec(BaseModel):
+    """Relative weights of the five objectives (normalised to sum 1 by the core)."""
+
+    model_config = CONFIG
+    length: NonNegative = 1.0
+    """Weight of f1, path length."""
+    harshness: NonNegative = 1.0
+    """Weight of f2, integral of |jerk|."""
+    time: NonNegative = 1.0
+    """Weight of f3, flight time."""
+    energy: NonNegative = 1.0
+    """Weight of f4, rotor-torque energy."""
+    aging: NonNegative = 1.0
+    """Weight of f5, aging (arm fatigue, bearings, battery, exposure)."""
+
+    @model_validator(mode="after")
+    def _positive_sum(self) -> Self:
+        total = sum(self.as_tuple())
+        if not (0.0 < total < math.inf):
+            raise FieldErrors([((), f"the five weights must have a positive, finite sum, got {total:g}")])
+        return self
+
+    def as_tuple(self) -> tuple[float, float, float, float, float]:
+        """(length, harshness, time, energy, aging), the core's objective order."""
+        return (self.length, self.harshness, self.time, self.energy, self.aging)
+
+
+class OmegaSpec(BaseModel):
+    """Weights of the mean constraint violations in <v_t> (eq. 17, extended), each >= 0."""
+
+    model_config = CONFIG
+    obstacle: Finite = ranged(ViolationWeights, "obstacle", 1.0)
+    """Obstacle penetration."""
+    velocity_x: Finite = ranged(ViolationWeights, "velocity_x", 1.0)
+    """Speed limit, x."""
+    velocity_y: Finite = ranged(ViolationWeights, "velocity_y", 1.0)
+    """Speed limit, y."""
+    velocity_z: Finite = ranged(ViolationWeights, "velocity_z", 1.0)
+    """Speed limit, z."""
+    torque: Finite = ranged(ViolationWeights, "torque", 1.0)
+    """Rotor torque outside [0, tau_max]."""
+    bounds: Finite = ranged(ViolationWeights, "bounds", 1.0)
+    """Leaving the flight volume."""
+    boundary: Finite = ranged(ViolationWeights, "boundary", 1.0)
+    """Start and goal boundary error."""
+    separation: Finite = ranged(ViolationWeights, "separation", 1.0)
+    """Shortfall of separation from other vehicles' plans."""
+    energy_budget: Finite = ranged(ViolationWeights, "energy_budget", 1.0)
+    """Shaft energy above the vehicle's energy_budget_j."""
+
+
+class WeightingSpec(BaseModel):
+    """A vehicle's preference: lambda, the policy coefficient alpha, the relaxation beta and omega."""
+
+    model_config = CONFIG
+    preference: PreferenceSpec = PreferenceSpec()
+    """lambda over the five objectives; missing keys default to 1."""
+    alpha: Finite = ranged(Weighting, "alpha", 0.5)
+    """Policy coefficient of eq. 19, in [0, 1]."""
+    beta: Finite = ranged(Weighting, "beta", 100.0)
+    """Relaxation multiplier: z1 = f1 (1 + beta <v_t>), >= 0."""
+    omega: OmegaSpec = OmegaSpec()
+    """Violation weights."""
+
+
+class VehicleSpec(BaseModel):
+    """One vehicle's task: an airframe, start, optional hover stops, goal, limits and preferences."""
+
+    model_config = CONFIG
+    id: Name
+    """Vehicle id, unique: ^[a-z][a-z0-9_-]*$."""
+    airframe: Name = BUILTIN_AIRFRAME
+    """Name of a defined airframe; default the built-in 'table1'."""
+    serial: Serial | None = None
+    """Identity of this physical vehicle in the aging ledger; default the airframe's serial, else
+    '<site>/<vehicle id>'."""
+    start: PoseSpec
+    """Take-off pose (hover)."""
+    goal: PoseSpec
+    """Final pose (hover)."""
+    via: tuple[PoseSpec, ...] = ()
+    """Intermediate hover stops, in order; optional."""
+    safety_radius_m: Finite = ranged(MissionProblem, "safety_radius_m", 0.3, gt=0, le=10)
+    """Radius of the sphere around the vehicle that must stay clear of obstacles, m, in (0, 10]."""
+    t_max_s: Finite | None = ranged(MissionProblem, "t_max_s", None)
+    """Longest allowed flight time, s; null: 4 x the straight-line time plus 5 s."""
+    energy_budget_j: Finite | None = ranged(MissionProblem, "energy_budget_j", None)
+    """Largest allowed energy use, J; null: no budget."""
+    fixed_altitude: Bool = False
+    """Fly at the start altitude throughout (start, via and goal at one z)."""
+    priority: Int = 0
+    """Planning order: higher plans first."""
+    weighting: WeightingSpec = WeightingSpec()
+    """Preference used to select this vehicle's plan."""
+
+    @model_validator(mode="after")
+    def _level(self) -> Self:
+        if not self.fixed_altitude:
+            return self
+        z0 = self.start.position_m[2]
+        errors: list[tuple[Loc, str]] = []
+        for loc, pose in [(("goal",), self.goal)] + [(("via", i), p) for i, p in enumerate(self.via)]:
+            if pose.position_m[2] != z0:
+                errors.append((loc + ("position_m",), f"fixed_altitude needs every point at the start altitude "
+                                                      f"z = {z0:g} m, got z = {pose.position_m[2]:g} m"))
+        if errors:
+            raise FieldErrors(errors)
+        return self

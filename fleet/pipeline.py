@@ -1,0 +1,203 @@
+"""From a mission file to certified fleet plans and everything they are delivered as: the pipeline that
+``uavplan-fleet plan`` and the planner service (``serve``) share.
+
+1. :func:`run_mission`: build the site, pose every vehicle's problem (derated by its airframe's wear), plan and
+   deconflict the fleet, certify it.
+2. :func:`plan_and_deliver`: that, then, only when the whole fleet is certified, the MAVLink exports and the MCAP
+   archive, the Zenoh publication and the ledger record, and ``summary.json`` last.
+"""
+
+from __future__ import annotations
+
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uavplan import MissionProblem, Weighting
+from uavplan.aging import WEAR_STEP, Damage, PhysicalAging, check_serviceable, derate, worn_preference
+from uavplan.errors import UavplanError
+from uavplan.io.atomic import finite, write_json
+from uavplan.io.mavlink import Origin, export_vehicle
+from uavplan.io.zenoh_io import PlanPublisher
+
+from .archive import write_run_archive
+from .deconflict import FleetResult, Progress, plan_fleet
+from .executors import open_executor, parse_executor
+from .ledger import Ledger, Record, state_dir
+from .mission import Mission, adapter
+from .publish import publish_run
+from .site import Site, site_of
+from .summary import FleetSummary
+from .task import VehicleTask, init_worker
+
+
+@dataclass
+class FleetRun:
+    """A planned mission: the site, every vehicle's task and plan, and who planned it how."""
+
+    mission: Mission
+    site: Site
+    tasks: list[VehicleTask]
+    result: FleetResult
+    seed: int
+    workers: int
+    wear: dict[str, Damage]
+    """Accumulated damage per vehicle id at planning time (from the ledger; zero for a new airframe)."""
+    identities: dict[str, str]
+    """Ledger serial per vehicle id."""
+    run_id: str = field(default_factory=lambda: uuid.uuid4().hex)
+    """Identity of this planning run: the ledger counts a run once however often it is recorded."""
+
+    @property
+    def origin(self) -> Origin:
+        """The geodetic origin of the site's ENU frame."""
+        o = self.mission.site.origin
+        return Origin(o.latitude_deg, o.longitude_deg, o.altitude_amsl_m)
+
+
+def read_wear(mission: Mission, state: str | None) -> dict[str, Damage]:
+    """Each vehicle's accumulated damage from the aging ledger of ``state`` (read only; never created)."""
+    with Ledger(state_dir(state), create=False) as ledger:
+        return {v.id: ledger.state(mission.identity(v.id)).damage for v in mission.vehicles}
+
+
+def vehicle_tasks(mission: Mission, site: Site, *, seed: int, wear: dict[str, Damage] | None = None
+                  ) -> list[VehicleTask]:
+    """Each vehicle's problem in ``site``. ``wear`` (by vehicle id), in steps of WEAR_STEP, derates its airframe
+    and raises its aging weight (:func:`uavplan.aging.derate`, :func:`uavplan.aging.worn_preference`); a
+    worn-out airframe is refused. A start, via point or goal inside an obstacle is refused by the problem."""
+    wear = wear or {}
+    env = adapter.environment(mission.environment)
+    algo = adapter.algorithm(mission.planner)
+    # samples per candidate: the core's rule from the route's shortest-path bound (PlannerSettings)
+    planner = adapter.planner_settings(mission.planner, site.resolution)
+    tasks = []
+    for i, v in enumerate(mission.vehicles):
+        serial = mission.identity(v.id)
+        params = adapter.aging_parameters(mission, v.airframe)
+        check_serviceable(wear.get(v.id, Damage()), params, serial)
+        worn = wear.get(v.id, Damage()).quantised(WEAR_STEP)
+        airframe = derate(adapter.airframe(mission, v.airframe), worn, params, serial=serial)
+        weighting = adapter.weighting(v)
+        if worn != Damage():
+            weighting = Weighting(preference=worn_preference(weighting.preference, worn),  # type: ignore[arg-type]
+                                  alpha=weighting.alpha, beta=weighting.beta, omega=weighting.omega)
+        problem = MissionProblem(
+            start=adapter.pose(v.start), goal=adapter.pose(v.goal), world=site.world, airframe=airframe,
+            safety_radius_m=v.safety_radius_m, v_max_mps=tuple(adapter.v_max(mission, v.airframe)),  # type: ignore
+            t_max_s=v.t_max_s, fixed_altitude=v.fixed_altitude, weighting=weighting, name=v.id,
+            via=adapter.via_poses(v), energy_budget_j=v.energy_budget_j, checks=site.checks,
+            aging=PhysicalAging(parameters=params, environment=env, wear=worn))
+        tasks.append(VehicleTask(v.id, i, v.priority, problem, planner, algo, mission.planner.iterations, seed))
+    return tasks
+
+
+def run_mission(mission: Mission, *, seed: int | None = None, workers: int = 1, progress: Progress | None = None,
+                wear: dict[str, Damage] | None = None, cluster: str | None = None) -> FleetRun:
+    """Plan a loaded mission; ``wear`` is the accumulated damage by vehicle id (see :func:`vehicle_tasks`);
+    ``cluster`` is ``local:N`` or a Dask scheduler address (then ``workers`` is 1)."""
+    seed = mission.planner.seed if seed is None else seed
+    wear = {v.id: (wear or {}).get(v.id, Damage()) for v in mission.vehicles}
+    identities = {v.id: mission.identity(v.id) for v in mission.vehicles}
+    choice = parse_executor(workers, cluster)
+    with open_executor(choice, init_worker) as ex:  # first: an unreachable cluster fails before any work
+        site = site_of(mission, workers=choice.build_workers)
+        tasks = vehicle_tasks(mission, site, seed=seed, wear=wear)
+        dc = mission.deconfliction
+        result = plan_fleet(site, tasks, separation_margin_m=dc.separation_margin_m, max_rounds=dc.max_rounds,
+                            progress=progress, site_name=mission.site.name, executor=ex)
+    return FleetRun(mission, site, tasks, result, seed, ex.report.workers, wear, identities)
+
+
+def ledger_records(run: FleetRun, source: str = "plan") -> list[Record]:
+    """One ledger record per certified vehicle of the run."""
+    out = []
+    for task in run.tasks:
+        plan = run.result.plans[task.id]
+        a = None if plan.certificate is None else plan.certificate.aging
+        if a is None or not plan.certified:
+            continue
+        out.append(Record.from_assessment(
+            a.to_dict(), run_id=run.run_id, serial=run.identities[task.id],
+            airframe=run.mission.vehicle(task.id).airframe, source=source, site=run.result.site, vehicle=task.id,
+            mission_hash=run.mission.content_hash()))
+    return out
+
+
+@dataclass
+class Delivery:
+    """What a run delivered besides its summary: MAVLink exports and archive (files), plans published, the
+    ledger record; ``notes`` are lines for the operator."""
+
+    exports: dict[str, dict[str, Any]] | None = None
+    archive: Path | None = None
+    published: int | None = None
+    ledger: dict[str, Any] | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.exports is not None:
+            out["exports"] = self.exports
+        if self.archive is not None:
+            out["archive"] = self.archive.name
+        if self.published is not None:
+            out["published"] = self.published
+        if self.ledger is not None:
+            out["ledger"] = self.ledger
+        return out
+
+
+@dataclass
+class Outcome:
+    """A delivered run: the run, its summary (built once), and what was delivered."""
+
+    run: FleetRun
+    summary: FleetSummary
+    delivery: Delivery
+
+    def to_json(self) -> dict[str, Any]:
+        """The run as ``summary.json`` holds it."""
+        return {**self.summary.to_json(), **self.delivery.to_json()}
+
+
+def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int = 1, cluster: str | None = None,
+                     progress: Progress | None = None, state: str | None = None, out_dir: Path | None = None,
+                     publisher: PlanPublisher | None = None, commit: bool = False) -> Outcome:
+    """Plan ``mission`` with its airframes' wear from the ledger of ``state`` and deliver a certified fleet:
+    exports and archive to ``out_dir`` (if given), plans over ``publisher`` (if given), the ledger record
+    (``commit``, last: the run counts as flown only once everything a flight needs is written), and
+    ``summary.json`` (if ``out_dir``). A fleet that is not certified as a whole delivers its summary only."""
+    run = run_mission(mission, seed=seed, workers=workers, progress=progress, wear=read_wear(mission, state),
+                      cluster=cluster)
+    outcome = Outcome(run, FleetSummary.of(run), Delivery())
+    d = outcome.delivery
+    if run.result.success:
+        if out_dir is not None:
+            rate = float(mission.outputs.setpoint_rate_hz)
+            d.exports = {vid: export_vehicle(out_dir, vid, plan.trajectory, run.origin, rate_hz=rate)
+                         for vid, plan in run.result.plans.items() if plan.trajectory is not None}
+            d.archive = write_run_archive(out_dir / f"{mission.site.name}.mcap", run, outcome.summary,
+                                          committed=commit)
+        if publisher is not None:
+            d.published = publish_run(publisher, run, outcome.summary,
+                                      {"archive": d.archive.name} if d.archive is not None else None)
+        if commit:
+            with Ledger(state_dir(state)) as ledger:
+                try:
+                    after = ledger.commit(ledger_records(run))
+                except UavplanError as exc:
+                    if out_dir is not None:
+                        write_json(out_dir / "summary.json", outcome.to_json())
+                    hint = f"uavplan-fleet replay {d.archive} --commit" if d.archive else "uavplan-fleet plan --commit"
+                    raise type(exc)(f"{exc}; the outputs are written but run {run.run_id} is not recorded: "
+                                    f"record it with '{hint}'") from None
+            d.ledger = {"path": str(ledger.path), "run_id": run.run_id,
+                        "after": {k: finite(v.to_dict()) for k, v in after.items()}}
+    elif commit:
+        d.notes.append("not every plan is certified: nothing recorded in the aging ledger")
+    if out_dir is not None:
+        write_json(out_dir / "summary.json", outcome.to_json())
+    return outcome
+

@@ -1,0 +1,47 @@
+"""A certified fleet run over Zenoh: every vehicle's plan payload and the fleet summary, through a
+:class:`uavplan.io.zenoh_io.PlanPublisher`."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from uavplan.io.mavlink import mission_items
+from uavplan.io.messages import plan_payload
+from uavplan.io.zenoh_io import PlanPublisher
+
+from .summary import FleetSummary, VehicleSummary
+
+if TYPE_CHECKING:
+    from .pipeline import FleetRun
+
+
+def aging_payload(run_id: str, row: VehicleSummary) -> dict[str, Any] | None:
+    """The predicted aging of one vehicle's plan: serial, the exact increment per component, f5, and the damage
+    before and after (life fractions); None without a certified plan."""
+    inc = row.aging_increment
+    if inc is None:
+        return None
+    return {"run_id": run_id, "serial": row.serial, "predicted_increment": inc["damage"], "f5": inc["f5"],
+            "flight_time_s": inc["flight_time_s"], "depth_of_discharge": inc["depth_of_discharge"],
+            "before": row.aging_before, "after": row.aging_after}
+
+
+def publish_run(pub: PlanPublisher, run: FleetRun, summary: FleetSummary,
+                extra: dict[str, Any] | None = None) -> int:
+    """Publish every certified vehicle plan of a run and then the fleet summary (with ``extra`` keys, e.g. the
+    archive's name); returns the number of plans sent."""
+    mission = run.mission
+    sent = 0
+    for task in run.tasks:
+        plan = run.result.plans[task.id]
+        if not plan.certified or plan.trajectory is None:
+            continue
+        row = summary.vehicle(task.id)
+        items, _ = mission_items(plan.trajectory, run.origin)
+        pub.publish_plan(task.id, plan_payload(
+            site=mission.site.name, mission_id=mission.content_hash(), vehicle=task.id,
+            airframe=mission.vehicle(task.id).airframe, objectives=row.to_json(), trajectory=plan.trajectory,
+            origin=run.origin, mission_items=items, certified=True, aging=aging_payload(run.run_id, row)))
+        sent += 1
+    pub.publish_fleet({**summary.to_json(), **(extra or {})})
+    return sent

@@ -1,0 +1,177 @@
+"""One vehicle's planning task, as it travels to a worker, and the certified plan it returns.
+
+A task carries one vehicle's problem without the (heavy) world and without the site's checks, its seed and
+wave, and the trajectories it must keep clear of; the worker attaches its own copy of the site. What a task
+returns holds only plain data and core objects (trajectory, certificate), so that every executor returns the
+same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from uavplan import DecompositionPSO, MaxIterations, PlannerSettings, minimize
+from uavplan.certify import CLEARANCE, Certificate
+from uavplan.planner import PlanResult, Status
+from uavplan.problem import MissionProblem, MovingObstacle
+from uavplan.trajectory import Trajectory
+
+from .site import Site
+
+ATTEMPTS = 3
+"""Plans per vehicle and wave: the first, then up to two with a finer sampling or a larger clearance margin."""
+
+Avoid = tuple[str, Trajectory, float]
+"""(vehicle id, its plan, the centre distance to keep from it in m)."""
+
+
+@dataclass(frozen=True)
+class VehicleTask:
+    """The planning inputs of one vehicle, detached from the mission file."""
+
+    id: str
+    index: int
+    priority: int
+    problem: MissionProblem
+    planner: PlannerSettings
+    algorithm: DecompositionPSO
+    iterations: int
+    seed: int
+
+    def detached(self, site: Site) -> VehicleTask:
+        """This task as it travels: its problem without the site's obstacles and checks (a few kB)."""
+        return replace(self, problem=replace(self.problem, world=site.bare_world, checks=()))
+
+    def attached(self, site: Site, avoid: Sequence[Avoid]) -> MissionProblem:
+        """The task's problem in ``site`` (the worker's copy), keeping clear of ``avoid``."""
+        return replace(self.problem, world=site.world, checks=site.checks,
+                       moving_obstacles=tuple(MovingObstacle(n, t, s) for n, t, s in avoid))
+
+
+@dataclass(frozen=True)
+class ParetoMember:
+    """One subproblem's best of a plan's Pareto set: its five objectives, violation and weight vector."""
+
+    objectives: dict[str, float]
+    violation: float
+    weights: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Convergence:
+    """The preference subproblem's best cost per iteration, against the evaluations spent."""
+
+    evaluations: tuple[int, ...]
+    best_g: tuple[float, ...]
+    feasible_share: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class VehiclePlan:
+    """What planning one vehicle gave: the selected trajectory and its certificate (or why there is none)."""
+
+    vehicle_id: str
+    message: str
+    trajectory: Trajectory | None
+    objectives: dict[str, float]
+    certificate: Certificate | None
+    plan_time_s: float
+    evaluations: int
+    round: int
+    attempts: int
+    pareto: tuple[ParetoMember, ...] = ()
+    convergence: Convergence | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def certified(self) -> bool:
+        """The plan's one certificate (every limit, exact clearance, geofence, separation) holds."""
+        return self.trajectory is not None and self.certificate is not None and self.certificate.ok
+
+
+# ---- in a worker -----------------------------------------------------------------------------------------------
+_SITE: Site | None = None
+
+
+def init_worker(site: Site) -> None:
+    """Store the site where :func:`plan_vehicle` finds it, with one BLAS thread (the workers use every core)."""
+    global _SITE
+    _SITE = site
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        pass
+
+
+def task_seed(seed: int, index: int, round_: int, attempt: int) -> int:
+    """The seed of one attempt: fixed by (mission seed, vehicle, wave, attempt), never by where it runs."""
+    return int(np.random.SeedSequence([seed, index, round_, attempt]).generate_state(1)[0])
+
+
+def _retry_settings(planner: PlannerSettings, result: PlanResult) -> tuple[PlannerSettings, str | None]:
+    """Settings for the next attempt after feasible candidates failed the certificate, and what failed.
+
+    Clearance that the swarm's surrogate allowed but the exact check refuses: ask for that much more clearance
+    (and 10 cm). Anything else between samples (speed, torque): sample finer and ask 5 cm more clearance."""
+    certs = [s.certificate for s in result.pareto_set if s.feasible and s.certificate is not None]
+    failed = [c.clearance for c in certs if c.clearance is not None and not c.clearance.ok]
+    if failed:
+        worst = min(failed, key=lambda c: c.margin_m)
+        depth = -worst.margin_m if math.isfinite(worst.margin_m) else 0.5
+        note = f"clearance {worst.margin_m:.3f} m to obstacle {worst.binding!r}"
+        return replace(planner, clearance_margin_m=planner.clearance_margin_m + 0.1 + max(depth, 0.0)), note
+    used = result.settings["sampling"]["n_samples"]
+    return replace(planner, n_samples=min(int(used * 1.5), 600),
+                   clearance_margin_m=planner.clearance_margin_m + 0.05), None
+
+
+def plan_vehicle(task: VehicleTask, avoid: Sequence[Avoid], round_: int, site: Site | None = None) -> VehiclePlan:
+    """Plan one vehicle in ``site`` (default: the worker's), certified by the site's checks, in up to
+    :data:`ATTEMPTS` attempts."""
+    site = site or _SITE
+    if site is None:
+        raise RuntimeError("plan_vehicle: no site (init_worker was not called)")
+    problem = task.attached(site, avoid)
+    t0 = time.perf_counter()
+    planner = task.planner
+    failures: list[str] = []
+    attempts = 0
+    result: PlanResult | None = None
+    for attempt in range(ATTEMPTS):
+        attempts = attempt + 1
+        result = minimize(problem, task.algorithm, MaxIterations(task.iterations),
+                          seed=task_seed(task.seed, task.index, round_, attempt), planner=planner)
+        if result.success or result.status is not Status.NOT_CERTIFIED:
+            break  # certified, or no candidate met the sampled constraints: another attempt is the same
+        planner, failure = _retry_settings(planner, result)
+        if failure is not None:
+            failures.append(failure)
+    assert result is not None
+    wall = time.perf_counter() - t0
+    sel = result.selected
+    msg = result.message
+    if failures and not result.success:
+        msg = f"certification failed ({'; '.join(failures)}); after {attempts} attempts: {msg}"
+    hist = result.history
+    return VehiclePlan(
+        vehicle_id=task.id, message=msg, trajectory=sel.trajectory if sel else None,
+        objectives=dict(sel.objectives) if sel else {}, certificate=sel.certificate if sel else None,
+        plan_time_s=wall, evaluations=result.n_evaluations, round=round_, attempts=attempts,
+        pareto=tuple(ParetoMember(dict(s.objectives), s.violation, tuple(s.weights or ())) for s in result.pareto_set),
+        convergence=Convergence(tuple(int(e) for e in hist.evaluations), tuple(float(g) for g in hist.best_g[:, 0]),
+                                tuple(float(f) for f in hist.feasible_share)),
+        timings_s=dict(result.timings_s),
+    )
+
+
+def clearance_of(plan: VehiclePlan) -> tuple[float | None, str | None]:
+    """(smallest exact clearance in m, nearest obstacle) of a plan's certificate, or (None, None)."""
+    c = None if plan.certificate is None else plan.certificate.check(CLEARANCE)
+    return (None, None) if c is None else (c.margin_m, c.binding)

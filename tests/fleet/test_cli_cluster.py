@@ -1,0 +1,74 @@
+"""`uavplan-fleet plan --cluster`: a LocalCluster run gives the files a local run gives; bad clusters exit 2."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_cli(*args: str, cwd: Path, env_cache: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "UAVPLAN_CACHE": str(env_cache)}
+    return subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=300)
+
+
+def _small_site(tmp_path: Path) -> Path:
+    """The bundled site (five vehicles, six meshes, a conflict to repair) with a small swarm."""
+    shutil.copytree(ROOT / "missions" / "meshes", tmp_path / "meshes")
+    doc = yaml.safe_load((ROOT / "missions" / "site.yaml").read_text())
+    doc["planner"].update(particles=24, iterations=25, subproblems=4)
+    path = tmp_path / "small.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_plan_on_a_local_cluster_writes_what_a_local_run_writes(tmp_path):
+    mission = _small_site(tmp_path)
+    local = run_cli("plan", str(mission), "-o", str(tmp_path / "a"), "--no-publish", cwd=tmp_path,
+                    env_cache=tmp_path / "cache")
+    dask = run_cli("plan", str(mission), "-o", str(tmp_path / "b"), "--no-publish", "--cluster", "local:2",
+                   cwd=tmp_path, env_cache=tmp_path / "cache")
+    assert local.returncode == 0 and dask.returncode == 0, local.stderr + dask.stderr
+    a = json.loads((tmp_path / "a" / "summary.json").read_text())
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert a["conflicts_resolved"] >= 1 and a["success"]
+    drop = {"plan_time_s"}  # wall time is the one thing allowed to differ
+    assert [{k: v for k, v in x.items() if k not in drop} for x in a["vehicles"]] == \
+           [{k: v for k, v in x.items() if k not in drop} for x in b["vehicles"]]
+    assert a["messages"] == b["messages"] and a["min_separation_margin_m"] == b["min_separation_margin_m"]
+    for v in a["vehicles"]:  # the exported setpoints are the same bytes
+        for name in (f"{v['id']}.waypoints", f"{v['id']}.plan"):
+            assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    ex = b["execution"]
+    assert ex["executor"] == "dask local:2 (2 workers)" and ex["workers_lost"] == [] and ex["notes"] == []
+    assert ex["task_payload_bytes"]["max"] * 100 < ex["site_bytes"]  # tasks travel without the meshes
+    assert a["execution"]["executor"] == "in-process"
+
+
+@pytest.mark.parametrize(("cluster", "text"), [
+    ("local:nope", "cluster='local:nope': expected tcp://HOST:PORT"),
+    ("local:0", "cluster='local:0': local:N needs N >= 1 workers"),
+    (None, "no Dask scheduler answered within 1 s"),
+])
+def test_plan_with_a_bad_cluster_exits_2_with_one_line(tmp_path, monkeypatch, cluster, text):
+    if cluster is None:
+        with socket.socket() as s:  # a port nobody listens on
+            s.bind(("127.0.0.1", 0))
+            cluster = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "1s")  # Dask's own connect timeout
+    proc = run_cli("plan", str(ROOT / "missions" / "paper.yaml"), "-o", str(tmp_path / "out"), "--cluster",
+                   cluster, cwd=tmp_path, env_cache=tmp_path / "cache")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("uavplan-fleet: ") and text in lines[0]
+    assert not (tmp_path / "out").exists()
