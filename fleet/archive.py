@@ -64,8 +64,8 @@ def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, commi
         if mission.source_text is not None and mission.source_path is not None:
             w.attach(mission.source_path.name, "application/yaml", mission.source_text.encode(), epoch)
             for ob in mission.mesh_obstacles():
-                p = ob.mesh.resolved_path  # type: ignore[union-attr]
-                w.attach(f"meshes/{ob.name}{p.suffix}", "model/octet-stream", p.read_bytes(), epoch)
+                if (p := ob.resolved_path) is not None:
+                    w.attach(f"meshes/{ob.name}{p.suffix}", "model/octet-stream", p.read_bytes(), epoch)
         paths: dict[str, np.ndarray] = {}
         w.channel("/tf", "foxglove.FrameTransform")
         for task in run.tasks:

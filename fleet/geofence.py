@@ -4,7 +4,6 @@ and a ceiling) that every sampled position must stay inside."""
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 import shapely
@@ -30,11 +29,8 @@ class GeofenceCheck(StateCheck):
         self.polygon, self.floor_m, self.ceiling_m = polygon, floor_m, ceiling_m
         shapely.prepare(self.polygon)
 
-    def __getstate__(self) -> dict[str, Any]:
-        return {"wkb": shapely.to_wkb(self.polygon), "floor_m": self.floor_m, "ceiling_m": self.ceiling_m}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:  # a worker's copy: prepare the polygon again
-        self.__init__(shapely.from_wkb(state["wkb"]), state["floor_m"], state["ceiling_m"])  # type: ignore[misc]
+    def __reduce__(self) -> tuple[type[GeofenceCheck], tuple[shapely.Polygon, float, float]]:
+        return GeofenceCheck, (self.polygon, self.floor_m, self.ceiling_m)  # a worker's copy is prepared again
 
     def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
         x, y, z = positions_m[:, 0], positions_m[:, 1], positions_m[:, 2]

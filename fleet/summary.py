@@ -65,7 +65,8 @@ class VehicleSummary:
                    tau_max_nm=tau_max_nm, aging_increment=inc, aging_before=wear.to_dict(), aging_after=after)
 
     def to_json(self) -> dict[str, Any]:
-        return finite(asdict(self))  # type: ignore[no-any-return]
+        out: dict[str, Any] = finite(asdict(self))
+        return out
 
 
 @dataclass(frozen=True)
@@ -112,4 +113,5 @@ class FleetSummary:
         out["closest_pair"] = list(self.closest_pair) if self.closest_pair is not None else None
         out["messages"] = list(self.messages)
         out["vehicles"] = [v.to_json() for v in self.vehicles]
-        return finite(out)  # type: ignore[no-any-return]
+        clean: dict[str, Any] = finite(out)
+        return clean

@@ -55,7 +55,8 @@ class Weighting:
     """A vehicle's preference: lambda over the five objectives (normalised to sum 1), the policy
     coefficient alpha of eq. 19, the relaxation multiplier beta (z1 = f1 (1 + beta <v_t>)) and omega."""
 
-    preference: tuple[float, float, float, float, float] = (0.2, 0.2, 0.2, 0.2, 0.2)
+    preference: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2)
+    """lambda: five non-negative weights in OBJECTIVES order, stored normalised to sum 1."""
     alpha: float = 0.5
     beta: float = 100.0
     omega: ViolationWeights = field(default_factory=ViolationWeights)
@@ -82,7 +83,7 @@ class Weighting:
             raise ParameterError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         lam = np.full(5, (1.0 - share) / 4.0)
         lam[OBJECTIVES.index(objective)] = share
-        return cls(preference=tuple(lam), **kw)  # type: ignore[arg-type]
+        return cls(preference=tuple(float(x) for x in lam), **kw)
 
 
 @dataclass(frozen=True)

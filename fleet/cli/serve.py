@@ -1,5 +1,4 @@
-"""``uavplan-fleet serve`` and ``uavplan-fleet watch``: the planner service and the ground-station subscriber
-over Zenoh."""
+"""``uavplan-fleet serve``: the planner service over Zenoh."""
 
 from __future__ import annotations
 
@@ -9,7 +8,7 @@ from pathlib import Path
 from .common import STATE_HELP, Parser, zenoh_config
 
 SERVICE_ENDPOINT = "tcp/127.0.0.1:7447"
-"""Where ``serve`` listens and ``watch`` connects by default."""
+"""Where ``serve`` listens (and ``watch`` connects) by default."""
 
 
 def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
@@ -24,31 +23,11 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     srv.add_argument("--missions-dir", default=".", help="folder that mesh paths in requests are relative to")
     srv.add_argument("--workers", type=int, default=1, help="worker processes per request (default 1)")
     srv.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP + "; read for wear, never written")
-    srv.set_defaults(run=run_serve)
-
-    wat = sub.add_parser("watch", help="print (and record) plans as they arrive over Zenoh",
-                         description="Ground-station subscriber: prints each plan (vehicle, length, t_f, "
-                                     "certified) as it arrives; --record writes what it received to MCAP.")
-    wat.add_argument("site", nargs="?", default=None, help="site to watch (default: every site)")
-    wat.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
-                     help=f"Zenoh endpoint to connect to (default {SERVICE_ENDPOINT}; repeatable)")
-    wat.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
-    wat.add_argument("--record", default=None, metavar="FILE.mcap", help="record what is received to MCAP")
-    wat.add_argument("--count", type=int, default=None, help="stop after this many plans")
-    wat.add_argument("--timeout", type=float, default=None, help="stop after this many seconds")
-    wat.set_defaults(run=run_watch)
+    srv.set_defaults(run=run)
 
 
-def run_serve(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..service import serve
 
     conf = zenoh_config(args.zenoh_config, listen=args.listen or [SERVICE_ENDPOINT])
     return serve(conf, args.site, base_dir=Path(args.missions_dir), workers=args.workers, state=args.state)
-
-
-def run_watch(args: argparse.Namespace) -> int:
-    from ..watch import watch
-
-    conf = zenoh_config(args.zenoh_config, listen=[], connect=args.connect or [SERVICE_ENDPOINT])
-    return watch(conf, args.site, record=Path(args.record) if args.record else None, count=args.count,
-                 timeout_s=args.timeout)

@@ -1,10 +1,8 @@
-"""``uavplan-fleet validate FILE`` and ``uavplan-fleet schema``: check a mission file; print the format's
-JSON Schema."""
+"""``uavplan-fleet validate FILE``: check a mission file."""
 
 from __future__ import annotations
 
 import argparse
-import json
 
 from .common import EXIT_OK, Parser
 
@@ -14,9 +12,6 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
                        "exit 0 and one OK line, or exit 2 with one line naming file, line and field.")
     p.add_argument("file", help="mission file (YAML)")
     p.set_defaults(run=run)
-    s = sub.add_parser("schema", help="print the mission file's JSON Schema",
-                       description="Print the JSON Schema of mission files (for editor completion).")
-    s.set_defaults(run=run_schema)
 
 
 def _count(n: int, what: str) -> str:
@@ -30,11 +25,4 @@ def run(args: argparse.Namespace) -> int:
     mission = validate_file(args.file)
     print(f"OK: {args.file}: site {mission.site.name!r}, {_count(len(mission.vehicles), 'vehicle')}, "
           f"{_count(len(mission.obstacles), 'obstacle')}")
-    return EXIT_OK
-
-
-def run_schema(args: argparse.Namespace) -> int:
-    from ..mission import mission_json_schema
-
-    print(json.dumps(mission_json_schema(), indent=2))
     return EXIT_OK
