@@ -109,7 +109,7 @@ def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, commi
             w.channel(topic + "trajectory", "foxglove.PosesInFrame")
             w.put(topic + "trajectory", epoch, foxglove.poses_in_frame(epoch, pos, yaw))
             tau = vehicle_state(traj.flat_outputs(t), problem.airframe).rotor_torques_nm
-            clear = problem.world.clearance(pos) - problem.safety_radius_m
+            clear = run.site.fcl.distances(pos) - problem.safety_radius_m  # exact, as certified
             w.channel(topic + "setpoints", "uavplan.Setpoint")
             p_ned, v_ned, a_ned = enu_to_ned(pos), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3])
             y_ned = yaw_enu_to_ned(yaw)

@@ -59,22 +59,31 @@ class FCLWorld:
         # FCL objects do not pickle: a worker that receives the site rebuilds them from the same triangles
         return FCLWorld, (self.world,)
 
+    def distances(self, points: Array) -> Array:
+        """Exact distance (m) from each point (N, 3) to the nearest obstacle surface (0 on contact or inside;
+        +inf without obstacles)."""
+        if not self.objects:
+            return np.full(points.shape[0], math.inf)
+        # a point probe: FCL reports the exact distance to the nearest surface (0 on contact)
+        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
+        out = np.empty(points.shape[0])
+        for i, p in enumerate(points):
+            probe.setTranslation(p)
+            data = fcl.DistanceData()
+            self.manager.distance(probe, data, fcl.defaultDistanceCallback)
+            out[i] = max(float(data.result.min_distance), 0.0)
+        return out
+
     def clearance(self, points: Array, safety_radius_m: float) -> CheckResult:
         """Exact minimum over points (N, 3) of (distance to the nearest obstacle surface) - safety_radius_m; a
         point inside a solid counts as -inf (and names that obstacle)."""
         n = points.shape[0]
         if not self.objects:
             return CheckResult(CLEARANCE, True, math.inf, n_samples=n)
-        # a point probe: FCL reports the exact distance to the nearest surface (0 on contact)
+        d = self.distances(points) - safety_radius_m
+        best_i = int(np.argmin(d))
+        best = float(d[best_i])
         probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
-        best, best_i = math.inf, 0
-        for i, p in enumerate(points):
-            probe.setTranslation(p)
-            data = fcl.DistanceData()
-            self.manager.distance(probe, data, fcl.defaultDistanceCallback)
-            d = max(float(data.result.min_distance), 0.0) - safety_radius_m
-            if d < best:
-                best, best_i = d, i
         probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample
         per = [fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult()) for obj in self.objects]
         best_name = self.world.obstacles[int(np.argmin(per))].name
