@@ -1,6 +1,6 @@
 """Plan time at default settings on the paper scenario and the benchmark suite's generated sites.
 
-    python -m tools.bench.plan_time [--seeds 3] [--sites 20] [--json FILE]
+    python -m tools.bench plantime [--seeds 3] [--sites 20] [--json FILE]
 
 Plans each problem with ``minimize(problem, seed=s)`` (every default: swarm, budget, time law, sampling) for
 seeds 0..n-1 and prints the median wall time and CPU time per problem and overall. Run it in two checkouts one
