@@ -178,7 +178,7 @@ def _obstacle_terms(problem: MissionProblem, ca: Any) -> list[Any]:
 
 
 def solve(problem: MissionProblem, warm: Any, *, n_intervals: int = 100, max_iter: int = 3000,
-          certifier: Any = None) -> OCPResult:
+          max_cpu_time_s: float = 120.0, certifier: Any = None) -> OCPResult:
     """Minimum-time trajectory for ``problem`` warm-started from ``warm`` (anything with ``t_f`` and
     ``derivatives(t)``, e.g. a uavplan plan). ``certifier(traj) -> (ok, reasons)`` judges the optimum (and the
     stretched candidates); by default :func:`uavplan.certify.certify` at 1 ms on the problem itself."""
@@ -256,7 +256,8 @@ def solve(problem: MissionProblem, warm: Any, *, n_intervals: int = 100, max_ite
     opti.set_initial(X, x0)
     opti.set_initial(S, np.asarray(warm.derivatives(tn[:-1] + 0.5 * tw / n))[4, :, :2].T)
     opti.solver("ipopt", {"print_time": False}, {"max_iter": max_iter, "print_level": 0, "sb": "yes",
-                                                 "linear_solver": "mumps", "tol": 1e-8})
+                                                 "linear_solver": "mumps", "tol": 1e-8,
+                                                 "max_cpu_time": float(max_cpu_time_s)})
     notes: list[str] = []
     try:
         sol = opti.solve()

@@ -612,6 +612,9 @@ def main(argv: list[str] | None = None) -> int:
         problems.append(run_problem(bp, seeds, one_second=not args.quick, log=log,
                                     with_ocp=not (args.quick or args.no_ocp),
                                     pymoo_algos=PYMOO + (("moead",) if args.moead else ())))
+        partial = [{**p, "runs": {m: [{k: v for k, v in r.items() if k != "_traj"} for r in recs]
+                                  for m, recs in p["runs"].items()}} for p in problems]
+        (args.out / "partial.json").write_text(json.dumps(_finite({"problems": partial}), separators=(",", ":")))
     summary = summarise(problems)
     cmd = "python -m tools.bench " + " ".join(argv if argv is not None else sys.argv[1:])
     meta = {"command": cmd.strip(), "seeds": len(seeds), "wall_s": time.perf_counter() - t_start,
