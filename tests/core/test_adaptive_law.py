@@ -174,10 +174,9 @@ def best_cruise_time(problem: MissionProblem) -> tuple[float, float]:
     def ok(rho: float, t_f: float) -> bool:
         t = np.linspace(0.0, t_f, int(t_f / 2e-3) + 1)
         d = cruise_derivatives(t / t_f, rho)
-        z = np.zeros((5, t.size))
-        flat = FlatOutputs(*(np.stack([length * d[k] / t_f**k, z[k], z[k] + (2.0 if k == 0 else 0.0)], -1)
-                             for k in range(5)), np.zeros(t.size), np.zeros(t.size), np.zeros(t.size),
-                           np.zeros(t.size))
+        z = np.zeros(t.size)
+        x = [np.stack([length * d[k] / t_f**k, z, z + (2.0 if k == 0 else 0.0)], -1) for k in range(5)]
+        flat = FlatOutputs(x[0], x[1], x[2], x[3], x[4], z, z, z, z)
         tau = vehicle_state(flat, af).rotor_torques_nm
         return bool(np.abs(flat.vel).max() <= 2.0 and tau.min() >= 0.0 and tau.max() <= af.tau_max_nm)
 

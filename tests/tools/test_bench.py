@@ -179,5 +179,5 @@ def test_ocp_on_an_open_route_respects_the_rest_to_rest_bound_and_is_certified()
     assert res.converged and res.certified, (res.status, res.reasons)
     assert bound <= res.t_f_s < warm.selected.trajectory.t_f
     assert res.t_f_s == pytest.approx(res.t_f_optimum_s * res.stretch, rel=1e-12)
-    cert = certify(res.trajectory, prob, dt_s=1e-3)  # the stretched trajectory is the one reported
+    cert = certify(res.trajectory, prob)  # the stretched trajectory is the one reported (1 ms by default)
     assert cert.ok and cert.boundary_velocity_error_mps < 1e-6

@@ -123,57 +123,64 @@ def _obstacle_terms(problem: MissionProblem, ca: Any) -> list[Any]:
     """Functions (x, y) -> expression that must be >= 0 for each obstacle at the flight altitude."""
     z = float(problem.start[2])
     need = problem.safety_radius_m + CLEARANCE_TIGHTEN_M
-    terms = []
+    terms: list[Any] = []
     for o in problem.world.obstacles:
         if isinstance(o, VerticalCylinder):
             if not (o.z_min_m - need <= z <= o.z_max_m + need):
                 continue
             cx, cy, r = *o.center_xy_m, o.radius_m
 
-            def f(x: Any, y: Any, cx: float = cx, cy: float = cy, r: float = r) -> Any:
+            def disc(x: Any, y: Any, cx: float = cx, cy: float = cy, r: float = r) -> Any:
                 return (x - cx) ** 2 + (y - cy) ** 2 - (r + need) ** 2
+
+            terms.append(disc)
         elif isinstance(o, Sphere):
             (cx, cy, cz), r = o.center_m, o.radius_m
             rr = (r + need) ** 2 - (z - cz) ** 2
             if rr <= 0:
                 continue
 
-            def f(x: Any, y: Any, cx: float = cx, cy: float = cy, rr: float = rr) -> Any:
+            def ball(x: Any, y: Any, cx: float = cx, cy: float = cy, rr: float = rr) -> Any:
                 return (x - cx) ** 2 + (y - cy) ** 2 - rr
+
+            terms.append(ball)
         elif isinstance(o, Box):
             (cx, cy, cz), (sx, sy, sz), yaw = o.center_m, o.size_m, o.yaw_rad
             if abs(z - cz) > sz / 2 + need:
                 continue
             c, s = math.cos(yaw), math.sin(yaw)
 
-            def f(x: Any, y: Any, cx: float = cx, cy: float = cy, hx: float = sx / 2, hy: float = sy / 2,
-                  c: float = c, s: float = s) -> Any:
+            def box(x: Any, y: Any, cx: float = cx, cy: float = cy, hx: float = sx / 2, hy: float = sy / 2,
+                    c: float = c, s: float = s) -> Any:
                 qx = ca.fabs(c * (x - cx) + s * (y - cy)) - hx
                 qy = ca.fabs(-s * (x - cx) + c * (y - cy)) - hy
                 return ca.fmax(qx, 0) ** 2 + ca.fmax(qy, 0) ** 2 + 1e-12 - need**2
+
+            terms.append(box)
         else:  # a mesh: half-planes of the convex hull of its section (conservative)
             sec = o.cross_section(z, outer=True)
             if sec is None or sec.is_empty:
                 continue
-            hull = np.asarray(sec.convex_hull.exterior.coords)[:-1]
-            if hull.shape[0] < 3:
+            corners = np.asarray(sec.convex_hull.exterior.coords)[:-1]
+            if corners.shape[0] < 3:
                 continue
-            ctr = hull.mean(axis=0)
+            ctr = corners.mean(axis=0)
             edges = []
-            for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
+            for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
                 t = b - a
                 nrm = np.array([t[1], -t[0]]) / np.linalg.norm(t)
                 if np.dot(nrm, ctr - a) > 0:
                     nrm = -nrm
                 edges.append((nrm, float(np.dot(nrm, a))))
 
-            def f(x: Any, y: Any, edges: list[tuple[Array, float]] = edges) -> Any:
+            def hull(x: Any, y: Any, edges: list[tuple[Array, float]] = edges) -> Any:
                 d = [e[0][0] * x + e[0][1] * y - e[1] for e in edges]
                 m = d[0]
                 for di in d[1:]:
                     m = ca.fmax(m, di)
                 return m - need
-        terms.append(f)
+
+            terms.append(hull)
     return terms
 
 
@@ -225,7 +232,8 @@ def solve(problem: MissionProblem, warm: Any, *, n_intervals: int = 100, max_ite
             p, v, a, j = at(k, theta)
             s = S[:, k]
             opti.subject_to(opti.bounded(-v_lim, v, v_lim))
-            st = state_components((a[0], a[1], 0.0), (j[0], j[1], 0.0), (s[0], s[1], 0.0), zero, zero, zero, af)
+            sym: Any = state_components  # the numpy code runs on CasADi symbols as it is
+            st = sym((a[0], a[1], 0.0), (j[0], j[1], 0.0), (s[0], s[1], 0.0), zero, zero, zero, af)
             tau = ca.vertcat(*st.rotor_thrusts_n) * af.torque_ratio_m
             opti.subject_to(opti.bounded(TORQUE_TIGHTEN_NM, tau, af.tau_max_nm - TORQUE_TIGHTEN_NM))
             for f in obstacles:
@@ -275,7 +283,7 @@ def solve(problem: MissionProblem, warm: Any, *, n_intervals: int = 100, max_ite
         from uavplan.certify import certify
 
         def certifier(tr: Any) -> tuple[bool, list[str]]:
-            c = certify(tr, problem, dt_s=1e-3)
+            c = certify(tr, problem)  # 1 ms (Resolution's default)
             return c.ok, list(c.reasons)
 
     ok, reasons, stretch = False, ["not converged"], math.nan

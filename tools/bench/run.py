@@ -162,13 +162,13 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
     for seed in seeds:
         for tag, b in budgets:
             for planner, key in (("RRTstar", "rrtstar"), ("BITstar", "bitstar")):
-                r = peers.ompl_plan(prob, planner, b)
-                traj = r.repair.trajectory if r.repair is not None else None
-                rec = _record(traj, bp, fw, scorer, r.wall_s, seed=seed, budget_s=b, solve_s=r.solve_s,
-                              geometric_length_m=r.path_length_m, notes=r.notes, validity_checks=r.checks,
-                              insertions=None if r.repair is None else r.repair.insertions,
-                              time_factor=None if r.repair is None else r.repair.time_factor,
-                              reasons=r.notes or None, path_xy=r.path[:, :3].round(3).tolist())
+                om = peers.ompl_plan(prob, planner, b)
+                traj = om.repair.trajectory if om.repair is not None else None
+                rec = _record(traj, bp, fw, scorer, om.wall_s, seed=seed, budget_s=b, solve_s=om.solve_s,
+                              geometric_length_m=om.path_length_m, notes=om.notes, validity_checks=om.checks,
+                              insertions=None if om.repair is None else om.repair.insertions,
+                              time_factor=None if om.repair is None else om.repair.time_factor,
+                              reasons=om.notes or None, path_xy=om.path[:, :3].round(3).tolist())
                 runs[f"{key}_{tag}"].append(rec)
     log("  OMPL done")
     # C: pymoo at uavplan's evaluation count
