@@ -9,11 +9,17 @@ Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 
 
+EQUAL_RTOL = 1e-12
+"""Objectives this close (relative) count as equal: the same trajectory evaluated in two batches of different
+size may differ in the last bits (different matrix-product blocking), and must not enter the front twice."""
+
+
 def nondominated_mask(f: Array) -> Mask:
     """(n,) True where row i of ``f`` (n, k) (minimisation) is dominated by no other row and is the first of its
-    duplicates."""
+    duplicates (equal within EQUAL_RTOL)."""
     f = np.asarray(f, float)
-    le = np.all(f[:, None, :] <= f[None, :, :], axis=-1)  # le[i, j]: i is no worse than j everywhere
+    tol = EQUAL_RTOL * np.abs(f)[None, :, :]
+    le = np.all(f[:, None, :] <= f[None, :, :] + tol, axis=-1)  # le[i, j]: i is no worse than j everywhere
     eq = le & le.T
     dominated = np.any(le & ~eq, axis=0)  # some i no worse everywhere and not equal: i dominates j
     duplicate = np.any(np.triu(eq, 1), axis=0)

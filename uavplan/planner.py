@@ -350,7 +350,7 @@ REFINE_ROUNDS = (((0.75, 1.0, 1.33), (0.92, 0.96, 1.0)), ((0.88, 1.0, 1.14), (0.
 
 
 def refine_time_laws(swarm_problem: MissionSwarmProblem, outcome: SwarmOutcome, weights: Array,
-                     decomposition: WorstCaseDecomposition) -> SwarmOutcome:
+                     decomposition: WorstCaseDecomposition, archive_size: int) -> SwarmOutcome:
     """Each subproblem's best with its adaptive law refined: a small grid of ramp fractions and time factors
     around it (REFINE_ROUNDS, the second round around the first's best), every candidate evaluated in one batch
     per round and the best for that subproblem kept (feasible first, then its g under the swarm's final
@@ -366,7 +366,9 @@ def refine_time_laws(swarm_problem: MissionSwarmProblem, outcome: SwarmOutcome, 
     m = x.shape[0]
     new_x, new_f = [outcome.archive_x], [outcome.archive_objectives]
     for rho_f, k_f in REFINE_ROUNDS:
-        grid = np.array([(np.log(a), b) for a in rho_f for b in k_f])  # (G, 2): ln-rho offset, k factor
+        # (G, 2): ln-rho offset, k factor; not (1, 1), the incumbent itself (evaluated again in another batch it
+        # could differ in the last bit and enter the front as a near-duplicate)
+        grid = np.array([(np.log(a), b) for a in rho_f for b in k_f if (a, b) != (1.0, 1.0)])
         cand = np.repeat(x, grid.shape[0], axis=0)
         cand[:, i_rho] += np.tile(grid[:, 0], m)
         cand[:, i_k] *= np.tile(grid[:, 1], m)
@@ -385,8 +387,7 @@ def refine_time_laws(swarm_problem: MissionSwarmProblem, outcome: SwarmOutcome, 
             g_old = float(decomposition(norm(f[j:j + 1]), weights[j:j + 1])[0])
             if (cv[sl][best] == 0 and (v[j] > 0 or key[best] < g_old)) or (v[j] > 0 and cv[sl][best] < v[j]):
                 x[j], f[j], v[j] = cand[sl][best], cf[sl][best], cv[sl][best]
-    archive = NondominatedArchive(outcome.archive_x.shape[0] or 1, space.n_dims, len(OBJECTIVES))
-    archive.capacity = max(len(outcome.archive_objectives), 1)
+    archive = NondominatedArchive(archive_size, space.n_dims, len(OBJECTIVES))
     archive.update(np.vstack(new_x), np.vstack(new_f))
     norm.set_nadir(f[v == 0] if np.any(v == 0) else f)
     return replace(outcome, x=x, objectives=f, violation=v, archive_x=archive.x.copy(),
@@ -433,7 +434,7 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     with threadpool_limits(1, user_api="blas"):
         outcome = algorithm.run(swarm_problem, weights, decomposition, termination, rng)
         if evaluator.adaptive and np.any(outcome.violation == 0):
-            outcome = refine_time_laws(swarm_problem, outcome, weights, decomposition)
+            outcome = refine_time_laws(swarm_problem, outcome, weights, decomposition, algorithm.archive_size)
     t3 = time.perf_counter()
     swarm_eval = evaluator.eval_time_s
 

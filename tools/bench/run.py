@@ -549,7 +549,13 @@ def merge(dirs: list[Path], out: Path) -> int:
              {**json.loads((d / "partial.json").read_text()), "meta": {"command": f"(partial: {d})", "seeds": None,
                                                                       "wall_s": math.nan, "machine": ""}}
              for d in dirs]
-    problems = [p for part in parts for p in part["problems"]]
+    seen: set[str] = set()
+    problems = []
+    for part in parts:  # a problem run by two shards counts once (the first)
+        for p in part["problems"]:
+            if p["name"] not in seen:
+                seen.add(p["name"])
+                problems.append(p)
     order = {bp: i for i, bp in enumerate(["paper", "corridor", *(f"site{i:02d}" for i in range(100))])}
     problems.sort(key=lambda p: order.get(p["name"], len(order)))
     for p in problems:  # JSON has None for nan; the summary reads floats
