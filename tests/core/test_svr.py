@@ -109,12 +109,12 @@ def test_analytic_derivatives_match_finite_differences(order, C, epsilon):
 def test_rbf_features_orders_against_finite_differences():
     t, knots, sigma = np.linspace(-2, 2, 41), np.array([-0.5, 0.3, 1.1]), 0.6
     h = 1e-5
-    for k in range(1, 5):
+    for k in range(1, 6):  # order 5: the slope the adaptive laws' Hermite tables interpolate snap with
         fd = (rbf_features(t + h, knots, sigma, k - 1) - rbf_features(t - h, knots, sigma, k - 1)) / (2 * h)
         scale = sigma ** (-k)  # |d^k exp(-u^2/2)| is of order sigma^-k
         np.testing.assert_allclose(rbf_features(t, knots, sigma, k), fd, atol=1e-6 * scale)
-    with pytest.raises(ParameterError, match="order must be in 0..4, got 5"):
-        rbf_features(t, knots, sigma, 5)
+    with pytest.raises(ParameterError, match="order must be in 0..5, got 6"):
+        rbf_features(t, knots, sigma, 6)
 
 
 @pytest.mark.parametrize("seed", [0, 5, 6])
