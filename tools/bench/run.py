@@ -544,7 +544,11 @@ def merge(dirs: list[Path], out: Path) -> int:
     """One report from the results.json of several runs (problems in suite order; the plots of the first)."""
     import shutil
 
-    parts = [json.loads((d / "results.json").read_text()) for d in dirs]
+    # a run still going has written partial.json after every finished problem
+    parts = [json.loads((d / "results.json").read_text()) if (d / "results.json").exists() else
+             {**json.loads((d / "partial.json").read_text()), "meta": {"command": f"(partial: {d})", "seeds": None,
+                                                                      "wall_s": math.nan, "machine": ""}}
+             for d in dirs]
     problems = [p for part in parts for p in part["problems"]]
     order = {bp: i for i, bp in enumerate(["paper", "corridor", *(f"site{i:02d}" for i in range(100))])}
     problems.sort(key=lambda p: order.get(p["name"], len(order)))
@@ -557,7 +561,8 @@ def merge(dirs: list[Path], out: Path) -> int:
     summary = summarise(problems)
     metas = [part["meta"] for part in parts]
     meta = {"command": " + ".join(m["command"] for m in metas) + " (merged with --merge)",
-            "seeds": metas[0]["seeds"], "wall_s": max(m["wall_s"] for m in metas), "machine": metas[0]["machine"],
+            "seeds": next((m["seeds"] for m in metas if m["seeds"]), 0), "machine": metas[0]["machine"],
+            "wall_s": max((m["wall_s"] for m in metas if m["wall_s"] is not None), default=math.nan),
             "shards": [str(d) for d in dirs]}
     out.mkdir(parents=True, exist_ok=True)
     for png in ("paths.png", "convergence.png", "pareto.png"):
