@@ -68,13 +68,20 @@ def test_repair_times_a_right_angle_within_the_limits():
 
 def test_scorer_reproduces_the_planner_objectives():
     """On the planner's own grid the scorer (trajectory derivatives) equals the Evaluator (decision vector)."""
-    from uavplan import DecompositionPSO, MaxIterations, minimize
+    from uavplan import DecompositionPSO, MaxIterations, PlannerSettings, minimize
     from uavplan.problem import OBJECTIVES
     from uavplan.scenarios import paper_problem
 
-    res = minimize(paper_problem(), DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(30), seed=3)
+    algo = DecompositionPSO(n_particles=24, n_subproblems=4)
+    # the fixed cruise law samples on the same uniform 96-point grid as the scorer: equal to round-off
+    res = minimize(paper_problem(), algo, MaxIterations(30), seed=3, planner=PlannerSettings(time_law="cruise"))
     ev = TrajectoryScorer(paper_problem(), n_samples=96).score([res.selected.trajectory])
     np.testing.assert_allclose(ev.objectives[0], [res.selected.objectives[k] for k in OBJECTIVES], rtol=1e-9)
+    # the adaptive law samples its own 64-point grid (dense in the ramps): the scorer's 1000 uniform samples agree
+    # to the two quadratures' error, and the aging surrogate's cycle count on the samples (0.5 %)
+    res = minimize(paper_problem(), algo, MaxIterations(30), seed=3)
+    ev = TrajectoryScorer(paper_problem()).score([res.selected.trajectory])
+    np.testing.assert_allclose(ev.objectives[0], [res.selected.objectives[k] for k in OBJECTIVES], rtol=5e-3)
 
 
 @pytest.mark.parametrize("index", [10, 18])  # 2-D meshes; 3-D cylinders, boxes and meshes of finite height
