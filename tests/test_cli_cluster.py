@@ -72,3 +72,49 @@ def test_plan_with_a_bad_cluster_exits_2_with_one_line(tmp_path, monkeypatch, cl
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("uavplan-fleet: ") and text in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+_QP_FALLBACK = """\
+version: 1
+site:
+  name: wide
+  origin: {latitude_deg: 46.6, longitude_deg: 14.2, altitude_amsl_m: 446.0}
+  bounds: {min_enu_m: [-40, -40, 0], max_enu_m: [40, 40, 20]}
+obstacles:
+  - {name: block, box: {center_m: [0, 0, 5], size_m: [8, 8, 10]}}
+vehicles:
+  - id: a
+    start: {position_m: [-35, -30, 4]}
+    goal: {position_m: [35, 30, 4]}
+    via: [{position_m: [30, -30, 4]}]
+planner: {particles: 24, iterations: 30, subproblems: 4, seed: 1, waypoints: 6}
+"""
+
+
+def test_qp_fallback_plans_alike_on_one_process_two_processes_and_a_local_cluster(tmp_path):
+    """Regression: on a site of 80 m with a via point (9 knots), swarm fits leave the SVR's closed form for the
+    QP; the trajectory kept the OSQP solver, so --workers 2 died with "cannot pickle 'module' object" and
+    --cluster with "cannot pickle 'osqp.ext_builtin.OSQPSolver'"."""
+    import pickle
+
+    from uavplan.fleet.fleetplan import run_mission
+    from uavplan.fleet.mission import load_mission
+
+    mission_file = tmp_path / "wide.yaml"
+    mission_file.write_text(_QP_FALLBACK)
+    run = run_mission(load_mission(mission_file))
+    plan = run.result.plans["a"]
+    assert plan.trajectory is not None and plan.trajectory.path.engine._solved  # the QP fallback was used
+    assert pickle.loads(pickle.dumps(plan)).objectives == plan.objectives  # what a task returns pickles
+    outs = {}
+    for name, extra in (("one", ["--workers", "1"]), ("two", ["--workers", "2"]), ("dask", ["--cluster", "local:2"])):
+        proc = run_cli("plan", str(mission_file), "-o", str(tmp_path / name), "--no-publish", *extra, cwd=tmp_path,
+                       env_cache=tmp_path / "cache")
+        assert proc.returncode == 0, proc.stderr
+        outs[name] = json.loads((tmp_path / name / "summary.json").read_text())
+    drop = {"plan_time_s"}
+    rows = {k: [{f: v for f, v in x.items() if f not in drop} for x in d["vehicles"]] for k, d in outs.items()}
+    assert rows["one"] == rows["two"] == rows["dask"]
+    for ext in ("waypoints", "plan"):
+        assert (tmp_path / "one" / f"a.{ext}").read_bytes() == (tmp_path / "two" / f"a.{ext}").read_bytes() \
+            == (tmp_path / "dask" / f"a.{ext}").read_bytes()

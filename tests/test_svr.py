@@ -238,3 +238,27 @@ def test_other_bad_input():
         SVRTrajectory().predict([0.0])
     with pytest.raises(ParameterError, match=r"needs 4 outputs \(x, y, z, yaw\), got 2"):
         SVRTrajectory().fit([0.0, 1.0, 2.0], np.zeros((3, 2))).flat_outputs([0.5])
+
+
+def test_qp_fallback_is_a_pure_picklable_function_of_the_values(rng):
+    """A fit that needed the QP gives the same numbers whatever was solved before, in this process or in
+    another one after a pickle round trip (regression: the engine kept its OSQP solver, which pickles neither
+    by pickle nor by Dask, and a reused solver carried rho and iterates over from the previous solve)."""
+    import pickle
+
+    from uavplan.trajectory import SVRPath, Trajectory, CruiseTimeLaw
+
+    path = SVRPath(9)  # 11 knots: values of +-60 m leave the closed form (|beta| > C) for most rows
+    values = rng.uniform(-60.0, 60.0, (11, 4))
+    flat = values.T
+    assert not path.engine.is_linear_for(flat).all()  # this case does use the QP fallback
+    traj = Trajectory(path, CruiseTimeLaw(), values, 30.0)
+    t = np.linspace(0.0, 30.0, 7)
+    first = traj.derivatives(t)
+    other = rng.uniform(-60.0, 60.0, (20, 11))
+    path.engine.fit(other)  # solve other QPs in between
+    copy = pickle.loads(pickle.dumps(traj))
+    assert copy.path.engine._solved == {}  # the cache does not travel
+    np.testing.assert_array_equal(copy.derivatives(t), first)
+    fresh = SVRPath(9)
+    np.testing.assert_array_equal(Trajectory(fresh, CruiseTimeLaw(), values, 30.0).derivatives(t), first)

@@ -21,6 +21,7 @@ from .flatness import FlatOutputs
 
 Array = NDArray[np.float64]
 MAX_ORDER = 4
+QP_CACHE_SIZE = 4096  # fitted QP rows kept per engine (a swarm's fallback rows, a trajectory's re-evaluations)
 
 
 def rbf_features(t: ArrayLike, knots: ArrayLike, sigma: float, order: int = 0) -> Array:
@@ -85,30 +86,41 @@ class SharedKernelSVR:
         inv = scipy.linalg.inv(kkt)
         self.G: Array = inv[:n, :n]
         self.h: Array = inv[n, :n]
-        self._qp: osqp.OSQP | None = None
+        # the dual QP's data, shared by every fit (plain arrays: an engine pickles, and so does what holds it)
+        self._P = sp.triu(sp.csc_matrix(np.block([[self.K, -self.K], [-self.K, self.K]])), format="csc")
+        self._A = sp.csc_matrix(np.vstack([np.concatenate([np.ones(n), -np.ones(n)])[None, :], np.eye(2 * n)]))
+        self._lo = np.zeros(2 * n + 1)
+        self._hi = np.concatenate([[0.0], np.full(2 * n, self.C)])
+        self._solved: dict[bytes, tuple[Array, float]] = {}
+
+    def __getstate__(self) -> dict[str, object]:
+        state = dict(self.__dict__)
+        state["_solved"] = {}  # a cache of pure results: not worth shipping
+        return state
 
     # ---- the general dual QP (eq. 29-30) -------------------------------------------------------------------
-    def _solver(self, q: Array) -> osqp.OSQP:
-        n = self.knots.size
-        if self._qp is None:
-            P = sp.csc_matrix(np.block([[self.K, -self.K], [-self.K, self.K]]))
-            A = sp.csc_matrix(np.vstack([np.concatenate([np.ones(n), -np.ones(n)])[None, :], np.eye(2 * n)]))
-            lo = np.zeros(2 * n + 1)
-            hi = np.concatenate([[0.0], np.full(2 * n, self.C)])
-            self._qp = osqp.OSQP()
-            self._qp.setup(P=sp.triu(P, format="csc"), q=q, A=A, l=lo, u=hi, verbose=False, eps_abs=self.tol,
-                           eps_rel=self.tol, max_iter=200000, polishing=True)
-        else:
-            self._qp.update(q=q)
-        return self._qp
-
     def _fit_qp(self, f: Array) -> tuple[Array, float]:
+        """beta and b of one SVR by OSQP. A pure function of f: every solve starts from a fresh solver with a
+        fixed rho-adaptation interval (OSQP's default adapts on measured time, and a reused solver keeps the
+        previous solve's rho and iterates), so a trajectory evaluates to the same numbers in any process and in
+        any order of fits; results are cached by value."""
+        key = f.tobytes()
+        hit = self._solved.get(key)
+        if hit is not None:
+            return hit[0].copy(), hit[1]
         n = f.size
         q = np.concatenate([-f + self.epsilon, f + self.epsilon])
-        res = self._solver(q).solve()
+        qp = osqp.OSQP()
+        qp.setup(P=self._P, q=q, A=self._A, l=self._lo, u=self._hi, verbose=False, eps_abs=self.tol,
+                 eps_rel=self.tol, max_iter=200000, polishing=True, adaptive_rho_interval=25)
+        res = qp.solve()
         a = np.clip(np.asarray(res.x, float), 0.0, self.C)
         beta = a[:n] - a[n:]
-        return beta, self._bias(f, beta)
+        out = (beta, self._bias(f, beta))
+        if len(self._solved) >= QP_CACHE_SIZE:
+            self._solved.pop(next(iter(self._solved)))
+        self._solved[key] = (beta.copy(), out[1])
+        return out
 
     def _bias(self, f: Array, beta: Array) -> float:
         """Eq. 25: mean over the free support vectors of f_i - sum_j beta_j k(t_j, t_i) - sgn(beta_i) eps.
