@@ -100,7 +100,8 @@ def vehicle_specs(mission: Any, site: Site, *, seed: int, wear: dict[str, Damage
             start=start, goal=goal, world=site.world, airframe=airframe,
             safety_radius_m=v.safety_radius_m, v_max_mps=tuple(mission.v_max(v.airframe)), t_max_s=v.t_max_s,
             fixed_altitude=v.fixed_altitude, weighting=weighting, name=v.id, via=via,
-            energy_budget_j=v.energy_budget_j, aging=PhysicalAging(parameters=params, environment=env, wear=worn),
+            energy_budget_j=v.energy_budget_j, yaw_turns=v.yaw_turns(),
+            aging=PhysicalAging(parameters=params, environment=env, wear=worn),
         )
         specs.append(VehicleSpecLite(v.id, i, v.priority, problem, planner, algo, pl.iterations, seed))
     return specs

@@ -308,7 +308,12 @@ class PoseSpec(BaseModel):
     position_m: Vec3
     """Position (east, north, up), m."""
     yaw_deg: AngleDeg = 0.0
-    """Heading, degrees counter-clockwise from east (ENU), in [-360, 360]."""
+    """Heading, degrees counter-clockwise from east (ENU), in [-360, 360]; an angle on the circle (180 and -180
+    are the same heading)."""
+    yaw_turn: Literal["shorter", "counterclockwise", "clockwise"] = "shorter"
+    """How the vehicle turns to this heading from the previous pose's (not on start): the shorter way (a half
+    turn goes counter-clockwise), or always counter-clockwise (yaw increasing) or clockwise, by less than a
+    full turn."""
 
     def pose_rad(self) -> tuple[float, float, float, float]:
         """(x, y, z) in m and yaw in rad, as the core's MissionProblem takes them."""
@@ -387,7 +392,7 @@ class WeightingSpec(BaseModel):
 
 
 class VehicleSpec(BaseModel):
-    """One vehicle's task: an airframe, start, optional hover stops, goal, limits and preferences."""
+    """One vehicle's task: an airframe, start, optional via points, goal, limits and preferences."""
 
     model_config = _CONFIG
     id: Name
@@ -402,7 +407,7 @@ class VehicleSpec(BaseModel):
     goal: PoseSpec
     """Final pose (hover)."""
     via: tuple[PoseSpec, ...] = ()
-    """Intermediate hover stops, in order; optional."""
+    """Via points, in order: the vehicle passes through each (position and heading) without stopping; optional."""
     safety_radius_m: Positive = Field(default=0.3, le=10)
     """Radius of the sphere around the vehicle that must stay clear of obstacles, m, in (0, 10]."""
     t_max_s: Positive | None = None
@@ -418,10 +423,15 @@ class VehicleSpec(BaseModel):
 
     @model_validator(mode="after")
     def _level(self) -> Self:
+        errors: list[tuple[Loc, str]] = []
+        if self.start.yaw_turn != "shorter":  # the default may stand (a dumped mission writes it back)
+            errors.append((("start", "yaw_turn"), f"the start has no turn to it: give yaw_turn on via points and "
+                                                  f"the goal, got {self.start.yaw_turn!r} on start"))
         if not self.fixed_altitude:
+            if errors:
+                raise FieldErrors(errors)
             return self
         z0 = self.start.position_m[2]
-        errors: list[tuple[Loc, str]] = []
         for loc, pose in [(("goal",), self.goal)] + [(("via", i), p) for i, p in enumerate(self.via)]:
             if pose.position_m[2] != z0:
                 errors.append((loc + ("position_m",), f"fixed_altitude needs every point at the start altitude "
@@ -438,8 +448,12 @@ class VehicleSpec(BaseModel):
         """Goal as (x, y, z) m and yaw rad."""
         return self.goal.pose_rad()
 
+    def yaw_turns(self) -> tuple[str, ...]:
+        """Per leg (to each via point, then to the goal): how yaw turns (``uavplan.problem.YAW_TURNS``)."""
+        return tuple(p.yaw_turn for p in (*self.via, self.goal))
+
     def via_poses_rad(self) -> tuple[tuple[float, float, float, float], ...]:
-        """Hover stops as (x, y, z) m and yaw rad each."""
+        """Via points (passed through, not stopped at) as (x, y, z) m and yaw rad each."""
         return tuple(p.pose_rad() for p in self.via)
 
     def weighting_core(self) -> Weighting:

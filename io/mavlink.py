@@ -101,16 +101,36 @@ def simplify(points: Array, tol_m: float) -> NDArray[np.intp]:
     return np.flatnonzero(keep)
 
 
+MAX_ITEM_TURN_RAD = math.pi / 2
+"""Largest heading change between consecutive mission items: an autopilot turns to each item's heading the
+shorter way, so items at most a quarter turn apart make it fly the planned turn (a long or a one-way turn too)."""
+
+
+def keep_turns(yaw_rad: Array, keep: NDArray[np.intp], max_turn_rad: float = MAX_ITEM_TURN_RAD) -> NDArray[np.intp]:
+    """``keep`` (sorted sample indices) plus samples where the continuous yaw (rad) has turned more than
+    ``max_turn_rad`` since the last kept sample, so that consecutive kept headings differ by less than a half turn
+    and the shorter way between them is the planned one."""
+    mark = np.zeros(yaw_rad.size, bool)
+    mark[keep] = True
+    last = float(yaw_rad[0])
+    for i in range(1, yaw_rad.size):
+        if mark[i] or abs(float(yaw_rad[i]) - last) > max_turn_rad:
+            mark[i] = True
+            last = float(yaw_rad[i])
+    return np.flatnonzero(mark)
+
+
 def mission_items(traj: Trajectory, origin: Origin, *, tolerance_m: float = 0.25, dt_s: float = 0.02
                   ) -> tuple[list[MissionItem], Array]:
-    """Takeoff, speed change, the trajectory reduced to waypoints within ``tolerance_m`` cross-track, land.
+    """Takeoff, speed change, the trajectory reduced to waypoints within ``tolerance_m`` cross-track (and at most
+    a quarter turn of heading apart, :func:`keep_turns`), land.
 
     Returns the items and the ENU positions (K, 3) of the waypoints kept (start and goal included)."""
     t = np.linspace(0.0, traj.t_f, max(2, int(math.ceil(traj.t_f / dt_s)) + 1))
     d = traj.derivatives(t)
     pos, yaw = d[0, :, :3], d[0, :, 3]
     speed = float(np.max(np.linalg.norm(d[1, :, :3], axis=-1)))
-    idx = simplify(pos, tolerance_m)
+    idx = keep_turns(yaw, simplify(pos, tolerance_m))
     lat, lon, _ = pymap3d.enu2geodetic(pos[idx, 0], pos[idx, 1], pos[idx, 2], origin.latitude_deg,
                                        origin.longitude_deg, origin.altitude_amsl_m)
     heading = np.degrees(yaw_enu_to_ned(yaw[idx]))

@@ -105,13 +105,16 @@ def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, obj
     predicted aging (see :func:`aging_payload`)."""
     import numpy as np
 
+    from uavplan.problem import wrap_angle
+
     t = np.arange(0.0, trajectory.t_f + 1e-9, dt_s)
     d = trajectory.derivatives(t)
+    d[0, :, 3] = wrap_angle(d[0, :, 3])  # a heading, in (-pi, pi]: the planned turn shows in the 10 Hz samples
     return {
         "schema": PLAN_SCHEMA, "site": site, "mission_id": mission_id, "vehicle": vehicle, "airframe": airframe,
         "certified": certified, "objectives": objectives, "t_f_s": float(trajectory.t_f),
         "origin": {"latitude_deg": origin[0], "longitude_deg": origin[1], "altitude_amsl_m": origin[2]},
-        "frame": "ENU (x east, y north, z up), m; yaw rad from east towards north",
+        "frame": "ENU (x east, y north, z up), m; yaw rad from east towards north, in (-pi, pi]",
         "samples": [[float(t[k]), *map(float, d[0, k, :4])] for k in range(len(t))],
         "mission_items": [{"command": it.command, "frame": it.frame, "params": list(it.params)}
                           for it in mission_items],

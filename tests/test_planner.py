@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -232,6 +233,26 @@ def test_via_point_is_passed_through_and_certified():
     gap = np.linalg.norm(traj.positions(t) - np.asarray(via[:3]), axis=-1).min()
     # the curve passes the knot exactly; the grid spacing (<= 0.1 ms at <= 2 m/s) bounds what sampling misses
     assert gap <= 2.0 * traj.t_f / 200000 * 2.0
+    k = int(np.argmin(np.linalg.norm(traj.positions(t) - np.asarray(via[:3]), axis=-1)))
+    assert np.linalg.norm(traj.derivatives([t[k]])[1, 0, :3]) > 0.2  # it flies through, it does not stop there
+
+
+def test_every_document_says_via_points_are_passed_through():
+    """Regression: missions/README.md and the mission schema called via points hover stops; the planner passes
+    through them (above). One wording everywhere: passed through, not stopped at."""
+    from pathlib import Path
+
+    from uavplan.fleet.mission import mission_json_schema
+
+    root = Path(__file__).resolve().parent.parent
+    texts = {"missions/README.md": (root / "missions" / "README.md").read_text(),
+             "README.md": (root / "README.md").read_text(),
+             "schema": json.dumps(mission_json_schema())}
+    for name, text in texts.items():
+        assert "hover stop" not in text.lower(), name
+    schema_via = mission_json_schema()["$defs"]["VehicleSpec"]["properties"]["via"]["description"]
+    assert "passes through" in schema_via and "without stopping" in schema_via
+    assert "not stopped at" in texts["missions/README.md"] and "not stop at" in texts["README.md"]
 
 
 def test_via_point_inside_an_obstacle_is_rejected():

@@ -246,7 +246,7 @@ def test_qp_fallback_is_a_pure_picklable_function_of_the_values(rng):
     by pickle nor by Dask, and a reused solver carried rho and iterates over from the previous solve)."""
     import pickle
 
-    from uavplan.trajectory import SVRPath, Trajectory, CruiseTimeLaw
+    from uavplan.trajectory import CruiseTimeLaw, SVRPath, Trajectory
 
     path = SVRPath(9)  # 11 knots: values of +-60 m leave the closed form (|beta| > C) for most rows
     values = rng.uniform(-60.0, 60.0, (11, 4))

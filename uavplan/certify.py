@@ -9,7 +9,7 @@ import numpy as np
 
 from .aging import AgingAssessment
 from .flatness import vehicle_state
-from .problem import MissionProblem
+from .problem import MissionProblem, wrap_angle
 from .trajectory import Trajectory
 
 
@@ -41,6 +41,12 @@ class Certificate:
     """Rotor shaft energy of the whole trajectory (J), by the trapezoid rule on the dense grid."""
     aging: AgingAssessment | None = None
     """Exact aging figures (rainflow on the dense grid): the exported f5 and damage per component."""
+    boundary_yaw_error_rad: float = 0.0
+    """Heading error at t0 (on the circle) and the net turn's error at tf: the yaw must arrive at the goal's
+    heading by the turn the mission asks for (``MissionProblem.yaw_turns``), not merely at the same angle."""
+    min_geofence_clearance_m: float = float("inf")
+    """Smallest distance of the vehicle's centre to the geofence's boundary (inside the fence, outside its
+    exclusion zones) minus the safety radius (>= 0 required); inf without a fence."""
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -50,7 +56,7 @@ class Certificate:
 
 def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, max_spacing_m: float = 0.05,
             rest_to_rest: bool | None = None, position_tol_m: float = 1e-3, velocity_tol_mps: float = 1e-3,
-            chunk: int = 20000) -> Certificate:
+            yaw_tol_rad: float = 1e-3, chunk: int = 20000) -> Certificate:
     """Sample ``traj`` every ``dt_s`` (finer if needed for ``max_spacing_m``) and check every hard limit.
 
     rest_to_rest: require zero velocity and acceleration at both ends (default: the time law's own claim).
@@ -87,12 +93,14 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
     if spacing > max_spacing_m:  # too coarse for the speed flown: resample finer
         return certify(traj, problem, dt_s=dt_s * max_spacing_m / spacing / 1.01, max_spacing_m=max_spacing_m,
                        rest_to_rest=rest_to_rest, position_tol_m=position_tol_m,
-                       velocity_tol_mps=velocity_tol_mps)
+                       velocity_tol_mps=velocity_tol_mps, yaw_tol_rad=yaw_tol_rad, chunk=chunk)
     ends = traj.derivatives([0.0, traj.t_f])
     pos_err = max(float(np.linalg.norm(ends[0, 0, :3] - problem.start[:3])),
                   float(np.linalg.norm(ends[0, 1, :3] - problem.goal[:3])))
     vel_err = float(np.max(np.linalg.norm(ends[1, :, :3], axis=-1))) if rest else 0.0
     acc_err = float(np.max(np.linalg.norm(ends[2, :, :3], axis=-1))) if rest else 0.0
+    target = problem.route_unwrapped
+    yaw_err = max(abs(float(wrap_angle(ends[0, 0, 3] - target[0, 3]))), abs(float(ends[0, 1, 3] - target[-1, 3])))
     for mo in problem.moving_obstacles:  # the others' approach to this vehicle hovering at its goal
         after = float(mo.suffix_min_distance(problem.goal[:3], [traj.t_f])[0]) - mo.separation_m
         sep = min(sep, after)
@@ -112,6 +120,8 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         reasons.append(f"leaves the flight volume by {bex:.4f} m")
     if pos_err >= position_tol_m:
         reasons.append(f"boundary position error {pos_err:.2e} m (>= {position_tol_m} m)")
+    if yaw_err >= yaw_tol_rad:
+        reasons.append(f"boundary yaw error {yaw_err:.2e} rad (>= {yaw_tol_rad} rad)")
     if vel_err >= velocity_tol_mps:
         reasons.append(f"boundary velocity {vel_err:.2e} m/s (>= {velocity_tol_mps} m/s)")
     return Certificate(
@@ -121,4 +131,5 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
         boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
         shaft_energy_j=energy, aging=problem.aging.assess(np.concatenate(thrusts, axis=1), t, af),
+        boundary_yaw_error_rad=yaw_err,
     )

@@ -58,8 +58,8 @@ class DecisionSpace:
 
     def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0) -> None:
         self.problem, self.n_waypoints = problem, n_waypoints
-        route = problem.route.copy()
-        route[1:, 3] = route[0, 3] + np.cumsum((np.diff(route[:, 3]) + np.pi) % (2 * np.pi) - np.pi)  # unwrap yaw
+        route = problem.route_unwrapped  # yaw continuous, each leg turning the way the mission asks
+        self.route = route
         k = len(problem.via)
         n_knots = n_waypoints + k + 2
         # via points are fixed knots spread evenly among the free ones
@@ -77,8 +77,9 @@ class DecisionSpace:
         free_axes = [0, 1] + ([] if problem.fixed_altitude else [2]) + ([3] if problem.optimise_yaw else [])
         self.free_axes = np.array(free_axes)
         lo3, hi3 = problem.waypoint_bounds()
-        lo4 = np.append(lo3, -np.pi)
-        hi4 = np.append(hi3, np.pi)
+        # free yaw knots: up to half a turn either side of the headings the route passes
+        lo4 = np.append(lo3, route[:, 3].min() - np.pi)
+        hi4 = np.append(hi3, route[:, 3].max() + np.pi)
         self.lower = np.concatenate([np.tile(lo4[self.free_axes], n_waypoints), [t_f_min_s]])
         self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), [float(problem.t_max_s or np.inf)]])
         if self.lower[-1] >= self.upper[-1]:
@@ -211,7 +212,9 @@ class Evaluator:
         parts[:, 4] = tv.sum(axis=0).mean(axis=-1)
         if prob.world.bounded:
             parts[:, 5] = prob.world.bounds_excess_xyz(*pos).mean(axis=-1)
-        start, goal = np.asarray(prob.start), np.asarray(prob.goal)
+        # the ends as the trajectory must reach them: yaw continuous from the start (a goal yaw of pi and of -pi is
+        # one heading, reached by the leg's turn), so the error is a distance on the circle, not of raw angles
+        start, goal = self.space.route[0], self.space.route[-1]
         bnd = np.abs(d[0, :, :, 0].T - start).sum(-1) + np.abs(d[0, :, :, -1].T - goal).sum(-1)
         parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
         if prob.moving_obstacles:

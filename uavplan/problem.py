@@ -17,6 +17,9 @@ from .obstacles import World
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
+YAW_TURNS = ("shorter", "counterclockwise", "clockwise")
+"""How a leg turns from one pose's yaw to the next: the shorter way round (a half turn goes counter-clockwise),
+or always counter-clockwise (yaw increasing, a left turn seen from above) or clockwise, by less than a full turn."""
 OBJECTIVES = ("length", "harshness", "time", "energy", "aging")
 """Objective order everywhere: f1 length (m), f2 harshness (integral of |F'''|), f3 t_f (s),
 f4 energy (integral of tau^T R tau, N^2 m^2 s), f5 aging (life fraction)."""
@@ -111,6 +114,25 @@ class MovingObstacle:
         return suffix[idx]
 
 
+def wrap_angle(a_rad: ArrayLike) -> Array:
+    """Angles (rad) wrapped to (-pi, pi]: the same heading, as exported (a half turn is +pi)."""
+    a = np.asarray(a_rad, float)
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def turn_angle(from_rad: float, to_rad: float, turn: str = "shorter") -> float:
+    """The signed turn (rad) from heading ``from_rad`` to heading ``to_rad`` the way ``turn`` says (YAW_TURNS):
+    in (-pi, pi] for "shorter", [0, 2 pi) counter-clockwise, (-2 pi, 0] clockwise."""
+    d = float(wrap_angle(to_rad - from_rad))
+    if turn == "counterclockwise":
+        return d + 2.0 * np.pi if d < 0 else d
+    if turn == "clockwise":
+        return d - 2.0 * np.pi if d > 0 else d
+    if turn != "shorter":
+        raise ParameterError(f"turn must be one of {YAW_TURNS}, got {turn!r}")
+    return d
+
+
 def _pose(name: str, value: Any) -> tuple[float, float, float, float]:
     a = np.asarray(value, float)
     if a.shape == (3,):
@@ -157,11 +179,22 @@ class MissionProblem:
     """Points to pass through (not stop at), in order: (x, y, z) m or (x, y, z, yaw) m/rad each."""
     energy_budget_j: float | None = None
     """Largest rotor shaft energy (J) the mission may use (the battery's usable energy), or None."""
+    yaw_turns: tuple[str, ...] = ()
+    """Per leg (start to the first via point, ..., last via point to goal): how yaw turns to the leg's end pose,
+    one of YAW_TURNS; empty: the shorter way on every leg. Headings are angles on the circle: a goal yaw of pi
+    and of -pi is the same goal."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose("start", self.start))
         object.__setattr__(self, "goal", _pose("goal", self.goal))
         object.__setattr__(self, "via", tuple(_pose(f"via[{i}]", v) for i, v in enumerate(self.via)))
+        turns = tuple(self.yaw_turns)
+        if set(turns) <= {"shorter"}:  # the default, also after dataclasses.replace changed the via points
+            turns = ("shorter",) * (len(self.via) + 1)
+        if len(turns) != len(self.via) + 1 or any(t not in YAW_TURNS for t in turns):
+            raise ParameterError(f"yaw_turns must give one of {YAW_TURNS} per leg ({len(self.via) + 1} legs), got "
+                                 f"{self.yaw_turns!r}")
+        object.__setattr__(self, "yaw_turns", turns)
         check_params("MissionProblem", {"safety_radius_m": self.safety_radius_m},
                      {"safety_radius_m": Interval(float, 0.0, None, closed="left")})
         if self.energy_budget_j is not None:
@@ -214,8 +247,17 @@ class MissionProblem:
 
     @property
     def route(self) -> Array:
-        """(K + 2, 4) start, via points and goal."""
+        """(K + 2, 4) start, via points and goal (yaw as given)."""
         return np.asarray([self.start, *self.via, self.goal], float)
+
+    @property
+    def route_unwrapped(self) -> Array:
+        """(K + 2, 4) the route with yaw continuous: each pose's yaw reached from the previous one by the turn
+        of its leg (``yaw_turns``), starting at the start's yaw. This is what the trajectory's yaw passes."""
+        r = self.route
+        for k, turn in enumerate(self.yaw_turns):
+            r[k + 1, 3] = r[k, 3] + turn_angle(r[k, 3], r[k + 1, 3], turn)
+        return r
 
     @property
     def min_time_s(self) -> float:

@@ -165,6 +165,13 @@ CASES: dict[str, tuple[dict[int, str], str]] = {
     "goal above geofence ceiling": (
         {32: "    goal: {position_m: [-30, 30, 38]}"},
         "32: vehicles[1].goal.position_m: goal (-30, 30, 38) m lies above site.geofence.ceiling_m 35 m"),
+    "yaw_turn on the start": (
+        {24: "    start: {position_m: [0, 0, 2], yaw_deg: 0, yaw_turn: clockwise}"},
+        "24: vehicles[0].start.yaw_turn: the start has no turn to it: give yaw_turn on via points and the goal, got "
+        "'clockwise' on start"),
+    "unknown yaw_turn": (
+        {25: "    goal: {position_m: [30, 30, 2], yaw_deg: 90, yaw_turn: left}"},
+        "25: vehicles[0].goal.yaw_turn: must be one of 'shorter', 'counterclockwise' or 'clockwise', got 'left'"),
     "negative safety radius": (
         {26: "    safety_radius_m: -1.0"},
         "26: vehicles[0].safety_radius_m: must be > 0, got -1.0"),

@@ -52,7 +52,7 @@ vehicles:
   - id: uav2
     serial: RS-0002
     start: {position_m: [5, 0, 2]}
-    goal: {position_m: [-30, 30, 5], yaw_deg: -90}
+    goal: {position_m: [-30, 30, 5], yaw_deg: -90, yaw_turn: counterclockwise}
 planner: {particles: 24, iterations: 10, subproblems: 4, seed: 7, method: bspline, time_law: linear, waypoints: 4}
 deconfliction: {separation_margin_m: 0.8, max_rounds: 5}
 outputs:
