@@ -122,6 +122,11 @@ class MeshObstacle(Obstacle):
         return float(max(0.5 * min(ext[0], ext[1]), 0.1))
 
     @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        lo, hi = self._mesh.bounds
+        return np.asarray(lo, float), np.asarray(hi, float)
+
+    @property
     def n_triangles(self) -> int:
         return int(len(self.faces))
 

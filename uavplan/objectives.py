@@ -56,7 +56,8 @@ class Evaluation:
 class DecisionSpace:
     """Maps decision vectors (B, n) to knot values (B, N + 2, 4) and t_f (B,)."""
 
-    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0) -> None:
+    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0, *,
+                 search_scale: float = 1.0, search_include: Array | None = None) -> None:
         self.problem, self.n_waypoints = problem, n_waypoints
         route = problem.route_unwrapped  # yaw continuous, each leg turning the way the mission asks
         self.route = route
@@ -76,7 +77,7 @@ class DecisionSpace:
         self.base = route[seg] * (1 - w) + route[np.minimum(seg + 1, k + 1)] * w
         free_axes = [0, 1] + ([] if problem.fixed_altitude else [2]) + ([3] if problem.optimise_yaw else [])
         self.free_axes = np.array(free_axes)
-        lo3, hi3 = problem.waypoint_bounds()
+        lo3, hi3 = problem.waypoint_bounds(search_scale, search_include)
         # free yaw knots: up to half a turn either side of the headings the route passes
         lo4 = np.append(lo3, route[:, 3].min() - np.pi)
         hi4 = np.append(hi3, route[:, 3].max() + np.pi)
@@ -121,14 +122,17 @@ class Evaluator:
     clearance_margin_m : float, default 0.02. Extra clearance asked of the sampled trajectory, so that the
         dense certification between samples passes.
     limit_margin : float, default 0.01. Fraction by which the sampled speed and torque limits are tightened.
+    search_scale, search_include : the waypoints' search box (:meth:`MissionProblem.waypoint_bounds`).
     """
 
     def __init__(self, problem: MissionProblem, path: PathModel, time_law: TimeLaw, *, n_waypoints: int,
-                 n_samples: int = 96, clearance_margin_m: float = 0.02, limit_margin: float = 0.01) -> None:
+                 n_samples: int = 96, clearance_margin_m: float = 0.02, limit_margin: float = 0.01,
+                 search_scale: float = 1.0, search_include: Array | None = None) -> None:
         self.problem, self.path, self.time_law = problem, path, time_law
         self.n_samples = n_samples
         self.clearance_margin_m, self.limit_margin = clearance_margin_m, limit_margin
-        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate)
+        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate,
+                                   search_scale=search_scale, search_include=search_include)
         self.tau = np.linspace(0.0, 1.0, n_samples)
         self.law = time_law.derivatives(self.tau)
         w = np.full(n_samples, 1.0 / (n_samples - 1))

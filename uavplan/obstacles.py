@@ -62,6 +62,12 @@ class Obstacle(ABC):
         sd = self.distance_xyz(x, y, z)
         return np.maximum(need_m - sd, 0.0), sd.min(axis=-1)
 
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        """Axis-aligned bounding box (lower (3,), upper (3,)) in m; infinite where the obstacle is unbounded
+        (the default: an obstacle that does not know its extent)."""
+        return np.full(3, -np.inf), np.full(3, np.inf)
+
     @abstractmethod
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         """The obstacle's horizontal section at altitude z_m as a shapely (multi)polygon, or None.
@@ -83,6 +89,11 @@ class Sphere(Obstacle):
     @property
     def scale_m(self) -> float:  # type: ignore[override]
         return self.radius_m
+
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        c = np.asarray(self.center_m)
+        return c - self.radius_m, c + self.radius_m
 
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         cx, cy, cz = self.center_m
@@ -116,6 +127,12 @@ class VerticalCylinder(Obstacle):
     @property
     def scale_m(self) -> float:  # type: ignore[override]
         return self.radius_m
+
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        cx, cy = self.center_xy_m
+        r = self.radius_m
+        return np.array([cx - r, cy - r, self.z_min_m]), np.array([cx + r, cy + r, self.z_max_m])
 
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         dx = x - self.center_xy_m[0]
@@ -155,6 +172,13 @@ class Box(Obstacle):
     @property
     def scale_m(self) -> float:  # type: ignore[override]
         return 0.5 * min(self.size_m[0], self.size_m[1])
+
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        c, s = abs(math.cos(self.yaw_rad)), abs(math.sin(self.yaw_rad))
+        hx, hy, hz = (0.5 * v for v in self.size_m)
+        half = np.array([c * hx + s * hy, s * hx + c * hy, hz])
+        return np.asarray(self.center_m) - half, np.asarray(self.center_m) + half
 
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         px, py, pz = x - self.center_m[0], y - self.center_m[1], z - self.center_m[2]
@@ -215,6 +239,12 @@ class World:
         """Distance (m) to the nearest obstacle surface, (...); +inf without obstacles."""
         d = self.signed_distances(points)
         return d.min(axis=-1) if d.shape[-1] else np.full(d.shape[:-1], np.inf)
+
+    def boxes_m(self) -> Array:
+        """(n, 2, 3) axis-aligned bounding boxes (lower, upper) of the obstacles, m; infinite where unbounded."""
+        if not self.obstacles:
+            return np.empty((0, 2, 3))
+        return np.stack([np.stack(o.aabb_m) for o in self.obstacles])
 
     @property
     def scales_m(self) -> Array:

@@ -23,7 +23,7 @@ from .errors import InfeasibleError
 from .objectives import VIOLATIONS, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
 from .pso import DecompositionPSO, History, MaxIterations, Termination
-from .seeding import inflated_sections, resample_polyline, visibility_shortest_path
+from .seeding import SeedRoutes, resample_polyline, seed_routes
 from .trajectory import BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
 
 Array = NDArray[np.float64]
@@ -43,6 +43,8 @@ class PlannerSettings:
     clearance_margin_m : float, default 0.02. Extra clearance asked of the samples (see :class:`Evaluator`);
         raised by :func:`swarm_sampling` when the samples cannot be close enough for it.
     limit_margin : tightening of the sampled speed and torque limits (see :class:`Evaluator`).
+    search_scale : float, default 1.0. How far the waypoints' search box reaches beyond the route, the seed
+        routes and the obstacles near them (:meth:`MissionProblem.waypoint_bounds`); larger widens the search.
     """
 
     method: str = "svr"
@@ -56,6 +58,7 @@ class PlannerSettings:
     clearance_margin_m: float = 0.02
     limit_margin: float = 0.01
     certify_dt_s: float = 1e-3
+    search_scale: float = 1.0
 
     def __post_init__(self) -> None:
         constraints: dict[str, Interval | Options] = {
@@ -65,7 +68,8 @@ class PlannerSettings:
             "svr_epsilon": Interval(float, 0.0, None, closed="left"),
             "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
             "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
-            "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right")}
+            "limit_margin": Interval(float, 0.0, 0.5), "certify_dt_s": Interval(float, 0.0, 0.1, closed="right"),
+            "search_scale": Interval(float, 0.0, 1000.0, closed="right")}
         if self.n_samples is None:  # chosen from the route by swarm_sampling
             del constraints["n_samples"]
         check_params("PlannerSettings", asdict(self), constraints)
@@ -234,22 +238,10 @@ ROUTE_FACTOR = 1.2
 benchmark suite), which also absorbs a path parameter that is not quite arc length."""
 
 
-def seed_legs(problem: MissionProblem, inflation_m: float) -> tuple[list[Array], list[Array], float]:
-    """Per leg of the route (start, via points, goal): the visibility-graph shortest path around the obstacles
-    inflated by ``inflation_m`` at the leg's mean altitude (the straight leg where there is none) and the
-    straight leg; and the total length (m) of the former, a lower bound on the route at that clearance."""
-    route = problem.route
-    legs_vis, legs_straight, total = [], [], 0.0
-    for a, b in zip(route[:-1], route[1:], strict=True):
-        polys = inflated_sections(problem.world, 0.5 * (a[2] + b[2]), inflation_m)
-        poly, length = visibility_shortest_path(polys, a[:2], b[:2])
-        straight = np.stack([a[:2], b[:2]])
-        ok = bool(np.isfinite(length)) and poly.shape[0] >= 2
-        legs_vis.append(poly if ok else straight)
-        legs_straight.append(straight)
-        total += float(np.linalg.norm(b[:3] - a[:3])) if not ok else float(
-            np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
-    return legs_vis, legs_straight, total
+def seed_legs(problem: MissionProblem, inflation_m: float) -> SeedRoutes:
+    """Candidate routes for the swarm's initial guesses (:func:`uavplan.seeding.seed_routes`) and the length (m) of
+    the shortest, the route length the sample count is chosen for."""
+    return seed_routes(problem, inflation_m)
 
 
 def swarm_sampling(problem: MissionProblem, planner: PlannerSettings, route_bound_m: float | None = None
@@ -280,32 +272,26 @@ def swarm_sampling(problem: MissionProblem, planner: PlannerSettings, route_boun
     return n, m
 
 
-def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
-                    legs: tuple[list[Array], list[Array], float] | None = None) -> Array:
-    """Decision vectors from the visibility-graph shortest path of each leg (start, via points, goal; at the
-    leg's mean altitude) and from the straight legs, each at a few t_f. ``legs``: :func:`seed_legs` at the
-    evaluator's clearance, if already computed."""
+def initial_guesses(problem: MissionProblem, evaluator: Evaluator, legs: SeedRoutes | None = None) -> Array:
+    """Decision vectors from each candidate route (:func:`seed_legs`: around the obstacles' horizontal sections,
+    over or under them in vertical sections, and the straight legs), each at a few t_f: the free knots between
+    two fixed knots (start, via points, goal) sit evenly along that leg's route. ``legs``: :func:`seed_legs` at
+    the evaluator's clearance, if already computed."""
     space = evaluator.space
-    route = problem.route
     if legs is None:
         legs = seed_legs(problem, problem.safety_radius_m + evaluator.clearance_margin_m)
-    legs_vis, legs_straight, _ = legs
-    candidates = [legs_straight]
-    if any(p.shape[0] > 2 for p in legs_vis):
-        candidates.insert(0, legs_vis)
     out = []
     v_xy = min(problem.v_max_mps[0], problem.v_max_mps[1])
     fixed = space.fixed_index
-    for legs_xy in candidates:
+    for route in legs.candidates:
         wp = space.base.copy()
         length = 0.0
-        for j, poly in enumerate(legs_xy):  # free knots between fixed knots j and j + 1, evenly along the leg
+        for j, poly in enumerate(route):  # free knots between fixed knots j and j + 1, evenly along the leg
             inner = np.arange(fixed[j] + 1, fixed[j + 1])
             frac = (inner - fixed[j]) / (fixed[j + 1] - fixed[j])
             if inner.size:
-                wp[inner, :2] = resample_polyline(poly, frac)
-                wp[inner, 2] = route[j, 2] + frac * (route[j + 1, 2] - route[j, 2])
-            length += float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
+                wp[inner, :3] = resample_polyline(poly, frac)
+            length += float(np.sum(np.linalg.norm(np.diff(poly[:, :2], axis=0), axis=1)))
         t_nom = max(length, 1e-3) * evaluator.time_law.peak_rate / v_xy
         for factor in (1.15, 1.4, 2.0):
             t_f = float(np.clip(t_nom * factor, space.lower[-1], space.upper[-1]))
@@ -313,15 +299,15 @@ def initial_guesses(problem: MissionProblem, evaluator: Evaluator,
     return np.asarray(out)
 
 
-def make_evaluator(problem: MissionProblem, planner: PlannerSettings,
-                   legs: tuple[list[Array], list[Array], float] | None = None) -> Evaluator:
+def make_evaluator(problem: MissionProblem, planner: PlannerSettings, legs: SeedRoutes | None = None) -> Evaluator:
     """The swarm's objective function for ``problem`` under ``planner`` (samples and margin by
     :func:`swarm_sampling`, with the shortest-path bound of ``legs`` (default: computed) as the route)."""
     if legs is None and planner.n_samples is None:
         legs = seed_legs(problem, problem.safety_radius_m + planner.clearance_margin_m)
     n, margin = swarm_sampling(problem, planner, None if legs is None else legs[2])
     return Evaluator(problem, planner.path_model(len(problem.via)), planner.law(), n_waypoints=planner.n_waypoints,
-                     n_samples=n, clearance_margin_m=margin, limit_margin=planner.limit_margin)
+                     n_samples=n, clearance_margin_m=margin, limit_margin=planner.limit_margin,
+                     search_scale=planner.search_scale, search_include=None if legs is None else legs.points())
 
 
 def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,

@@ -269,14 +269,40 @@ class MissionProblem:
     def straight_distance_m(self) -> float:
         return float(np.linalg.norm(np.subtract(self.goal[:3], self.start[:3])))
 
-    def waypoint_bounds(self) -> tuple[Array, Array]:
-        """Search box (3,), (3,) for intermediate waypoints: the flight volume, or where it is unbounded, the
-        start-goal box grown by half the distance plus 2 m."""
+    @property
+    def route_length_m(self) -> float:
+        """Length of the straight legs start, via points, goal (m)."""
+        return float(np.sum(np.linalg.norm(np.diff(self.route[:, :3], axis=0), axis=1)))
+
+    def waypoint_bounds(self, scale: float = 1.0, include: ArrayLike | None = None) -> tuple[Array, Array]:
+        """Search box (3,), (3,) for intermediate waypoints, sized to the route and the obstacles near it.
+
+        The box around the route (and ``include``, e.g. the seed routes: (K, 3) points) grows by ``scale`` x
+        (half the route length + 2 m + 2 safety radii); every obstacle whose bounding box comes within its
+        clearance (safety radius + 1 m) of the box then widens it to hold that bounding box plus the clearance
+        (a detour round it must fit), until no further obstacle is reached; the result is clipped to the flight
+        volume. ``scale`` = inf gives the whole flight volume (where it is bounded)."""
         pts = self.route[:, :3]
-        grow = 0.5 * self.straight_distance_m + 2.0
-        lo = pts.min(axis=0) - grow
-        hi = pts.max(axis=0) + grow
-        wlo, whi = np.asarray(self.world.bounds_min_m), np.asarray(self.world.bounds_max_m)
-        lo = np.where(np.isfinite(wlo), wlo, lo)
-        hi = np.where(np.isfinite(whi), whi, hi)
+        if include is not None and np.size(include):
+            pts = np.vstack([pts, np.asarray(include, float).reshape(-1, 3)])
+        wlo, whi = np.asarray(self.world.bounds_min_m, float), np.asarray(self.world.bounds_max_m, float)
+        grow = scale * (0.5 * self.route_length_m + 2.0 + 2.0 * self.safety_radius_m)
+        with np.errstate(invalid="ignore"):  # inf - inf where an axis is unbounded
+            lo, hi = pts.min(axis=0) - grow, pts.max(axis=0) + grow
+        lo = np.where(np.isnan(lo), -np.inf, lo)
+        hi = np.where(np.isnan(hi), np.inf, hi)
+        boxes = self.world.boxes_m()
+        pad = self.safety_radius_m + 1.0
+        if boxes.shape[0] and np.isfinite(grow):
+            for _ in range(16):  # each pass may reach obstacles beyond the previous box
+                near = np.all((boxes[:, 0] <= hi + pad) & (boxes[:, 1] >= lo - pad), axis=1)
+                blo, bhi = boxes[near, 0] - pad, boxes[near, 1] + pad
+                new_lo = np.minimum(lo, np.where(np.isfinite(blo), blo, lo).min(axis=0, initial=np.inf))
+                new_hi = np.maximum(hi, np.where(np.isfinite(bhi), bhi, hi).max(axis=0, initial=-np.inf))
+                new_lo, new_hi = np.maximum(new_lo, wlo), np.minimum(new_hi, whi)
+                if np.array_equal(new_lo, np.maximum(lo, wlo)) and np.array_equal(new_hi, np.minimum(hi, whi)):
+                    break
+                lo, hi = new_lo, new_hi
+        lo = np.where(np.isfinite(wlo), np.maximum(lo, wlo), lo)
+        hi = np.where(np.isfinite(whi), np.minimum(hi, whi), hi)
         return lo, hi
