@@ -58,8 +58,8 @@ def build_mission_site(mission: Any, *, pitch_m: float = 0.15, workers: int = 1)
     primitives = {o.name: o for o in mission.primitive_obstacles()}
     obstacles = [meshes.get(ob.name) or primitives[ob.name] for ob in mission.obstacles]
     b = mission.site.bounds
-    world = World.of(obstacles, tuple(b.min_enu_m), tuple(b.max_enu_m))
     gf = mission.site.geofence
+    world = World.of(obstacles, tuple(b.min_enu_m), tuple(b.max_enu_m), None if gf is None else gf.to_core())
     if gf is not None:
         poly = shapely.Polygon(gf.polygon_enu_m)
         floor = gf.floor_m if gf.floor_m is not None else -math.inf

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Self
 
+import numpy as np
 import shapely
 from pydantic import (
     BaseModel,
@@ -37,6 +38,7 @@ from uavplan._validation import Interval
 from uavplan.aging import AgingParameters, Environment
 from uavplan.airframe import TABLE1, Airframe
 from uavplan.errors import MissionError, ParameterError
+from uavplan.geofence import ExclusionZone, Geofence
 from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from uavplan.planner import PlannerSettings
 from uavplan.problem import ViolationWeights, Weighting
@@ -149,8 +151,47 @@ class BoundsSpec(BaseModel):
         return all(lo <= v <= hi for v, lo, hi in zip(p, self.min_enu_m, self.max_enu_m, strict=True))
 
 
+def _polygon_errors(vertices: Sequence[Sequence[float]], loc: Loc) -> list[tuple[Loc, str]]:
+    poly = shapely.Polygon(vertices)
+    if not poly.is_valid:
+        return [(loc, f"must be a simple polygon, got one that is not ({shapely.is_valid_reason(poly)})")]
+    if not poly.area > 0:
+        return [(loc, "must enclose a positive area, got collinear vertices")]
+    return []
+
+
+class ExclusionSpec(BaseModel):
+    """A no-fly zone inside the fence: a vertical prism over a simple polygon, between two altitudes."""
+
+    model_config = _CONFIG
+    name: Name
+    """Zone name, unique among the zones: ^[a-z][a-z0-9_-]*$."""
+    polygon_enu_m: tuple[Vec2, ...] = Field(min_length=3)
+    """Polygon vertices (east, north), m; at least 3, not self-intersecting; closing vertex optional."""
+    z_min_m: Finite | None = None
+    """Bottom of the zone (ENU up), m; null: unbounded below."""
+    z_max_m: Finite | None = None
+    """Top of the zone (ENU up), m; above z_min_m; null: unbounded above."""
+
+    @model_validator(mode="after")
+    def _valid(self) -> Self:
+        errors = _polygon_errors(self.polygon_enu_m, ("polygon_enu_m",))
+        if self.z_min_m is not None and self.z_max_m is not None and not self.z_min_m < self.z_max_m:
+            errors.append((("z_max_m",), f"must be > z_min_m ({self.z_min_m:g} m), got {self.z_max_m:g}"))
+        if errors:
+            raise FieldErrors(errors)
+        return self
+
+    def to_core(self) -> ExclusionZone:
+        lo = -math.inf if self.z_min_m is None else self.z_min_m
+        hi = math.inf if self.z_max_m is None else self.z_max_m
+        return ExclusionZone(self.name, self.polygon_enu_m, lo, hi)
+
+
 class GeofenceSpec(BaseModel):
-    """A vertical prism the vehicles must start and end in: a simple polygon in the ENU x-y plane, m."""
+    """Where the vehicles may fly: a vertical prism over a simple polygon in the ENU x-y plane (m), between an
+    optional floor and ceiling, minus optional exclusion zones. The planner keeps each vehicle's safety sphere
+    inside it, like an obstacle's clearance."""
 
     model_config = _CONFIG
     polygon_enu_m: tuple[Vec2, ...] = Field(min_length=3)
@@ -159,21 +200,29 @@ class GeofenceSpec(BaseModel):
     """Lowest allowed altitude (ENU up), m; null: no floor beyond site.bounds."""
     ceiling_m: Finite | None = None
     """Highest allowed altitude (ENU up), m; above floor_m; null: no ceiling beyond site.bounds."""
+    exclusions: tuple[ExclusionSpec, ...] = ()
+    """No-fly zones inside the fence; names unique."""
 
     @model_validator(mode="after")
     def _valid(self) -> Self:
-        errors: list[tuple[Loc, str]] = []
-        poly = shapely.Polygon(self.polygon_enu_m)
-        if not poly.is_valid:
-            errors.append((("polygon_enu_m",), f"must be a simple polygon, got one that is not "
-                                               f"({shapely.is_valid_reason(poly)})"))
-        elif not poly.area > 0:
-            errors.append((("polygon_enu_m",), "must enclose a positive area, got collinear vertices"))
+        errors = _polygon_errors(self.polygon_enu_m, ("polygon_enu_m",))
         if self.floor_m is not None and self.ceiling_m is not None and not self.floor_m < self.ceiling_m:
             errors.append((("ceiling_m",), f"must be > floor_m ({self.floor_m:g} m), got {self.ceiling_m:g}"))
+        first: dict[str, int] = {}
+        for i, z in enumerate(self.exclusions):
+            if z.name in first:
+                errors.append((("exclusions", i, "name"), f"duplicate exclusion zone name {z.name!r} (first used by "
+                                                          f"exclusions[{first[z.name]}])"))
+            first.setdefault(z.name, i)
         if errors:
             raise FieldErrors(errors)
         return self
+
+    def to_core(self) -> Geofence:
+        """The core :class:`uavplan.geofence.Geofence`."""
+        return Geofence(self.polygon_enu_m, -math.inf if self.floor_m is None else self.floor_m,
+                        math.inf if self.ceiling_m is None else self.ceiling_m,
+                        tuple(z.to_core() for z in self.exclusions))
 
     @property
     def polygon(self) -> shapely.Polygon:
@@ -188,6 +237,9 @@ class GeofenceSpec(BaseModel):
             return f"lies below site.geofence.floor_m {self.floor_m:g} m (z = {p[2]:g} m)"
         if self.ceiling_m is not None and p[2] > self.ceiling_m:
             return f"lies above site.geofence.ceiling_m {self.ceiling_m:g} m (z = {p[2]:g} m)"
+        for i, zone in enumerate(self.exclusions):
+            if zone.to_core().distance_xyz(*(np.asarray([v], float) for v in p))[0] < 0:
+                return f"lies inside site.geofence.exclusions[{i}] {zone.name!r}"
         return None
 
 
@@ -370,6 +422,8 @@ class OmegaSpec(BaseModel):
     """Shortfall of separation from other vehicles' plans."""
     energy_budget: NonNegative = 1.0
     """Shaft energy above the vehicle's energy_budget_j."""
+    geofence: NonNegative = 1.0
+    """Safety sphere outside the geofence (polygon, floor, ceiling, exclusion zones)."""
 
 
 class WeightingSpec(BaseModel):

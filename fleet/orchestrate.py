@@ -133,8 +133,8 @@ def _init_worker(site: Site) -> None:
 
 
 def _bare(world: World) -> World:
-    """The world without its obstacles (same flight volume): what a task carries to a worker."""
-    return World.of([], world.bounds_min_m, world.bounds_max_m)
+    """The world without its obstacles (same flight volume and geofence): what a task carries to a worker."""
+    return World.of([], world.bounds_min_m, world.bounds_max_m, world.geofence)
 
 
 def _task_seed(seed: int, index: int, round_: int, attempt: int) -> int:

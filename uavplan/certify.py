@@ -45,8 +45,8 @@ class Certificate:
     """Heading error at t0 (on the circle) and the net turn's error at tf: the yaw must arrive at the goal's
     heading by the turn the mission asks for (``MissionProblem.yaw_turns``), not merely at the same angle."""
     min_geofence_clearance_m: float = float("inf")
-    """Smallest distance of the vehicle's centre to the geofence's boundary (inside the fence, outside its
-    exclusion zones) minus the safety radius (>= 0 required); inf without a fence."""
+    """Smallest distance of the vehicle's centre to the geofence's boundaries (polygon, floor, ceiling, exclusion
+    zones) minus the safety radius (>= 0 required): the safety sphere stays inside the fence; inf without one."""
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -66,6 +66,7 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
     n = int(np.ceil(traj.t_f / dt_s)) + 1
     t = np.linspace(0.0, traj.t_f, n)
     min_clear, vmax, tmin, tmax, bex, spacing, sep = np.inf, np.zeros(3), np.inf, -np.inf, 0.0, 0.0, np.inf
+    fence, fence_clear, fence_part = problem.world.geofence, np.inf, ""
     last = None
     energy, p_last = 0.0, None
     thrusts = []
@@ -87,6 +88,10 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         tmin = min(tmin, float(st.rotor_torques_nm.min()))
         tmax = max(tmax, float(st.rotor_torques_nm.max()))
         bex = max(bex, float(problem.world.bounds_excess(flat.pos).max()))
+        if fence is not None:
+            part, d = fence.binding(flat.pos)
+            if d - problem.safety_radius_m < fence_clear:
+                fence_clear, fence_part = d - problem.safety_radius_m, part
         for mo in problem.moving_obstacles:
             d = np.linalg.norm(flat.pos - mo.positions(tt), axis=-1) - mo.separation_m
             sep = min(sep, float(d.min()))
@@ -118,6 +123,9 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         reasons.append(f"rotor torque range [{tmin:.5f}, {tmax:.5f}] N m outside [0, {af.tau_max_nm}] N m")
     if bex > 0:
         reasons.append(f"leaves the flight volume by {bex:.4f} m")
+    if fence is not None and fence_clear < 0:
+        reasons.append(f"geofence clearance {fence_clear:.4f} m below the safety radius {problem.safety_radius_m} m "
+                       f"({fence.describe(fence_part)})")
     if pos_err >= position_tol_m:
         reasons.append(f"boundary position error {pos_err:.2e} m (>= {position_tol_m} m)")
     if yaw_err >= yaw_tol_rad:
@@ -131,5 +139,5 @@ def certify(traj: Trajectory, problem: MissionProblem, *, dt_s: float = 1e-3, ma
         boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
         boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
         shaft_energy_j=energy, aging=problem.aging.assess(np.concatenate(thrusts, axis=1), t, af),
-        boundary_yaw_error_rad=yaw_err,
+        boundary_yaw_error_rad=yaw_err, min_geofence_clearance_m=fence_clear,
     )

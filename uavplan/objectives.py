@@ -21,7 +21,7 @@ from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, 
 Array = NDArray[np.float64]
 MOVER_DT_S = 0.02
 VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
-              "energy_budget")
+              "energy_budget", "geofence")
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class Evaluation:
     objectives : (B, 5) f1 length m, f2 harshness, f3 t_f s, f4 energy N^2 m^2 s, f5 aging (life fraction).
     relaxed : (B, 5) the same with z1 = f1 (1 + beta <v_t>).
     violation : (B,) <v_t> (eq. 17); exactly 0 for a candidate that meets every sampled constraint.
-    parts : (B, 9) the mean violations in the order of ``VIOLATIONS``.
+    parts : (B, 10) the mean violations in the order of ``VIOLATIONS``.
     body_torque_integral : (B,) integral of |M|^2 dt over the three body torques (N^2 m^2 s).
     shaft_energy_j : (B,) integral of the four rotors' shaft power (J).
     min_clearance_m : (B,) smallest sampled obstacle distance minus the safety radius.
@@ -216,6 +216,10 @@ class Evaluator:
         parts[:, 4] = tv.sum(axis=0).mean(axis=-1)
         if prob.world.bounded:
             parts[:, 5] = prob.world.bounds_excess_xyz(*pos).mean(axis=-1)
+        if prob.world.geofence is not None:  # the safety sphere inside the fence, as for an obstacle (eq. 11)
+            need = prob.safety_radius_m + self.clearance_margin_m
+            fence_d = prob.world.geofence.signed_distance_xyz(*pos)
+            parts[:, 9] = np.maximum(need - fence_d, 0.0).mean(axis=-1) / (prob.safety_radius_m + 1.0)
         # the ends as the trajectory must reach them: yaw continuous from the start (a goal yaw of pi and of -pi is
         # one heading, reached by the leg's turn), so the error is a distance on the circle, not of raw angles
         start, goal = self.space.route[0], self.space.route[-1]

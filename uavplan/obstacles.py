@@ -15,6 +15,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError
+from .geofence import Geofence
 
 Array = NDArray[np.float64]
 
@@ -200,11 +201,14 @@ class Box(Obstacle):
 
 @dataclass(frozen=True)
 class World:
-    """The static environment: obstacles and the flight volume (axis-aligned, ENU, m)."""
+    """The static environment: obstacles, the flight volume (axis-aligned, ENU, m) and an optional geofence
+    (:class:`uavplan.geofence.Geofence`: polygon, floor, ceiling, exclusion zones), which the vehicle's safety
+    sphere must respect like an obstacle."""
 
     obstacles: tuple[Obstacle, ...] = ()
     bounds_min_m: tuple[float, float, float] = (-math.inf, -math.inf, -math.inf)
     bounds_max_m: tuple[float, float, float] = (math.inf, math.inf, math.inf)
+    geofence: Geofence | None = None
     _names: tuple[str, ...] = field(default=(), init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -223,10 +227,10 @@ class World:
 
     @classmethod
     def of(cls, obstacles: Iterable[Obstacle], bounds_min_m: Sequence[float] | None = None,
-           bounds_max_m: Sequence[float] | None = None) -> World:
+           bounds_max_m: Sequence[float] | None = None, geofence: Geofence | None = None) -> World:
         lo = (-math.inf,) * 3 if bounds_min_m is None else tuple(float(v) for v in bounds_min_m)
         hi = (math.inf,) * 3 if bounds_max_m is None else tuple(float(v) for v in bounds_max_m)
-        return cls(tuple(obstacles), lo, hi)  # type: ignore[arg-type]
+        return cls(tuple(obstacles), lo, hi, geofence)  # type: ignore[arg-type]
 
     def signed_distances(self, points: ArrayLike) -> Array:
         """(..., n_obstacles) signed distances (m)."""
@@ -241,10 +245,11 @@ class World:
         return d.min(axis=-1) if d.shape[-1] else np.full(d.shape[:-1], np.inf)
 
     def boxes_m(self) -> Array:
-        """(n, 2, 3) axis-aligned bounding boxes (lower, upper) of the obstacles, m; infinite where unbounded."""
-        if not self.obstacles:
-            return np.empty((0, 2, 3))
-        return np.stack([np.stack(o.aabb_m) for o in self.obstacles])
+        """(n, 2, 3) axis-aligned bounding boxes (lower, upper) of the obstacles and the geofence's exclusion
+        zones, m; infinite where unbounded."""
+        boxes = [np.stack(o.aabb_m) for o in self.obstacles]
+        out = np.stack(boxes) if boxes else np.empty((0, 2, 3))
+        return out if self.geofence is None else np.concatenate([out, self.geofence.boxes_m()])
 
     @property
     def scales_m(self) -> Array:

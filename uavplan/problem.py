@@ -38,6 +38,7 @@ class ViolationWeights:
     boundary: float = 1.0
     separation: float = 1.0
     energy_budget: float = 1.0
+    geofence: float = 1.0
 
     def __post_init__(self) -> None:
         nonneg = Interval(float, 0.0, None, closed="left")
@@ -45,7 +46,7 @@ class ViolationWeights:
 
     def as_array(self) -> Array:
         return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
-                         self.bounds, self.boundary, self.separation, self.energy_budget])
+                         self.bounds, self.boundary, self.separation, self.energy_budget, self.geofence])
 
 
 @dataclass(frozen=True)
@@ -223,6 +224,15 @@ class MissionProblem:
                     f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies outside the flight volume "
                     f"{self.world.bounds_min_m} .. {self.world.bounds_max_m}"
                 )
+            fence = self.world.geofence
+            if fence is not None:
+                part, d_f = fence.binding(p[None])
+                if d_f < self.safety_radius_m:
+                    raise MissionError(
+                        f"{self.name!r}: {label} {tuple(round(float(x), 3) for x in pose[:3])} lies within the safety "
+                        f"radius {self.safety_radius_m} m of the geofence's {fence.describe(part)} (clearance "
+                        f"{d_f - self.safety_radius_m:.2f} m): the safety sphere must stay inside the fence"
+                    )
             if self.world.obstacles:
                 d = self.world.signed_distances(p)
                 i = int(np.argmin(d))

@@ -64,10 +64,11 @@ def visibility_shortest_path(polygons: Sequence[shapely.Geometry], start_xy: Arr
                 c = np.asarray(ring.coords)
                 e0.append(c[:-1])
                 e1.append(c[1:])
-            c = np.asarray(poly.exterior.coords)[:-1]
-            nodes.extend(c)
-            prev.extend(np.roll(c, 1, axis=0))
-            nxt.extend(np.roll(c, -1, axis=0))
+            for ring in [poly.exterior, *poly.interiors]:  # a hole's vertices too: a fence is a hole in its frame
+                c = np.asarray(ring.coords)[:-1]
+                nodes.extend(c)
+                prev.extend(np.roll(c, 1, axis=0))
+                nxt.extend(np.roll(c, -1, axis=0))
     pts, pv, nx = np.asarray(nodes), np.asarray(prev), np.asarray(nxt)
     n = pts.shape[0]
     i, j = np.triu_indices(n, k=1)
@@ -100,12 +101,16 @@ def inflated_sections(world: World, z_m: float, inflate_m: float, *, quad_segs: 
     to few vertices: a coarse, safe outline for seeding.
     """
     out = []
-    for o in world.obstacles:
-        sec = o.cross_section(z_m, outer=circumscribe)
+    sections = [(o.cross_section(z_m, outer=circumscribe), o.scale_m) for o in world.obstacles]
+    if world.geofence is not None:  # what the fence forbids at this altitude, within the flight volume's box
+        lo, hi = np.asarray(world.bounds_min_m, float), np.asarray(world.bounds_max_m, float)
+        box = (np.where(np.isfinite(lo), lo, -1e4), np.where(np.isfinite(hi), hi, 1e4))
+        sections += [(g, 1.0) for g in world.geofence.cross_section(z_m, box)]
+    for sec, scale in sections:
         if sec is None:
             continue
         if circumscribe:
-            tol = margin * max(o.scale_m, 0.1)
+            tol = margin * max(scale, 0.1)
             grow = inflate_m / np.cos(np.pi / (4 * quad_segs)) + 2.0 * tol
             sec = sec.buffer(grow, quad_segs=quad_segs)
             if tol > 0:
@@ -154,7 +159,7 @@ def free_clearance(world: World, points: ArrayLike) -> tuple[Array, Array]:
     with np.errstate(invalid="ignore"):
         inside = np.min(np.minimum(p - lo, hi - p), axis=-1)
     inside = np.where(np.isnan(inside), np.inf, inside)
-    fence = getattr(world, "geofence", None)
+    fence = world.geofence
     if fence is not None:
         clear = np.minimum(clear, fence.signed_distance(p))
     return clear, inside

@@ -133,7 +133,8 @@ def test_weighting_is_normalised_like_the_core(full: Path) -> None:
     raw = np.array([2.0, 1.0, 1.0, 0.5, 0.0])
     np.testing.assert_allclose(w.preference, raw / raw.sum(), rtol=1e-15)  # lambda / sum(lambda)
     assert w == Weighting(preference=(2.0, 1.0, 1.0, 0.5, 0.0), alpha=0.3, beta=50.0,
-                          omega=ViolationWeights(obstacle=2.0, boundary=3.0, separation=2.0, energy_budget=1.5))
+                          omega=ViolationWeights(obstacle=2.0, boundary=3.0, separation=2.0, energy_budget=1.5,
+                                                 geofence=2.0))
     assert uav2.weighting_core() == Weighting()  # every key defaults to 1: the core's equal preference
 
 
@@ -177,8 +178,8 @@ def test_mesh_path_is_resolved_against_the_mission_file(full: Path, monkeypatch:
     assert hangar.resolved_path.is_absolute()
     assert m.obstacles[1].resolved_path is None
     assert set(m.meshes()) == {"hangar"}
-    assert m.location("obstacles", 0) == "site/full.yaml:31: obstacles[0]"
-    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:55: vehicles[1].goal.position_m"
+    assert m.location("obstacles", 0) == "site/full.yaml:33: obstacles[0]"
+    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:57: vehicles[1].goal.position_m"
 
 
 def test_source_and_content_hash(full: Path, tmp_path: Path) -> None:

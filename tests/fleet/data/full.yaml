@@ -8,6 +8,8 @@ site:
     polygon_enu_m: [[-50, -50], [50, -50], [50, 50], [-50, 50]]
     floor_m: 0.0
     ceiling_m: 35.0
+    exclusions:
+      - {name: depot, polygon_enu_m: [[40, 40], [48, 40], [48, 48]], z_min_m: 0.0, z_max_m: 20.0}
 environment:
   temperature_c: 21.5
   relative_humidity_pct: 70.0
@@ -48,7 +50,7 @@ vehicles:
       preference: {length: 2, harshness: 1, time: 1, energy: 0.5, aging: 0}
       alpha: 0.3
       beta: 50.0
-      omega: {obstacle: 2, velocity_x: 1, velocity_y: 1, velocity_z: 1, torque: 1, bounds: 1, boundary: 3, separation: 2, energy_budget: 1.5}
+      omega: {obstacle: 2, velocity_x: 1, velocity_y: 1, velocity_z: 1, torque: 1, bounds: 1, boundary: 3, separation: 2, energy_budget: 1.5, geofence: 2}
   - id: uav2
     serial: RS-0002
     start: {position_m: [5, 0, 2]}
