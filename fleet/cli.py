@@ -163,6 +163,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(f"uavplan-fleet plan: --seed must be >= 0, got {args.seed}", file=sys.stderr)
         return EXIT_USAGE
     mission = load_mission(args.file)
+    for note in mission.mesh_warnings():
+        print(f"uavplan-fleet: warning: {note}", file=sys.stderr)
     out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
     from .ledger import Ledger, state_dir
 

@@ -133,3 +133,16 @@ def load_mesh(spec: ObstacleSpec | MeshSpec, resolved_path: Path) -> MeshArrays:
     vertices.flags.writeable = False
     faces.flags.writeable = False
     return MeshArrays(vertices, faces)
+
+
+def watertight_warning(name: str, file: str, arrays: MeshArrays) -> str | None:
+    """One line when a mesh is not closed (edges used by one face only, after merging coincident vertices):
+    what was found and what the planner assumes instead; None for a closed mesh."""
+    from .world import open_edge_count
+
+    mesh = trimesh.Trimesh(np.asarray(arrays.vertices), np.asarray(arrays.faces), process=True)
+    n = open_edge_count(mesh)
+    if n == 0:
+        return None
+    return (f"obstacle {name!r}: mesh file {file} is not watertight ({n} open edges): its inside is taken where the "
+            f"generalised winding number exceeds 1/2, i.e. the shell closed across its openings")

@@ -931,6 +931,19 @@ class Mission(BaseModel):
                             if o.mesh is not None}
         return dict(self._meshes)
 
+    def mesh_warnings(self) -> list[str]:
+        """One line per mesh obstacle whose mesh is not watertight, saying what the planner assumes."""
+        from .meshes import watertight_warning
+
+        arrays = self.meshes()
+        out = []
+        for o in self.mesh_obstacles():
+            assert o.mesh is not None
+            text = watertight_warning(o.name, o.mesh.file, arrays[o.name])
+            if text is not None:
+                out.append(f"{o.where}: {text}" if o.where else text)
+        return out
+
     @property
     def source_path(self) -> Path | None:
         """The file this mission was loaded from, or None."""
@@ -1064,6 +1077,8 @@ def validate_command(path: str) -> int:
     except MissionFileError as exc:
         print(exc, file=sys.stderr)
         return 2
+    for note in mission.mesh_warnings():
+        print(f"warning: {note}", file=sys.stderr)
     print(f"OK: {path}: site {mission.site.name!r}, {_count(len(mission.vehicles), 'vehicle')}, "
           f"{_count(len(mission.obstacles), 'obstacle')}")
     return 0

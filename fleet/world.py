@@ -2,7 +2,10 @@
 signed-distance grid for the swarm), and exact certification with FCL (python-fcl) of every trajectory.
 
 Surrogate: each mesh is voxelised (trimesh), filled, and turned into a signed distance grid by Euclidean
-distance transforms (scipy); the grid value is lowered by its worst-case error (surface quantisation plus
+distance transforms (scipy). Inside and outside come from the parity of vertical ray crossings for a closed
+(watertight) mesh, and from the generalised winding number (Jacobson et al. 2013, libigl's fast approximation,
+Barill et al. 2018) for one that is not: a building without its bottom faces, a shell with gaps, counts as closed
+across its openings (|w| > 1/2) instead of vanishing for the parity rule. The grid value is lowered by its worst-case error (surface quantisation plus
 trilinear interpolation, 1.74 x pitch), so the surrogate never reports more clearance than there is. Grids
 are cached on disk by content hash. Certification never trusts the surrogate: distances come from FCL on the
 original triangles; the grid only decides inside/outside far from the surface (where FCL's surface distance
@@ -64,6 +67,8 @@ class MeshObstacle(Obstacle):
     _mesh: trimesh.Trimesh = field(init=False, repr=False)
     build_time_s: float = field(init=False, default=0.0)
     from_cache: bool = field(init=False, default=False)
+    open_edges: int = field(init=False, default=0)
+    """Edges used by one face only: 0 for a closed mesh; otherwise inside/outside is by winding number."""
 
     def __post_init__(self) -> None:
         import time
@@ -71,6 +76,7 @@ class MeshObstacle(Obstacle):
         t0 = time.perf_counter()
         mesh = trimesh.Trimesh(np.asarray(self.vertices, float), np.asarray(self.faces, np.int64), process=True)
         object.__setattr__(self, "_mesh", mesh)
+        object.__setattr__(self, "open_edges", open_edge_count(mesh))
         grid, origin, cached = self._build_grid(mesh)
         object.__setattr__(self, "_grid", grid)
         object.__setattr__(self, "_origin", origin)
@@ -84,7 +90,14 @@ class MeshObstacle(Obstacle):
         h.update(np.ascontiguousarray(self.vertices, np.float64).tobytes())
         h.update(np.ascontiguousarray(self.faces, np.int64).tobytes())
         h.update(repr((self.pitch_m, self.band_m, SURROGATE_ERROR_FACTOR, 1)).encode())
+        if self.open_edges:
+            h.update(b"winding-number")  # a closed mesh keeps the parity grid and its cache key
         return h.hexdigest()
+
+    @property
+    def inside_test(self) -> str:
+        """How the grid tells inside from outside: 'parity' (closed mesh) or 'winding number' (open mesh)."""
+        return "winding number" if self.open_edges else "parity"
 
     def _build_grid(self, mesh: trimesh.Trimesh) -> tuple[Array, Array, bool]:
         path = cache_dir() / "sdf" / f"{self.content_hash}.npz"
@@ -100,7 +113,10 @@ class MeshObstacle(Obstacle):
         origin = np.floor(lo / p) * p - pad * p  # centre of cell (0, 0, 0)
         nx, ny, nz = (int(n) for n in np.ceil((hi - origin) / p).astype(int) + pad + 1)
         shape = (nx, ny, nz)
-        occ = occupancy(mesh.vertices, mesh.faces, origin, shape, p)
+        if self.open_edges:
+            occ = winding_occupancy(mesh.vertices, mesh.faces, origin, shape, p)
+        else:
+            occ = occupancy(mesh.vertices, mesh.faces, origin, shape, p)
         outside = ndi.distance_transform_edt(~occ) * p
         inside = ndi.distance_transform_edt(occ) * p
         sd = np.where(occ, -inside, outside) - SURROGATE_ERROR_FACTOR * p
@@ -245,6 +261,26 @@ def occupancy(vertices: Array, faces: NDArray[np.int64], origin: Array, shape: t
         kz = np.clip(np.ceil((z - origin[2]) / pitch_m), 0, nz).astype(np.int64)
         np.add.at(delta, (ii[hit], jj[hit], kz), 1)
     return (np.cumsum(delta, axis=2)[..., :nz] % 2).astype(bool)
+
+
+def open_edge_count(mesh: trimesh.Trimesh) -> int:
+    """Edges of a (vertex-merged) mesh that belong to one face only: 0 when the mesh is closed."""
+    from trimesh.grouping import group_rows
+
+    return int(len(group_rows(mesh.edges_sorted, require_count=1)))
+
+
+def winding_occupancy(vertices: Array, faces: NDArray[np.int64], origin: Array, shape: tuple[int, int, int],
+                      pitch_m: float) -> NDArray[np.bool_]:
+    """Inside/outside of any triangle soup at the cell centres origin + (i, j, k) pitch: |generalised winding
+    number| > 1/2 (libigl's fast winding number; the sign follows the faces' orientation, either is accepted)."""
+    import igl
+
+    axes = [origin[k] + pitch_m * np.arange(shape[k]) for k in range(3)]
+    q = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    w = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64),
+                                np.ascontiguousarray(q))
+    return (np.abs(np.asarray(w)) > 0.5).reshape(shape)
 
 
 def _build_one(args: tuple[str, Array, NDArray[np.int64], float, float]) -> str:
