@@ -5,8 +5,9 @@ Surrogate: each mesh is voxelised (trimesh), filled, and turned into a signed di
 distance transforms (scipy). Inside and outside come from the parity of vertical ray crossings for a closed
 (watertight) mesh, and from the generalised winding number (Jacobson et al. 2013, libigl's fast approximation,
 Barill et al. 2018) for one that is not: a building without its bottom faces, a shell with gaps, counts as closed
-across its openings (|w| > 1/2) instead of vanishing for the parity rule. The grid value is lowered by its worst-case error (surface quantisation plus
-trilinear interpolation, 1.74 x pitch), so the surrogate never reports more clearance than there is. Grids
+across its openings (|w| > 1/2) instead of vanishing for the parity rule. The grid value is lowered by its
+worst-case error (surface quantisation plus trilinear interpolation, 1.74 x pitch), so the surrogate never
+reports more clearance than there is. Grids
 are cached on disk by content hash. Certification never trusts the surrogate: distances come from FCL on the
 original triangles; the grid only decides inside/outside far from the surface (where FCL's surface distance
 cannot tell).
