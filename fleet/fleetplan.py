@@ -137,7 +137,7 @@ def summary(run: FleetRun) -> dict[str, Any]:
             "min_clearance_m": None if p.clearance is None else p.clearance.min_clearance_m,
             "nearest_obstacle": None if p.clearance is None else p.clearance.nearest_obstacle,
             "plan_time_s": p.plan_time_s, "evaluations": p.evaluations, "round": p.round,
-            "attempts": p.attempts, "serial": run.identities[spec.id],
+            "attempts": p.attempts, "attempt_log": p.extra.get("attempts", []), "serial": run.identities[spec.id],
             "tau_max_nm": spec.problem.airframe.tau_max_nm, "aging_increment": _increment(p),
             "aging_before": run.wear[spec.id].to_dict(), "aging_after": _after(run.wear[spec.id], p),
         })

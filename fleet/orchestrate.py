@@ -47,6 +47,25 @@ REACH_WINDOW_S = 5.0  # time windows of the reach test between a replanned vehic
 REACH_SLACK_S = 5.0  # least time a replan may shift its passage by (else a quarter of its t_f)
 
 
+@dataclass(frozen=True)
+class Escalation:
+    """One planning attempt after an infeasible one: a new seed always; iterations and particles as multiples of
+    the mission's, extra free waypoints, and the search box's scale (:meth:`MissionProblem.waypoint_bounds`)."""
+
+    iterations: float
+    particles: float = 1.0
+    extra_waypoints: int = 0
+    search_scale: float = 1.0
+
+
+ESCALATION = (Escalation(1.0), Escalation(2.0), Escalation(2.0, 1.0, 2, 3.0), Escalation(3.0, 1.5, 2, 1000.0))
+"""The attempts before a vehicle is reported infeasible: as given; a new seed with twice the iterations; a wider
+search (3 x the search box, 2 more waypoints); the whole flight volume with 3 x the iterations and 1.5 x the
+particles. At most 4 attempts and 9.5 x the mission's swarm evaluations in all; an attempt whose plan fails the
+dense or the FCL check is retried with finer sampling or more clearance within the same 4."""
+ESCALATION_TEXT = "4 attempts, at most 9.5 x the mission's evaluations"
+
+
 @dataclass
 class Site:
     """What every vehicle's problem shares: the world (primitives and meshes) and its FCL twin."""
@@ -149,26 +168,41 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
     problem = replace(spec.problem, world=site.world,
                       moving_obstacles=tuple(MovingObstacle(n, t, s) for n, t, s in moving))
     t0 = time.perf_counter()
-    planner = spec.planner
+    planner, algorithm, iterations = spec.planner, spec.algorithm, spec.iterations
     result = None
     attempts = 0
     clearance = None
     fcl_failures: list[str] = []
-    for attempt in range(3):
+    log: list[dict[str, Any]] = []
+    for attempt in range(len(ESCALATION)):
         attempts = attempt + 1
-        result = minimize(problem, spec.algorithm, MaxIterations(spec.iterations),
+        t_a = time.perf_counter()
+        result = minimize(problem, algorithm, MaxIterations(iterations),
                           seed=_task_seed(spec.seed, spec.index, round_, attempt), planner=planner)
+        entry = {"attempt": attempts, "iterations": iterations, "particles": algorithm.n_particles,
+                 "waypoints": planner.n_waypoints, "search_scale": planner.search_scale,
+                 "status": result.status.name, "message": result.message, "evaluations": result.n_evaluations}
+        log.append(entry)
         if result.selected is None:
             if result.status.name == "NOT_CERTIFIED":  # sampled constraints passed, the dense check did not:
                 used = result.settings["sampling"]["n_samples"]  # sample finer than the last attempt
                 planner = replace(planner, n_samples=min(int(used * 1.5), 600),
                                   clearance_margin_m=planner.clearance_margin_m + 0.05)
-                continue
-            break
+            elif attempt + 1 < len(ESCALATION):  # infeasible: escalate (new seed, more iterations, wider search)
+                step = ESCALATION[attempt + 1]
+                iterations = int(math.ceil(spec.iterations * step.iterations))
+                algorithm = replace(spec.algorithm, n_particles=int(math.ceil(spec.algorithm.n_particles
+                                                                              * step.particles)))
+                planner = replace(planner, n_waypoints=min(spec.planner.n_waypoints + step.extra_waypoints, 50),
+                                  search_scale=step.search_scale)
+            entry["seconds"] = time.perf_counter() - t_a
+            continue
         pos = _dense_positions(result.selected.trajectory, problem.safety_radius_m)
         clearance = site.fcl.clearance(pos, problem.safety_radius_m)
+        entry["seconds"] = time.perf_counter() - t_a
         if clearance.ok:
             break
+        entry["status"] = "FCL_REJECTED"
         fcl_failures.append(f"clearance {clearance.min_clearance_m:.3f} m to obstacle {clearance.nearest_obstacle!r}")
         # the surrogate passed a plan that FCL rejects: ask for more clearance and plan again
         planner = replace(planner, clearance_margin_m=planner.clearance_margin_m + 0.1 + max(
@@ -180,10 +214,12 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
     if fcl_failures and not ok:
         msg = (f"FCL certification failed ({'; '.join(fcl_failures)}); after {attempts} attempts: "
                f"{result.message if not result.success else 'still not clear'}")
+    elif not ok and attempts > 1:
+        msg = f"{result.message} [after {attempts} attempts, the escalation budget: {ESCALATION_TEXT}]"
     else:
         msg = result.message
     extra: dict[str, Any] = {
-        "pareto_size": len(result.pareto_set), "timings": result.timings_s,
+        "pareto_size": len(result.pareto_set), "timings": result.timings_s, "attempts": log,
         "pareto": [{**s.objectives, "violation": s.violation, "weights": list(s.weights or ())}
                    for s in result.pareto_set],
         "convergence": {"evaluations": result.history.evaluations.tolist(),

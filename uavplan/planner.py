@@ -363,9 +363,11 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
         reasons = sorted({r for s in result.pareto_set if s.certificate is not None for r in s.certificate.reasons})
         result.message += f" ({'; '.join(reasons)})"
     elif not result.success:
+        from .diagnosis import binding
+
         worst = min(pareto, key=lambda s: s.violation)
         parts = ", ".join(f"{k} {v:.3g}" for k, v in worst.violation_parts.items() if v > 0)
-        result.message += f" (least-violating candidate: {parts})"
+        result.message += f": {binding(problem, evaluator, worst)} (least-violating candidate: {parts})"
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"setup": t1 - t0, "seeding": t2 - t1, "swarm": t3 - t2, "swarm_evaluation": swarm_eval,
                         "selection_certification": t4 - t3}
