@@ -32,7 +32,7 @@ def test_the_search_box_of_a_short_hop_is_sized_to_the_hop_not_the_site():
     np.testing.assert_allclose(hi, [2.6 + grow, grow, 5 + grow])
     near = World.of([Box("shed", (1.3, 6.0, 2.0), (4.0, 3.0, 4.0))], (-100, -55, 0), (100, 55, 40))
     lo2, hi2 = MissionProblem(start=(0, 0, 5, 0), goal=(2.6, 0, 5, 0), world=near).waypoint_bounds()
-    assert hi2[1] == pytest.approx(7.5 + 0.3 + 1.0) and lo2[2] == 0.0  # the shed and its clearance fit, down to the ground
+    assert hi2[1] == pytest.approx(7.5 + 0.3 + 1.0) and lo2[2] == 0.0  # the shed with its clearance, to the ground
     res = minimize(hop, DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(40), seed=0)
     assert res.success
     p = res.selected.trajectory.positions(np.linspace(0.0, res.selected.trajectory.t_f, 2001))
