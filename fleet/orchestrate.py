@@ -176,7 +176,6 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
     log: list[dict[str, Any]] = []
     for attempt in range(len(ESCALATION)):
         attempts = attempt + 1
-        t_a = time.perf_counter()
         result = minimize(problem, algorithm, MaxIterations(iterations),
                           seed=_task_seed(spec.seed, spec.index, round_, attempt), planner=planner)
         entry = {"attempt": attempts, "iterations": iterations, "particles": algorithm.n_particles,
@@ -195,11 +194,9 @@ def _plan_one(spec: VehicleSpecLite, moving: Sequence[tuple[str, Trajectory, flo
                                                                               * step.particles)))
                 planner = replace(planner, n_waypoints=min(spec.planner.n_waypoints + step.extra_waypoints, 50),
                                   search_scale=step.search_scale)
-            entry["seconds"] = time.perf_counter() - t_a
             continue
         pos = _dense_positions(result.selected.trajectory, problem.safety_radius_m)
         clearance = site.fcl.clearance(pos, problem.safety_radius_m)
-        entry["seconds"] = time.perf_counter() - t_a
         if clearance.ok:
             break
         entry["status"] = "FCL_REJECTED"
