@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -12,14 +12,14 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import Interval, check_params
 from .aging import AgingModel, PhysicalAging
 from .airframe import TABLE1, Airframe
+from .angles import YAW_TURNS, turn_angle, wrap_angle  # noqa: F401 - wrap_angle is part of this module's API
+from .certify import CLEARANCE, StateCheck, WorldClearance
 from .errors import MissionError, ParameterError
 from .obstacles import World
+from .resolution import Resolution
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
-YAW_TURNS = ("shorter", "counterclockwise", "clockwise")
-"""How a leg turns from one pose's yaw to the next: the shorter way round (a half turn goes counter-clockwise),
-or always counter-clockwise (yaw increasing, a left turn seen from above) or clockwise, by less than a full turn."""
 OBJECTIVES = ("length", "harshness", "time", "energy", "aging")
 """Objective order everywhere: f1 length (m), f2 harshness (integral of |F'''|), f3 t_f (s),
 f4 energy (integral of tau^T R tau, N^2 m^2 s), f5 aging (life fraction)."""
@@ -40,9 +40,12 @@ class ViolationWeights:
     energy_budget: float = 1.0
     geofence: float = 1.0
 
+    _constraints: ClassVar[dict[str, Interval]] = {k: Interval(float, 0.0, None, closed="left") for k in (
+        "obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
+        "energy_budget", "geofence")}
+
     def __post_init__(self) -> None:
-        nonneg = Interval(float, 0.0, None, closed="left")
-        check_params("ViolationWeights", vars(self), {k: nonneg for k in vars(self)})
+        check_params("ViolationWeights", vars(self), self._constraints)
 
     def as_array(self) -> Array:
         return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
@@ -54,10 +57,14 @@ class Weighting:
     """A vehicle's preference: lambda over the five objectives (normalised to sum 1), the policy
     coefficient alpha of eq. 19, the relaxation multiplier beta (z1 = f1 (1 + beta <v_t>)) and omega."""
 
-    preference: tuple[float, float, float, float, float] = (0.2, 0.2, 0.2, 0.2, 0.2)
+    preference: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2)
+    """lambda: five non-negative weights in OBJECTIVES order, stored normalised to sum 1."""
     alpha: float = 0.5
     beta: float = 100.0
     omega: ViolationWeights = field(default_factory=ViolationWeights)
+
+    _constraints: ClassVar[dict[str, Interval]] = {"alpha": Interval(float, 0.0, 1.0),
+                                                   "beta": Interval(float, 0.0, None, closed="left")}
 
     def __post_init__(self) -> None:
         lam = np.asarray(self.preference, float)
@@ -69,8 +76,7 @@ class Weighting:
                 f"(length, harshness, time, energy, aging). Got {self.preference!r} instead."
             )
         object.__setattr__(self, "preference", tuple(float(x) for x in lam / lam.sum()))
-        check_params("Weighting", {"alpha": self.alpha, "beta": self.beta},
-                     {"alpha": Interval(float, 0.0, 1.0), "beta": Interval(float, 0.0, None, closed="left")})
+        check_params("Weighting", {"alpha": self.alpha, "beta": self.beta}, self._constraints)
 
     @classmethod
     def favouring(cls, objective: str, share: float = 0.96, **kw: Any) -> Weighting:
@@ -79,7 +85,7 @@ class Weighting:
             raise ParameterError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         lam = np.full(5, (1.0 - share) / 4.0)
         lam[OBJECTIVES.index(objective)] = share
-        return cls(preference=tuple(lam), **kw)  # type: ignore[arg-type]
+        return cls(preference=tuple(float(x) for x in lam), **kw)
 
 
 @dataclass(frozen=True)
@@ -115,25 +121,6 @@ class MovingObstacle:
         return suffix[idx]
 
 
-def wrap_angle(a_rad: ArrayLike) -> Array:
-    """Angles (rad) wrapped to (-pi, pi]: the same heading, as exported (a half turn is +pi)."""
-    a = np.asarray(a_rad, float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-
-
-def turn_angle(from_rad: float, to_rad: float, turn: str = "shorter") -> float:
-    """The signed turn (rad) from heading ``from_rad`` to heading ``to_rad`` the way ``turn`` says (YAW_TURNS):
-    in (-pi, pi] for "shorter", [0, 2 pi) counter-clockwise, (-2 pi, 0] clockwise."""
-    d = float(wrap_angle(to_rad - from_rad))
-    if turn == "counterclockwise":
-        return d + 2.0 * np.pi if d < 0 else d
-    if turn == "clockwise":
-        return d - 2.0 * np.pi if d > 0 else d
-    if turn != "shorter":
-        raise ParameterError(f"turn must be one of {YAW_TURNS}, got {turn!r}")
-    return d
-
-
 def _pose(name: str, value: Any) -> tuple[float, float, float, float]:
     a = np.asarray(value, float)
     if a.shape == (3,):
@@ -162,8 +149,8 @@ class MissionProblem:
     aging : AgingModel for f5.
     """
 
-    start: tuple[float, float, float, float]
-    goal: tuple[float, float, float, float]
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
     world: World = field(default_factory=World)
     airframe: Airframe = TABLE1
     safety_radius_m: float = 0.3
@@ -176,7 +163,7 @@ class MissionProblem:
     aging: AgingModel = field(default_factory=PhysicalAging)
     name: str = "mission"
     moving_obstacles: tuple[MovingObstacle, ...] = ()
-    via: tuple[tuple[float, float, float, float], ...] = ()
+    via: tuple[tuple[float, ...], ...] = ()
     """Points to pass through (not stop at), in order: (x, y, z) m or (x, y, z, yaw) m/rad each."""
     energy_budget_j: float | None = None
     """Largest rotor shaft energy (J) the mission may use (the battery's usable energy), or None."""
@@ -184,6 +171,21 @@ class MissionProblem:
     """Per leg (start to the first via point, ..., last via point to goal): how yaw turns to the leg's end pose,
     one of YAW_TURNS; empty: the shorter way on every leg. Headings are angles on the circle: a goal yaw of pi
     and of -pi is the same goal."""
+    checks: tuple[StateCheck, ...] = ()
+    """State checks the certificate applies to the sampled positions (e.g. exact clearance on the original
+    geometry, a geofence); without a clearance check the world's own signed distance is used. Injected by the
+    caller: the planner never knows the collision backend."""
+
+    _constraints: ClassVar[dict[str, Interval]] = {
+        "safety_radius_m": Interval(float, 0.0, None, closed="left"),
+        "energy_budget_j": Interval(float, 0.0, None, closed="neither"),
+        "t_max_s": Interval(float, 0.0, None, closed="neither"),
+    }
+
+    @property
+    def clearance_check(self) -> StateCheck:
+        """The check that measures clearance to the static obstacles (:data:`uavplan.certify.CLEARANCE`)."""
+        return next((c for c in self.checks if c.name == CLEARANCE), None) or WorldClearance()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose("start", self.start))
@@ -196,11 +198,8 @@ class MissionProblem:
             raise ParameterError(f"yaw_turns must give one of {YAW_TURNS} per leg ({len(self.via) + 1} legs), got "
                                  f"{self.yaw_turns!r}")
         object.__setattr__(self, "yaw_turns", turns)
-        check_params("MissionProblem", {"safety_radius_m": self.safety_radius_m},
-                     {"safety_radius_m": Interval(float, 0.0, None, closed="left")})
-        if self.energy_budget_j is not None:
-            check_params("MissionProblem", {"energy_budget_j": self.energy_budget_j},
-                         {"energy_budget_j": Interval(float, 0.0, None, closed="neither")})
+        given = {k: getattr(self, k) for k in self._constraints if getattr(self, k) is not None}
+        check_params("MissionProblem", given, {k: self._constraints[k] for k in given})
         v = np.asarray(self.v_max_mps, float)
         if v.shape != (3,) or np.any(~(v > 0)) or np.any(~np.isfinite(v)):
             raise ParameterError(f"v_max_mps must be 3 finite speeds > 0 m/s (x, y, z); got {self.v_max_mps!r}")
@@ -229,24 +228,19 @@ class MissionProblem:
                 part, d_f = fence.binding(p[None])
                 if d_f < self.safety_radius_m:
                     raise MissionError(
-                        f"{self.name!r}: {label} {tuple(round(float(x), 3) for x in pose[:3])} lies within the safety "
-                        f"radius {self.safety_radius_m} m of the geofence's {fence.describe(part)} (clearance "
+                        f"vehicle {self.name!r}: {label} {tuple(round(float(x), 3) for x in pose[:3])} lies within the "
+                        f"safety radius {self.safety_radius_m} m of the geofence's {fence.describe(part)} (clearance "
                         f"{d_f - self.safety_radius_m:.2f} m): the safety sphere must stay inside the fence"
                     )
-            if self.world.obstacles:
-                d = self.world.signed_distances(p)
-                i = int(np.argmin(d))
-                if d[i] < self.safety_radius_m:
-                    raise MissionError(
-                        f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies inside obstacle "
-                        f"{self.world.obstacles[i].name!r} (clearance {d[i] - self.safety_radius_m:.2f} m with "
-                        f"safety radius {self.safety_radius_m} m)"
-                    )
+            clear = self.clearance_check.check(p[None, :], self, Resolution())
+            if not clear.ok:
+                where = f"{label} {tuple(round(float(x), 3) for x in pose[:3])}"
+                depth = "" if not math.isfinite(clear.margin_m) else (
+                    f" (clearance {clear.margin_m:.2f} m with safety radius {self.safety_radius_m} m)")
+                raise MissionError(f"vehicle {self.name!r}: {where} lies inside obstacle {clear.binding!r}{depth}")
         t_min = self.min_time_s
         if self.t_max_s is None:
             object.__setattr__(self, "t_max_s", 4.0 * t_min + 5.0)
-        elif not (self.t_max_s > 0 and math.isfinite(self.t_max_s)):
-            raise ParameterError(f"t_max_s must be a finite time > 0 s, got {self.t_max_s!r}")
         elif self.t_max_s < t_min:
             d = np.abs(np.subtract(self.goal[:3], self.start[:3]))
             raise MissionError(

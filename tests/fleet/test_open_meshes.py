@@ -47,8 +47,8 @@ def test_validate_names_the_open_mesh_and_what_was_assumed(tmp_path):
     assert proc.returncode == 0 and proc.stdout.startswith("OK: ")
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 8  # one line per mesh obstacle
-    assert lines[0] == (f"warning: {HARD / 'urban_canyon.yaml'}:9: obstacles[0]: obstacle 'north-a': mesh file "
-                        f"meshes/block_open.stl is not watertight (4 open edges): its inside is taken where the "
+    assert lines[0] == (f"uavplan-fleet: warning: {HARD / 'urban_canyon.yaml'}:9: obstacles[0]: obstacle "
+                        f"'north-a': mesh file meshes/block_open.stl is not watertight (4 open edges): its inside is taken where the "
                         f"generalised winding number exceeds 1/2, i.e. the shell closed across its openings")
 
 
@@ -57,8 +57,8 @@ def test_a_route_past_open_buildings_is_certified_outside_them(tmp_path, monkeyp
     certified; every point of it lies outside every closed block (trimesh, independent of the planner)."""
     import yaml
 
-    from uavplan.fleet.fleetplan import run_mission
     from uavplan.fleet.mission import load_mission
+    from uavplan.fleet.pipeline import run_mission
 
     monkeypatch.setenv("UAVPLAN_CACHE", str(tmp_path / "cache"))
     doc = yaml.safe_load((HARD / "urban_canyon.yaml").read_text())
