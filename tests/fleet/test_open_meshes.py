@@ -47,9 +47,10 @@ def test_validate_names_the_open_mesh_and_what_was_assumed(tmp_path):
     assert proc.returncode == 0 and proc.stdout.startswith("OK: ")
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 8  # one line per mesh obstacle
-    assert lines[0] == (f"uavplan-fleet: warning: {HARD / 'urban_canyon.yaml'}:9: obstacles[0]: obstacle "
-                        f"'north-a': mesh file meshes/block_open.stl is not watertight (4 open edges): its inside is taken where the "
-                        f"generalised winding number exceeds 1/2, i.e. the shell closed across its openings")
+    head = f"uavplan-fleet: warning: {HARD / 'urban_canyon.yaml'}:9: obstacles[0]: "
+    assert lines[0] == (head + "obstacle 'north-a': mesh file meshes/block_open.stl is not watertight (4 open edges): "
+                        "its inside is taken where the generalised winding number exceeds 1/2, i.e. the shell closed "
+                        "across its openings")
 
 
 def test_a_route_past_open_buildings_is_certified_outside_them(tmp_path, monkeypatch):
