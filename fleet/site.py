@@ -1,20 +1,17 @@
-"""The site every vehicle of a fleet plans in: the world (primitives, and meshes with their distance surrogates),
-the checks the certificate applies (exact FCL clearance, the geofence) and the one resolution they run at."""
+"""The site every vehicle of a fleet plans in: the world (primitives, meshes with their distance surrogates, the
+geofence, which the planner and the certificate both respect: :class:`uavplan.geofence.Geofence`), the checks the
+certificate applies (exact FCL clearance; the geofence's own) and the one resolution they run at."""
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
-
-import shapely
 
 from uavplan.certify import StateCheck
 from uavplan.obstacles import World
 from uavplan.resolution import Resolution
 
 from .collision import FCLClearance, FCLWorld
-from .geofence import GeofenceCheck
 from .mission import Mission, adapter, mission_meshes
 from .world import MeshObstacle, build_meshes
 
@@ -28,30 +25,30 @@ class Site:
 
     world: World
     fcl: FCLWorld
-    geofence: GeofenceCheck | None
     resolution: Resolution
     surrogate_build_s: float
     n_triangles: int
 
     @property
     def checks(self) -> tuple[StateCheck, ...]:
-        """The certificate's state checks at this site: exact clearance (FCL), then the geofence if any."""
-        return (FCLClearance(self.fcl),) + ((self.geofence,) if self.geofence is not None else ())
+        """The certificate's injected state checks at this site: exact clearance (FCL); the world's geofence is
+        checked by the core's own :class:`uavplan.certify.WorldGeofence` (exact polygon and prism distances)."""
+        return (FCLClearance(self.fcl),)
 
     @property
     def bare_world(self) -> World:
-        """The world without its obstacles (same flight volume): what a task carries to a worker."""
-        return World.of([], self.world.bounds_min_m, self.world.bounds_max_m)
+        """The world without its obstacles (same flight volume and geofence): what a task carries to a worker."""
+        return World.of([], self.world.bounds_min_m, self.world.bounds_max_m, self.world.geofence)
 
 
-def build_site(world: World, geofence: GeofenceCheck | None = None, *,
-               resolution: Resolution = FLEET_RESOLUTION) -> Site:
-    """The site of ``world``: its FCL twin (built here), the geofence and the resolution of every check."""
+def build_site(world: World, *, resolution: Resolution = FLEET_RESOLUTION) -> Site:
+    """The site of ``world`` (its geofence included): its FCL twin (built here) and the resolution of every
+    check."""
     t0 = time.perf_counter()
     fw = FCLWorld(world)
     meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
     build = sum(m.build_time_s for m in meshes) + (time.perf_counter() - t0)
-    return Site(world=world, fcl=fw, geofence=geofence, resolution=resolution, surrogate_build_s=build,
+    return Site(world=world, fcl=fw, resolution=resolution, surrogate_build_s=build,
                 n_triangles=sum(m.n_triangles for m in meshes))
 
 
@@ -65,9 +62,6 @@ def site_of(mission: Mission, *, pitch_m: float = 0.15, workers: int = 1,
     primitives = {o.name: o for o in adapter.primitives(mission)}
     obstacles = [meshes.get(ob.name) or primitives[ob.name] for ob in mission.obstacles]
     b = mission.site.bounds
-    world = World.of(obstacles, tuple(b.min_enu_m), tuple(b.max_enu_m))
     gf = mission.site.geofence
-    fence = None if gf is None else GeofenceCheck(
-        shapely.Polygon(gf.polygon_enu_m), -math.inf if gf.floor_m is None else gf.floor_m,
-        math.inf if gf.ceiling_m is None else gf.ceiling_m)
-    return build_site(world, fence, resolution=resolution)
+    world = World.of(obstacles, tuple(b.min_enu_m), tuple(b.max_enu_m), None if gf is None else adapter.geofence(gf))
+    return build_site(world, resolution=resolution)

@@ -44,6 +44,8 @@ class VehicleSummary:
     evaluations: int
     round: int
     attempts: int
+    attempt_log: tuple[dict[str, Any], ...]
+    """Every planning attempt (settings, status, message, evaluations): see :data:`uavplan.fleet.task.ESCALATION`."""
     serial: str
     tau_max_nm: float
     aging_increment: dict[str, Any] | None
@@ -61,7 +63,8 @@ class VehicleSummary:
                    t_f_s=o.get("time"), energy=o.get("energy"), harshness=o.get("harshness"), aging=exact,
                    aging_surrogate=o.get("aging"), min_clearance_m=None if clear is None else clear.margin_m,
                    nearest_obstacle=None if clear is None else clear.binding, plan_time_s=plan.plan_time_s,
-                   evaluations=plan.evaluations, round=plan.round, attempts=plan.attempts, serial=serial,
+                   evaluations=plan.evaluations, round=plan.round, attempts=plan.attempts,
+                   attempt_log=tuple(asdict(a) for a in plan.attempt_log), serial=serial,
                    tau_max_nm=tau_max_nm, aging_increment=inc, aging_before=wear.to_dict(), aging_after=after)
 
     def to_json(self) -> dict[str, Any]:

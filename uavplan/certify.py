@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .aging import AgingAssessment
+from .angles import wrap_angle
 from .flatness import vehicle_state
 from .resolution import Resolution
 from .trajectory import Trajectory
@@ -29,6 +30,8 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 CLEARANCE = "clearance"
 """Name of the check that gives the certificate's ``min_clearance_m`` (exactly one per certificate)."""
+GEOFENCE = "geofence"
+"""Name of the check of the world's geofence (the safety sphere inside it)."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,24 @@ class WorldClearance(StateCheck):
         return CheckResult(self.name, margin >= 0, margin, name, reason, positions_m.shape[0])
 
 
+class WorldGeofence(StateCheck):
+    """The world's geofence (:class:`uavplan.geofence.Geofence`: polygon, floor, ceiling, exclusion zones) keeps
+    the safety sphere in: margin = smallest distance of a sample to a fence boundary minus the safety radius, by
+    the fence's exact distances (polygon edges and prism faces)."""
+
+    name = GEOFENCE
+
+    def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
+        fence, r = problem.world.geofence, problem.safety_radius_m
+        if fence is None:
+            return CheckResult(self.name, True, np.inf, n_samples=positions_m.shape[0])
+        part, d = fence.binding(positions_m)
+        margin = d - r
+        reason = None if margin >= 0 else (f"geofence clearance {margin:.4f} m below the safety radius {r} m "
+                                           f"({fence.describe(part)})")
+        return CheckResult(self.name, margin >= 0, margin, part, reason, positions_m.shape[0])
+
+
 @dataclass(frozen=True)
 class Certificate:
     """What a dense sampling of the trajectory shows. All limits inclusive; ``ok`` when every one holds.
@@ -114,6 +135,9 @@ class Certificate:
     aging: AgingAssessment | None = None
     """Exact aging figures (rainflow on the dense grid): the exported f5 and damage per component."""
     checks: tuple[CheckResult, ...] = field(default=())
+    boundary_yaw_error_rad: float = 0.0
+    """Heading error at t0 (on the circle) and the net turn's error at tf: the yaw must arrive at the goal's
+    heading by the turn the mission asks for (``MissionProblem.yaw_turns``), not merely at the same angle."""
 
     def check(self, name: str) -> CheckResult | None:
         """The result of the state check called ``name``, if it ran."""
@@ -130,16 +154,19 @@ class Certificate:
 
 
 def state_checks(problem: MissionProblem) -> tuple[StateCheck, ...]:
-    """The problem's injected checks, with the world's own clearance when none of them checks clearance."""
+    """The problem's injected checks, with the world's own clearance when none of them checks clearance, and the
+    world's geofence when it has one and no injected check judges it."""
     checks = tuple(problem.checks)
     if not any(c.name == CLEARANCE for c in checks):
         checks = (WorldClearance(), *checks)
+    if problem.world.geofence is not None and not any(c.name == GEOFENCE for c in checks):
+        checks = (*checks, WorldGeofence())
     return checks
 
 
 def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution | None = None,
             rest_to_rest: bool | None = None, position_tol_m: float = 1e-3, velocity_tol_mps: float = 1e-3,
-            checks: Sequence[StateCheck] | None = None, chunk: int = 20000) -> Certificate:
+            yaw_tol_rad: float = 1e-3, checks: Sequence[StateCheck] | None = None, chunk: int = 20000) -> Certificate:
     """Sample ``traj`` every ``resolution.dt_s`` (finer if needed for the clearance step) and check every limit.
 
     resolution: default ``Resolution()`` (1 ms, 5 cm, a quarter of the safety radius).
@@ -179,7 +206,7 @@ def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution
     if spacing > step:  # too coarse for the speed flown: resample finer
         finer = Resolution(res.dt_s * step / spacing / 1.01, res.max_spacing_m, res.radius_fraction)
         return certify(traj, problem, resolution=finer, rest_to_rest=rest_to_rest, position_tol_m=position_tol_m,
-                       velocity_tol_mps=velocity_tol_mps, checks=checks, chunk=chunk)
+                       velocity_tol_mps=velocity_tol_mps, yaw_tol_rad=yaw_tol_rad, checks=checks, chunk=chunk)
     all_pos = np.concatenate(positions)
     results = tuple(c.check(all_pos, problem, res) for c in checks)
     clear = next(r for r in results if r.name == CLEARANCE) if any(r.name == CLEARANCE for r in results) else None
@@ -188,6 +215,8 @@ def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution
                   float(np.linalg.norm(ends[0, 1, :3] - problem.goal[:3])))
     vel_err = float(np.max(np.linalg.norm(ends[1, :, :3], axis=-1))) if rest else 0.0
     acc_err = float(np.max(np.linalg.norm(ends[2, :, :3], axis=-1))) if rest else 0.0
+    target = problem.route_unwrapped
+    yaw_err = max(abs(float(wrap_angle(ends[0, 0, 3] - target[0, 3]))), abs(float(ends[0, 1, 3] - target[-1, 3])))
     for mo in problem.moving_obstacles:  # the others' approach to this vehicle hovering at its goal
         after = float(mo.suffix_min_distance(problem.goal[:3], [traj.t_f])[0]) - mo.separation_m
         sep = min(sep, after)
@@ -206,6 +235,8 @@ def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution
         reasons.append(f"leaves the flight volume by {bex:.4f} m")
     if pos_err >= position_tol_m:
         reasons.append(f"boundary position error {pos_err:.2e} m (>= {position_tol_m} m)")
+    if yaw_err >= yaw_tol_rad:
+        reasons.append(f"boundary yaw error {yaw_err:.2e} rad (>= {yaw_tol_rad} rad)")
     if vel_err >= velocity_tol_mps:
         reasons.append(f"boundary velocity {vel_err:.2e} m/s (>= {velocity_tol_mps} m/s)")
     return Certificate(
@@ -216,4 +247,5 @@ def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution
         boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
         boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
         shaft_energy_j=energy, aging=problem.aging.assess(np.concatenate(thrusts, axis=1), t, af), checks=results,
+        boundary_yaw_error_rad=yaw_err,
     )

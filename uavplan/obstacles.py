@@ -15,6 +15,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError
+from .geofence import Geofence
 
 Array = NDArray[np.float64]
 
@@ -62,6 +63,12 @@ class Obstacle(ABC):
         sd = self.distance_xyz(x, y, z)
         return np.maximum(need_m - sd, 0.0), sd.min(axis=-1)
 
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        """Axis-aligned bounding box (lower (3,), upper (3,)) in m; infinite where the obstacle is unbounded
+        (the default: an obstacle that does not know its extent)."""
+        return np.full(3, -np.inf), np.full(3, np.inf)
+
     @abstractmethod
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         """The obstacle's horizontal section at altitude z_m as a shapely (multi)polygon, or None.
@@ -83,6 +90,11 @@ class Sphere(Obstacle):
     @property
     def scale_m(self) -> float:  # type: ignore[override]
         return self.radius_m
+
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        c = np.asarray(self.center_m)
+        return c - self.radius_m, c + self.radius_m
 
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         cx, cy, cz = self.center_m
@@ -116,6 +128,12 @@ class VerticalCylinder(Obstacle):
     @property
     def scale_m(self) -> float:  # type: ignore[override]
         return self.radius_m
+
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        cx, cy = self.center_xy_m
+        r = self.radius_m
+        return np.array([cx - r, cy - r, self.z_min_m]), np.array([cx + r, cy + r, self.z_max_m])
 
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         dx = x - self.center_xy_m[0]
@@ -156,6 +174,13 @@ class Box(Obstacle):
     def scale_m(self) -> float:  # type: ignore[override]
         return 0.5 * min(self.size_m[0], self.size_m[1])
 
+    @property
+    def aabb_m(self) -> tuple[Array, Array]:
+        c, s = abs(math.cos(self.yaw_rad)), abs(math.sin(self.yaw_rad))
+        hx, hy, hz = (0.5 * v for v in self.size_m)
+        half = np.array([c * hx + s * hy, s * hx + c * hy, hz])
+        return np.asarray(self.center_m) - half, np.asarray(self.center_m) + half
+
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         px, py, pz = x - self.center_m[0], y - self.center_m[1], z - self.center_m[2]
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
@@ -176,11 +201,14 @@ class Box(Obstacle):
 
 @dataclass(frozen=True)
 class World:
-    """The static environment: obstacles and the flight volume (axis-aligned, ENU, m)."""
+    """The static environment: obstacles, the flight volume (axis-aligned, ENU, m) and an optional geofence
+    (:class:`uavplan.geofence.Geofence`: polygon, floor, ceiling, exclusion zones), which the vehicle's safety
+    sphere must respect like an obstacle."""
 
     obstacles: tuple[Obstacle, ...] = ()
     bounds_min_m: tuple[float, float, float] = (-math.inf, -math.inf, -math.inf)
     bounds_max_m: tuple[float, float, float] = (math.inf, math.inf, math.inf)
+    geofence: Geofence | None = None
     _names: tuple[str, ...] = field(default=(), init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -199,10 +227,10 @@ class World:
 
     @classmethod
     def of(cls, obstacles: Iterable[Obstacle], bounds_min_m: Sequence[float] | None = None,
-           bounds_max_m: Sequence[float] | None = None) -> World:
+           bounds_max_m: Sequence[float] | None = None, geofence: Geofence | None = None) -> World:
         lo = (-math.inf,) * 3 if bounds_min_m is None else tuple(float(v) for v in bounds_min_m)
         hi = (math.inf,) * 3 if bounds_max_m is None else tuple(float(v) for v in bounds_max_m)
-        return cls(tuple(obstacles), lo, hi)  # type: ignore[arg-type]
+        return cls(tuple(obstacles), lo, hi, geofence)  # type: ignore[arg-type]
 
     def signed_distances(self, points: ArrayLike) -> Array:
         """(..., n_obstacles) signed distances (m)."""
@@ -215,6 +243,13 @@ class World:
         """Distance (m) to the nearest obstacle surface, (...); +inf without obstacles."""
         d = self.signed_distances(points)
         return d.min(axis=-1) if d.shape[-1] else np.full(d.shape[:-1], np.inf)
+
+    def boxes_m(self) -> Array:
+        """(n, 2, 3) axis-aligned bounding boxes (lower, upper) of the obstacles and the geofence's exclusion
+        zones, m; infinite where unbounded."""
+        boxes = [np.stack(o.aabb_m) for o in self.obstacles]
+        out = np.stack(boxes) if boxes else np.empty((0, 2, 3))
+        return out if self.geofence is None else np.concatenate([out, self.geofence.boxes_m()])
 
     @property
     def scales_m(self) -> Array:

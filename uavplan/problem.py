@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import Interval, check_params
 from .aging import AgingModel, PhysicalAging
 from .airframe import TABLE1, Airframe
+from .angles import YAW_TURNS, turn_angle, wrap_angle  # noqa: F401 - wrap_angle is part of this module's API
 from .certify import CLEARANCE, StateCheck, WorldClearance
 from .errors import MissionError, ParameterError
 from .obstacles import World
@@ -37,17 +38,18 @@ class ViolationWeights:
     boundary: float = 1.0
     separation: float = 1.0
     energy_budget: float = 1.0
+    geofence: float = 1.0
 
     _constraints: ClassVar[dict[str, Interval]] = {k: Interval(float, 0.0, None, closed="left") for k in (
         "obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
-        "energy_budget")}
+        "energy_budget", "geofence")}
 
     def __post_init__(self) -> None:
         check_params("ViolationWeights", vars(self), self._constraints)
 
     def as_array(self) -> Array:
         return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
-                         self.bounds, self.boundary, self.separation, self.energy_budget])
+                         self.bounds, self.boundary, self.separation, self.energy_budget, self.geofence])
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,10 @@ class MissionProblem:
     """Points to pass through (not stop at), in order: (x, y, z) m or (x, y, z, yaw) m/rad each."""
     energy_budget_j: float | None = None
     """Largest rotor shaft energy (J) the mission may use (the battery's usable energy), or None."""
+    yaw_turns: tuple[str, ...] = ()
+    """Per leg (start to the first via point, ..., last via point to goal): how yaw turns to the leg's end pose,
+    one of YAW_TURNS; empty: the shorter way on every leg. Headings are angles on the circle: a goal yaw of pi
+    and of -pi is the same goal."""
     checks: tuple[StateCheck, ...] = ()
     """State checks the certificate applies to the sampled positions (e.g. exact clearance on the original
     geometry, a geofence); without a clearance check the world's own signed distance is used. Injected by the
@@ -185,6 +191,13 @@ class MissionProblem:
         object.__setattr__(self, "start", _pose("start", self.start))
         object.__setattr__(self, "goal", _pose("goal", self.goal))
         object.__setattr__(self, "via", tuple(_pose(f"via[{i}]", v) for i, v in enumerate(self.via)))
+        turns = tuple(self.yaw_turns)
+        if set(turns) <= {"shorter"}:  # the default, also after dataclasses.replace changed the via points
+            turns = ("shorter",) * (len(self.via) + 1)
+        if len(turns) != len(self.via) + 1 or any(t not in YAW_TURNS for t in turns):
+            raise ParameterError(f"yaw_turns must give one of {YAW_TURNS} per leg ({len(self.via) + 1} legs), got "
+                                 f"{self.yaw_turns!r}")
+        object.__setattr__(self, "yaw_turns", turns)
         given = {k: getattr(self, k) for k in self._constraints if getattr(self, k) is not None}
         check_params("MissionProblem", given, {k: self._constraints[k] for k in given})
         v = np.asarray(self.v_max_mps, float)
@@ -210,6 +223,15 @@ class MissionProblem:
                     f"{label} {tuple(round(float(x), 3) for x in pose[:3])} lies outside the flight volume "
                     f"{self.world.bounds_min_m} .. {self.world.bounds_max_m}"
                 )
+            fence = self.world.geofence
+            if fence is not None:
+                part, d_f = fence.binding(p[None])
+                if d_f < self.safety_radius_m:
+                    raise MissionError(
+                        f"vehicle {self.name!r}: {label} {tuple(round(float(x), 3) for x in pose[:3])} lies within the "
+                        f"safety radius {self.safety_radius_m} m of the geofence's {fence.describe(part)} (clearance "
+                        f"{d_f - self.safety_radius_m:.2f} m): the safety sphere must stay inside the fence"
+                    )
             clear = self.clearance_check.check(p[None, :], self, Resolution())
             if not clear.ok:
                 where = f"{label} {tuple(round(float(x), 3) for x in pose[:3])}"
@@ -229,8 +251,17 @@ class MissionProblem:
 
     @property
     def route(self) -> Array:
-        """(K + 2, 4) start, via points and goal."""
+        """(K + 2, 4) start, via points and goal (yaw as given)."""
         return np.asarray([self.start, *self.via, self.goal], float)
+
+    @property
+    def route_unwrapped(self) -> Array:
+        """(K + 2, 4) the route with yaw continuous: each pose's yaw reached from the previous one by the turn
+        of its leg (``yaw_turns``), starting at the start's yaw. This is what the trajectory's yaw passes."""
+        r = self.route
+        for k, turn in enumerate(self.yaw_turns):
+            r[k + 1, 3] = r[k, 3] + turn_angle(r[k, 3], r[k + 1, 3], turn)
+        return r
 
     @property
     def min_time_s(self) -> float:
@@ -242,14 +273,40 @@ class MissionProblem:
     def straight_distance_m(self) -> float:
         return float(np.linalg.norm(np.subtract(self.goal[:3], self.start[:3])))
 
-    def waypoint_bounds(self) -> tuple[Array, Array]:
-        """Search box (3,), (3,) for intermediate waypoints: the flight volume, or where it is unbounded, the
-        start-goal box grown by half the distance plus 2 m."""
+    @property
+    def route_length_m(self) -> float:
+        """Length of the straight legs start, via points, goal (m)."""
+        return float(np.sum(np.linalg.norm(np.diff(self.route[:, :3], axis=0), axis=1)))
+
+    def waypoint_bounds(self, scale: float = 1.0, include: ArrayLike | None = None) -> tuple[Array, Array]:
+        """Search box (3,), (3,) for intermediate waypoints, sized to the route and the obstacles near it.
+
+        The box around the route (and ``include``, e.g. the seed routes: (K, 3) points) grows by ``scale`` x
+        (half the route length + 2 m + 2 safety radii); every obstacle whose bounding box comes within its
+        clearance (safety radius + 1 m) of the box then widens it to hold that bounding box plus the clearance
+        (a detour round it must fit), until no further obstacle is reached; the result is clipped to the flight
+        volume. ``scale`` = inf gives the whole flight volume (where it is bounded)."""
         pts = self.route[:, :3]
-        grow = 0.5 * self.straight_distance_m + 2.0
-        lo = pts.min(axis=0) - grow
-        hi = pts.max(axis=0) + grow
-        wlo, whi = np.asarray(self.world.bounds_min_m), np.asarray(self.world.bounds_max_m)
-        lo = np.where(np.isfinite(wlo), wlo, lo)
-        hi = np.where(np.isfinite(whi), whi, hi)
+        if include is not None and np.size(include):
+            pts = np.vstack([pts, np.asarray(include, float).reshape(-1, 3)])
+        wlo, whi = np.asarray(self.world.bounds_min_m, float), np.asarray(self.world.bounds_max_m, float)
+        grow = scale * (0.5 * self.route_length_m + 2.0 + 2.0 * self.safety_radius_m)
+        with np.errstate(invalid="ignore"):  # inf - inf where an axis is unbounded
+            lo, hi = pts.min(axis=0) - grow, pts.max(axis=0) + grow
+        lo = np.where(np.isnan(lo), -np.inf, lo)
+        hi = np.where(np.isnan(hi), np.inf, hi)
+        boxes = self.world.boxes_m()
+        pad = self.safety_radius_m + 1.0
+        if boxes.shape[0] and np.isfinite(grow):
+            for _ in range(16):  # each pass may reach obstacles beyond the previous box
+                near = np.all((boxes[:, 0] <= hi + pad) & (boxes[:, 1] >= lo - pad), axis=1)
+                blo, bhi = boxes[near, 0] - pad, boxes[near, 1] + pad
+                new_lo = np.minimum(lo, np.where(np.isfinite(blo), blo, lo).min(axis=0, initial=np.inf))
+                new_hi = np.maximum(hi, np.where(np.isfinite(bhi), bhi, hi).max(axis=0, initial=-np.inf))
+                new_lo, new_hi = np.maximum(new_lo, wlo), np.minimum(new_hi, whi)
+                if np.array_equal(new_lo, np.maximum(lo, wlo)) and np.array_equal(new_hi, np.minimum(hi, whi)):
+                    break
+                lo, hi = new_lo, new_hi
+        lo = np.where(np.isfinite(wlo), np.maximum(lo, wlo), lo)
+        hi = np.where(np.isfinite(whi), np.minimum(hi, whi), hi)
         return lo, hi

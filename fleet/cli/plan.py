@@ -100,13 +100,15 @@ def _publisher(args: argparse.Namespace, mission: Mission) -> Iterator[PlanPubli
 
 def run(args: argparse.Namespace) -> int:
     from ..executors import parse_executor
-    from ..mission import load_mission
+    from ..mission import load_mission, mesh_warnings
     from ..pipeline import plan_and_deliver
 
     if args.seed is not None and args.seed < 0:
         return fail("plan", f"--seed must be >= 0, got {args.seed}")
     parse_executor(args.workers, args.cluster)  # usage errors before the mission is read
     mission = load_mission(args.file)
+    for note in mesh_warnings(mission):  # an open mesh is flown as closed across its openings: say so
+        print(f"uavplan-fleet: warning: {note}", file=sys.stderr)
     out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
     with _progress(mission.site.name, [v.id for v in mission.vehicles]) as progress, \
             _publisher(args, mission) as pub:

@@ -12,7 +12,7 @@ numbers, and the adapter to core objects. One module per job:
 from __future__ import annotations
 
 from ..errors import MissionFileError
-from .loading import load_mission, mission_json_schema, mission_meshes, validate_file
+from .loading import load_mission, mesh_warnings, mission_json_schema, mission_meshes, validate_file
 from .model import FORMAT_VERSION, Mission
 from .obstacles import BoxSpec, CylinderSpec, MeshSpec, ObstacleSpec, SphereSpec
 from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec, ZenohSpec
@@ -24,5 +24,5 @@ __all__ = [
     "DeconflictionSpec", "EnvironmentSpec", "GeofenceSpec", "MeshSpec", "Mission", "MissionFileError",
     "ObstacleSpec", "OriginSpec", "OutputsSpec", "PlannerSpec", "PoseSpec", "PreferenceSpec", "SiteSpec",
     "SphereSpec", "VehicleSpec", "WeightingSpec", "ZenohSpec", "load_mission", "mission_json_schema",
-    "mission_meshes", "validate_file",
+    "mesh_warnings", "mission_meshes", "validate_file",
 ]

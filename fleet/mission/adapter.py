@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from uavplan.aging import AgingParameters, Environment
 from uavplan.airframe import TABLE1, Airframe
 from uavplan.errors import MissionError
+from uavplan.geofence import ExclusionZone, Geofence
 from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from uavplan.planner import PlannerSettings
 from uavplan.problem import ViolationWeights, Weighting
@@ -21,7 +22,7 @@ if TYPE_CHECKING:
     from .model import Mission
     from .obstacles import ObstacleSpec
     from .settings import PlannerSpec
-    from .site import EnvironmentSpec
+    from .site import EnvironmentSpec, ExclusionSpec, GeofenceSpec
     from .vehicles import AirframeSpec, PoseSpec, VehicleSpec
 
 Pose = tuple[float, float, float, float]
@@ -65,7 +66,26 @@ def pose(p: PoseSpec) -> Pose:
 
 
 def via_poses(v: VehicleSpec) -> tuple[Pose, ...]:
+    """Via points (passed through, not stopped at) as (x, y, z) m and yaw rad each."""
     return tuple(pose(p) for p in v.via)
+
+
+def yaw_turns(v: VehicleSpec) -> tuple[str, ...]:
+    """Per leg (to each via point, then to the goal): how yaw turns (``uavplan.angles.YAW_TURNS``)."""
+    return tuple(p.yaw_turn for p in (*v.via, v.goal))
+
+
+def geofence(spec: GeofenceSpec) -> Geofence:
+    """The core :class:`uavplan.geofence.Geofence` of ``site.geofence`` (polygon, floor, ceiling, zones)."""
+    return Geofence(spec.polygon_enu_m, -math.inf if spec.floor_m is None else spec.floor_m,
+                    math.inf if spec.ceiling_m is None else spec.ceiling_m,
+                    tuple(exclusion(z) for z in spec.exclusions))
+
+
+def exclusion(spec: ExclusionSpec) -> ExclusionZone:
+    """The core :class:`uavplan.geofence.ExclusionZone` of one ``site.geofence.exclusions[k]``."""
+    return ExclusionZone(spec.name, spec.polygon_enu_m, -math.inf if spec.z_min_m is None else spec.z_min_m,
+                         math.inf if spec.z_max_m is None else spec.z_max_m)
 
 
 def weighting(v: VehicleSpec) -> Weighting:

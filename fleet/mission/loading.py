@@ -11,7 +11,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from ..errors import MissionFileError
-from ..meshes import MeshArrays, load_mesh
+from ..meshes import MeshArrays, load_mesh, watertight_warning
 from .adapter import mesh_source
 from .errortext import describe, show
 from .identity import mission_hash
@@ -26,6 +26,18 @@ def mission_meshes(mission: Mission) -> dict[str, MeshArrays]:
     if mission._meshes is None:
         mission._meshes = {o.name: load_mesh(mesh_source(o)) for o in mission.obstacles if o.mesh is not None}
     return dict(mission._meshes)
+
+
+def mesh_warnings(mission: Mission) -> list[str]:
+    """One line per mesh obstacle whose mesh is not watertight, naming it and saying what the planner assumes."""
+    arrays = mission_meshes(mission)
+    out = []
+    for o in mission.mesh_obstacles():
+        assert o.mesh is not None
+        text = watertight_warning(o.name, o.mesh.file, arrays[o.name])
+        if text is not None:
+            out.append(f"{o.where}: {text}" if o.where else text)
+    return out
 
 
 def _read(label: str) -> tuple[Path, bytes, str]:

@@ -3,6 +3,7 @@ ambient conditions."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal, Self
 
@@ -51,8 +52,48 @@ class BoundsSpec(BaseModel):
         return all(lo <= v <= hi for v, lo, hi in zip(p, self.min_enu_m, self.max_enu_m, strict=True))
 
 
+def _polygon_errors(vertices: Sequence[Sequence[float]], loc: Loc) -> list[tuple[Loc, str]]:
+    poly = shapely.Polygon(vertices)
+    if not poly.is_valid:
+        return [(loc, f"must be a simple polygon, got one that is not ({shapely.is_valid_reason(poly)})")]
+    if not poly.area > 0:
+        return [(loc, "must enclose a positive area, got collinear vertices")]
+    return []
+
+
+class ExclusionSpec(BaseModel):
+    """A no-fly zone inside the fence: a vertical prism over a simple polygon, between two altitudes."""
+
+    model_config = CONFIG
+    name: Name
+    """Zone name, unique among the zones: ^[a-z][a-z0-9_-]*$."""
+    polygon_enu_m: tuple[Vec2, ...] = Field(min_length=3)
+    """Polygon vertices (east, north), m; at least 3, not self-intersecting; closing vertex optional."""
+    z_min_m: Finite | None = None
+    """Bottom of the zone (ENU up), m; null: unbounded below."""
+    z_max_m: Finite | None = None
+    """Top of the zone (ENU up), m; above z_min_m; null: unbounded above."""
+
+    @model_validator(mode="after")
+    def _valid(self) -> Self:
+        errors = _polygon_errors(self.polygon_enu_m, ("polygon_enu_m",))
+        if self.z_min_m is not None and self.z_max_m is not None and not self.z_min_m < self.z_max_m:
+            errors.append((("z_max_m",), f"must be > z_min_m ({self.z_min_m:g} m), got {self.z_max_m:g}"))
+        if errors:
+            raise FieldErrors(errors)
+        return self
+
+    def contains(self, p: Sequence[float]) -> bool:
+        """Whether point p (x, y, z m) lies strictly inside the zone."""
+        lo = -math.inf if self.z_min_m is None else self.z_min_m
+        hi = math.inf if self.z_max_m is None else self.z_max_m
+        return bool(shapely.Polygon(self.polygon_enu_m).contains(shapely.Point(p[0], p[1])) and lo < p[2] < hi)
+
+
 class GeofenceSpec(BaseModel):
-    """A vertical prism the vehicles must start and end in: a simple polygon in the ENU x-y plane, m."""
+    """Where the vehicles may fly: a vertical prism over a simple polygon in the ENU x-y plane (m), between an
+    optional floor and ceiling, minus optional exclusion zones. The planner keeps each vehicle's safety sphere
+    inside it, like an obstacle's clearance."""
 
     model_config = CONFIG
     polygon_enu_m: tuple[Vec2, ...] = Field(min_length=3)
@@ -61,18 +102,20 @@ class GeofenceSpec(BaseModel):
     """Lowest allowed altitude (ENU up), m; null: no floor beyond site.bounds."""
     ceiling_m: Finite | None = None
     """Highest allowed altitude (ENU up), m; above floor_m; null: no ceiling beyond site.bounds."""
+    exclusions: tuple[ExclusionSpec, ...] = ()
+    """No-fly zones inside the fence; names unique."""
 
     @model_validator(mode="after")
     def _valid(self) -> Self:
-        errors: list[tuple[Loc, str]] = []
-        poly = shapely.Polygon(self.polygon_enu_m)
-        if not poly.is_valid:
-            errors.append((("polygon_enu_m",), f"must be a simple polygon, got one that is not "
-                                               f"({shapely.is_valid_reason(poly)})"))
-        elif not poly.area > 0:
-            errors.append((("polygon_enu_m",), "must enclose a positive area, got collinear vertices"))
+        errors = _polygon_errors(self.polygon_enu_m, ("polygon_enu_m",))
         if self.floor_m is not None and self.ceiling_m is not None and not self.floor_m < self.ceiling_m:
             errors.append((("ceiling_m",), f"must be > floor_m ({self.floor_m:g} m), got {self.ceiling_m:g}"))
+        first: dict[str, int] = {}
+        for i, z in enumerate(self.exclusions):
+            if z.name in first:
+                errors.append((("exclusions", i, "name"), f"duplicate exclusion zone name {z.name!r} (first used by "
+                                                          f"exclusions[{first[z.name]}])"))
+            first.setdefault(z.name, i)
         if errors:
             raise FieldErrors(errors)
         return self
@@ -90,6 +133,9 @@ class GeofenceSpec(BaseModel):
             return f"lies below site.geofence.floor_m {self.floor_m:g} m (z = {p[2]:g} m)"
         if self.ceiling_m is not None and p[2] > self.ceiling_m:
             return f"lies above site.geofence.ceiling_m {self.ceiling_m:g} m (z = {p[2]:g} m)"
+        for i, zone in enumerate(self.exclusions):
+            if zone.contains(p):
+                return f"lies inside site.geofence.exclusions[{i}] {zone.name!r}"
         return None
 
 
@@ -104,7 +150,7 @@ class SiteSpec(BaseModel):
     bounds: BoundsSpec
     """Flight volume, m."""
     geofence: GeofenceSpec | None = None
-    """Optional fence for start and goal (and via) points."""
+    """Optional fence (polygon, floor, ceiling, exclusion zones) the planner keeps every safety sphere in."""
 
 
 class EnvironmentSpec(BaseModel):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Any, Self
+from typing import TYPE_CHECKING, Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, create_model, model_validator
 
@@ -93,7 +93,12 @@ class PoseSpec(BaseModel):
     position_m: Vec3
     """Position (east, north, up), m."""
     yaw_deg: AngleDeg = 0.0
-    """Heading, degrees counter-clockwise from east (ENU), in [-360, 360]."""
+    """Heading, degrees counter-clockwise from east (ENU), in [-360, 360]; an angle on the circle (180 and -180
+    are the same heading)."""
+    yaw_turn: Literal["shorter", "counterclockwise", "clockwise"] = "shorter"
+    """How the vehicle turns to this heading from the previous pose's (not on start): the shorter way (a half
+    turn goes counter-clockwise), or always counter-clockwise (yaw increasing) or clockwise, by less than a
+    full turn."""
 
 
 class PreferenceSpec(BaseModel):
@@ -145,6 +150,8 @@ class OmegaSpec(BaseModel):
     """Shortfall of separation from other vehicles' plans."""
     energy_budget: Finite = ranged(ViolationWeights, "energy_budget", 1.0)
     """Shaft energy above the vehicle's energy_budget_j."""
+    geofence: Finite = ranged(ViolationWeights, "geofence", 1.0)
+    """Safety sphere outside the geofence (polygon, floor, ceiling, exclusion zones)."""
 
 
 class WeightingSpec(BaseModel):
@@ -162,7 +169,7 @@ class WeightingSpec(BaseModel):
 
 
 class VehicleSpec(BaseModel):
-    """One vehicle's task: an airframe, start, optional hover stops, goal, limits and preferences."""
+    """One vehicle's task: an airframe, start, optional via points, goal, limits and preferences."""
 
     model_config = CONFIG
     id: Name
@@ -177,7 +184,7 @@ class VehicleSpec(BaseModel):
     goal: PoseSpec
     """Final pose (hover)."""
     via: tuple[PoseSpec, ...] = ()
-    """Intermediate hover stops, in order; optional."""
+    """Via points, in order: the vehicle passes through each (position and heading) without stopping; optional."""
     safety_radius_m: Finite = ranged(MissionProblem, "safety_radius_m", 0.3, gt=0, le=10)
     """Radius of the sphere around the vehicle that must stay clear of obstacles, m, in (0, 10]."""
     t_max_s: Finite | None = ranged(MissionProblem, "t_max_s", None)
@@ -193,10 +200,15 @@ class VehicleSpec(BaseModel):
 
     @model_validator(mode="after")
     def _level(self) -> Self:
+        errors: list[tuple[Loc, str]] = []
+        if self.start.yaw_turn != "shorter":  # the default may stand (a dumped mission writes it back)
+            errors.append((("start", "yaw_turn"), f"the start has no turn to it: give yaw_turn on via points and "
+                                                  f"the goal, got {self.start.yaw_turn!r} on start"))
         if not self.fixed_altitude:
+            if errors:
+                raise FieldErrors(errors)
             return self
         z0 = self.start.position_m[2]
-        errors: list[tuple[Loc, str]] = []
         for loc, pose in [(("goal",), self.goal)] + [(("via", i), p) for i, p in enumerate(self.via)]:
             if pose.position_m[2] != z0:
                 errors.append((loc + ("position_m",), f"fixed_altitude needs every point at the start altitude "
