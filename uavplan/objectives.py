@@ -84,6 +84,8 @@ class AdaptiveSamples:
     positions: Array
     rho: Array
     warp: Array
+    positions_tau: Array
+    """(B, Mp) tau of the position samples (the uniform grid, or the dynamics grid where it serves)."""
 
 
 class DecisionSpace:
@@ -302,7 +304,8 @@ class Evaluator:
         rate = np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]  # (3, B, M) at t_f = 1 s
         t_v = rate.max(axis=(0, 2)) * (1.0 + 1e-9)
         t_f = np.clip(k * t_v, *self.space.t_f_bounds)
-        return AdaptiveSamples(compose(p, law, t_f), t_f, t_f[:, None] * w_d, pos, rho, coef)
+        tau_pos = tau_d if self._positions_on_dynamics_grid else np.broadcast_to(self.tau, (b, self.tau.size))
+        return AdaptiveSamples(compose(p, law, t_f), t_f, t_f[:, None] * w_d, pos, rho, coef, tau_pos)
 
     def derivatives(self, x: ArrayLike) -> tuple[Array, Array]:
         """(5, 4, B, M) time derivatives of (x, y, z, yaw) on the grid, and t_f (B,). For the adaptive laws the
@@ -330,10 +333,12 @@ class Evaluator:
             a = self._adaptive(x)
             d, t_f, dt = a.derivatives, a.t_f, a.dt
             pos = (a.positions[0], a.positions[1], a.positions[2])
+            tau_pos = a.positions_tau
         else:
             d, t_f = self.derivatives(x)
             dt = t_f[:, None] * self.quad[None, :]  # (B, M) quadrature weights in s
             pos = (d[0, 0], d[0, 1], d[0, 2])
+            tau_pos = self.tau[None, :]
         prob, af = self.problem, self.problem.airframe
         vel, acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[1:])
         st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
@@ -388,7 +393,7 @@ class Evaluator:
 
         parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
         if prob.moving_obstacles:
-            parts[:, 7] = self._separation(pos, t_f)
+            parts[:, 7] = self._separation(pos, t_f, tau_pos)
         speeds = np.sqrt(np.maximum(thrusts, 0.0) / af.thrust_coef_ns2)
         shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
         if prob.energy_budget_j is not None:
@@ -408,10 +413,10 @@ class Evaluator:
             min_clearance_m=min_clear,
         )
 
-    def _separation(self, pos: tuple[Array, Array, Array], t_f: Array) -> Array:
+    def _separation(self, pos: tuple[Array, Array, Array], t_f: Array, tau: Array) -> Array:
         """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of
         the others' closest approach to this vehicle's goal after its own t_f (it hovers there)."""
-        t = t_f[:, None] * self.tau[None, :]  # (B, M) absolute times
+        t = t_f[:, None] * tau  # (B, M) absolute times of the position samples
         total = np.zeros(t_f.size)
         for sep, tg, pg, suffix in self._movers:
             need = sep + self.clearance_margin_m + 1e-3  # + the tabulation's interpolation error

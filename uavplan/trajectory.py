@@ -216,7 +216,7 @@ class AdaptiveTimeLaw(TimeLaw):
     def __post_init__(self) -> None:
         check_params("AdaptiveTimeLaw", {"accel_fraction": self.accel_fraction},
                      {"accel_fraction": Interval(float, 0.0, 0.5, closed="right")})
-        object.__setattr__(self, "warp", tuple(float(x) for x in self.warp))
+        object.__setattr__(self, "warp", tuple(float(x) for x in self.warp) or (0.0,) * WARP_MODES)  # () : no warp
 
     def derivatives(self, tau: ArrayLike) -> Array:
         t = np.asarray(tau, float)

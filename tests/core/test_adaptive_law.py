@@ -25,6 +25,8 @@ from uavplan.scenarios import paper_problem
 from uavplan.trajectory import (
     WARP_RATE_BOUNDS,
     AdaptiveTimeLaw,
+    SVRPath,
+    Trajectory,
     WarpFitter,
     adaptive_derivatives,
     cruise_derivatives,
@@ -237,3 +239,26 @@ def test_balanced_and_slow_selections_are_not_worse_than_the_fixed_cruise_law():
     for w in (prob.weighting, Weighting.favouring("harshness")):
         g = g_of(new + old, w)
         assert np.median(g[:5]) <= 1.05 * np.median(g[5:]), (w.preference, g)
+
+
+def test_separation_is_checked_at_the_position_samples_own_times(rng):
+    """Where the dynamics grid also carries the positions (the paper scenario), another vehicle's plan is compared
+    at those samples' times: a vehicle hovering on the route is a violation, one far away is not."""
+    from dataclasses import replace
+
+    from uavplan.problem import MovingObstacle
+
+    prob = paper_problem()
+    hover_at = np.array([[3.0, 3.0, 2.0, 0.0]] * 5)  # a plan that stays put in the middle of the route
+    other = Trajectory(SVRPath(3), AdaptiveTimeLaw(0.3, (0.0,) * 8), hover_at, 10.0)
+    far = Trajectory(SVRPath(3), AdaptiveTimeLaw(0.3, (0.0,) * 8), hover_at + [50.0, 50.0, 0.0, 0.0], 10.0)
+    straight = None
+    for mover, expect in ((other, True), (far, False)):
+        p = replace(prob, moving_obstacles=(MovingObstacle("other", mover, 0.8),))
+        ev = make_evaluator(p, PlannerSettings())
+        assert ev._positions_on_dynamics_grid
+        if straight is None:  # the straight line through (3, 3): it must pass the hovering vehicle
+            straight = ev.space.encode(np.array([[1.5, 1.5, 2.0, 0.0], [3.0, 3.0, 2.0, 0.0], [4.5, 4.5, 2.0, 0.0]]),
+                                       1.5, (np.log(0.3), 1.0))
+        parts = ev.evaluate(straight[None]).parts[0]
+        assert (parts[7] > 0) == expect, parts
