@@ -25,12 +25,13 @@ from uavplan import __version__, vehicle_state
 from uavplan.io import foxglove, messages
 from uavplan.io.archive import ArchiveWriter
 from uavplan.io.atomic import finite
-from uavplan.io.mavlink import enu_to_ned, mission_items, yaw_enu_to_ned
+from uavplan.io.mavlink import enu_to_ned, yaw_enu_to_ned
 
-from .publish import aging_payload
+from .publish import aging_payload, climb_of
 from .summary import FleetSummary
 
 if TYPE_CHECKING:
+    from .flown import FlightPlan
     from .pipeline import FleetRun
 
 ARCHIVE_DT_S = 0.1
@@ -42,9 +43,11 @@ def _ns(epoch: int, t_s: float) -> int:
 
 
 def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, committed: bool = False,
-                      epoch_ns: int | None = None, chunk_size: int = 1 << 20) -> Path:
+                      epoch_ns: int | None = None, chunk_size: int = 1 << 20, flights: FlightPlan | None = None
+                      ) -> Path:
     """Write the archive of a fleet run to ``path`` atomically. ``committed``: the run is being recorded in
-    the aging ledger (its /<vehicle>/aging messages say so)."""
+    the aging ledger (its /<vehicle>/aging messages say so). ``flights``: the exports as flown (each plan
+    message carries its certified mission file's items and which exports are certified)."""
     epoch = int(time.time() * 1e9) if epoch_ns is None else int(epoch_ns)
     mission, origin = run.mission, run.origin
     meta = {"epoch_ns": str(epoch), "frame": "map (ENU, z up)"}
@@ -95,13 +98,14 @@ def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, commi
             if traj is None:
                 continue
             if plan.certified:
-                items, _ = mission_items(traj, origin)
+                items = [] if flights is None else flights.items(vid, origin, climb_of(run, vid, flights))
                 w.channel(topic + "plan", messages.PLAN_SCHEMA)
                 w.put(topic + "plan", epoch, messages.plan_payload(
                     site=run.result.site, mission_id=mission.content_hash(), vehicle=vid,
                     airframe=mission.vehicle(vid).airframe, objectives=row_json, trajectory=traj,
                     origin=origin, mission_items=items, certified=plan.certified,
-                    aging=aging_payload(run.run_id, row)))
+                    aging=aging_payload(run.run_id, row),
+                    exports=None if flights is None else flights.exports_json(vid)))
             t = np.arange(0.0, traj.t_f + 1e-9, ARCHIVE_DT_S)
             d = traj.derivatives(t)
             pos, yaw = d[0, :, :3], d[0, :, 3]

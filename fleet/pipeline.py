@@ -9,8 +9,10 @@
 
 from __future__ import annotations
 
+import time
 import uuid
 from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +26,7 @@ from uavplan.io.zenoh_io import PlanPublisher
 from .archive import write_run_archive
 from .deconflict import FleetResult, Progress, plan_fleet
 from .executors import open_executor, parse_executor
+from .flown import FlightPlan, flights_of
 from .ledger import Ledger, Record, state_dir
 from .mission import Mission, adapter
 from .publish import publish_run
@@ -66,8 +69,12 @@ def vehicle_tasks(mission: Mission, site: Site, *, seed: int, wear: dict[str, Da
                   ) -> list[VehicleTask]:
     """Each vehicle's problem in ``site``. ``wear`` (by vehicle id), in steps of WEAR_STEP, derates its airframe
     and raises its aging weight (:func:`uavplan.aging.derate`, :func:`uavplan.aging.worn_preference`); a
-    worn-out airframe is refused. A start, via point or goal inside an obstacle is refused by the problem."""
+    worn-out airframe is refused. A start, via point or goal inside an obstacle is refused by the problem.
+    Each problem's safety radius is the vehicle's plus the autopilot model's tracking allowance."""
     wear = wear or {}
+    # what is flown strays from the plan by up to the tracking allowance: plan with that much more clearance
+    # and separation, so that the plan's certificate covers the setpoint streams as flown
+    allowance = mission.outputs.autopilot.tracking_allowance_m
     env = adapter.environment(mission.environment)
     algo = adapter.algorithm(mission.planner)
     # samples per candidate: the core's rule from the route's shortest-path bound (PlannerSettings)
@@ -85,7 +92,7 @@ def vehicle_tasks(mission: Mission, site: Site, *, seed: int, wear: dict[str, Da
                                   alpha=weighting.alpha, beta=weighting.beta, omega=weighting.omega)
         problem = MissionProblem(
             start=adapter.pose(v.start), goal=adapter.pose(v.goal), world=site.world, airframe=airframe,
-            safety_radius_m=v.safety_radius_m, v_max_mps=adapter.v_max(mission, v.airframe),
+            safety_radius_m=v.safety_radius_m + allowance, v_max_mps=adapter.v_max(mission, v.airframe),
             t_max_s=v.t_max_s, fixed_altitude=v.fixed_altitude, weighting=weighting, name=v.id,
             via=adapter.via_poses(v), energy_budget_j=v.energy_budget_j, checks=site.checks,
             aging=PhysicalAging(parameters=params, environment=env, wear=worn))
@@ -156,33 +163,76 @@ class Outcome:
     run: FleetRun
     summary: FleetSummary
     delivery: Delivery
+    flights: FlightPlan | None = None
+    """The exports as flown (certified fleets only): mission files, setpoint streams, the mission clock."""
 
     def to_json(self) -> dict[str, Any]:
         """The run as ``summary.json`` holds it."""
         return {**self.summary.to_json(), **self.delivery.to_json()}
 
 
+def default_start(now: datetime | None = None) -> datetime:
+    """The mission start when none is given: the next whole minute at least 5 minutes from ``now`` (UTC)."""
+    now = datetime.now(UTC) if now is None else now
+    t = now + timedelta(minutes=5)
+    return (t + timedelta(minutes=1)).replace(second=0, microsecond=0) if t.second or t.microsecond else t
+
+
+def mission_start(mission: Mission, start_at: datetime | None = None) -> datetime:
+    """``start_at``, else the mission's ``outputs.start_at``, else :func:`default_start` (UTC)."""
+    chosen = start_at or mission.outputs.start_at or default_start()
+    return chosen.astimezone(UTC)
+
+
+def export_flights(out_dir: Path, run: FleetRun, flights: FlightPlan) -> dict[str, dict[str, Any]]:
+    """Every certified vehicle's setpoint stream, and its mission files where the as-flown certificate holds."""
+    out = run.mission.outputs
+    model, start_us = flights.model, int(round(flights.start_at.timestamp())) * 1_000_000
+    exports = {}
+    for task in run.tasks:
+        plan, f = run.result.plans[task.id], flights.vehicles[task.id]
+        if plan.trajectory is None:
+            continue
+        climb = model.climb_time_s(task.problem.start[2] - model.ground_z_m)
+        exports[task.id] = export_vehicle(
+            out_dir, task.id, plan.trajectory, run.origin, start_at_us=start_us, system_id=f.system_id,
+            mission=f.mission if f.mission_file else None, start=flights.start(climb),
+            acceptance_radius_m=model.acceptance_radius_m, rate_hz=float(out.setpoint_rate_hz),
+            preroll_s=model.settle_s, frame=out.setpoint_frame)
+    return exports
+
+
 def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int = 1, cluster: str | None = None,
                      progress: Progress | None = None, state: str | None = None, out_dir: Path | None = None,
-                     publisher: PlanPublisher | None = None, commit: bool = False) -> Outcome:
+                     publisher: PlanPublisher | None = None, commit: bool = False,
+                     start_at: datetime | None = None) -> Outcome:
     """Plan ``mission`` with its airframes' wear from the ledger of ``state`` and deliver a certified fleet:
     exports and archive to ``out_dir`` (if given), plans over ``publisher`` (if given), the ledger record
     (``commit``, last: the run counts as flown only once everything a flight needs is written), and
-    ``summary.json`` (if ``out_dir``). A fleet that is not certified as a whole delivers its summary only."""
+    ``summary.json`` (if ``out_dir``). A fleet that is not certified as a whole delivers its summary only.
+
+    The mission clock starts at ``start_at`` (:func:`mission_start`). The exports are certified as flown
+    (:func:`uavplan.fleet.flown.flights_of`): a mission file whose as-flown certificate fails is not written
+    (its setpoint stream is), and the summary, archive and payloads say which artefacts are certified."""
+    start = mission_start(mission, start_at)
     run = run_mission(mission, seed=seed, workers=workers, progress=progress, wear=read_wear(mission, state),
                       cluster=cluster)
-    outcome = Outcome(run, FleetSummary.of(run), Delivery())
-    d = outcome.delivery
+    flights = None
     if run.result.success:
+        t0 = time.perf_counter()
+        flights = flights_of(run, start)
+        run.result.timings_s["flown_certification"] = time.perf_counter() - t0
+        run.result.timings_s["total"] += run.result.timings_s["flown_certification"]
+    outcome = Outcome(run, FleetSummary.of(run, flights), Delivery(), flights)
+    d = outcome.delivery
+    if run.result.success and flights is not None:
         if out_dir is not None:
-            rate = float(mission.outputs.setpoint_rate_hz)
-            d.exports = {vid: export_vehicle(out_dir, vid, plan.trajectory, run.origin, rate_hz=rate)
-                         for vid, plan in run.result.plans.items() if plan.trajectory is not None}
+            d.exports = export_flights(out_dir, run, flights)
             d.archive = write_run_archive(out_dir / f"{mission.site.name}.mcap", run, outcome.summary,
-                                          committed=commit)
+                                          committed=commit, flights=flights)
         if publisher is not None:
             d.published = publish_run(publisher, run, outcome.summary,
-                                      {"archive": d.archive.name} if d.archive is not None else None)
+                                      {"archive": d.archive.name} if d.archive is not None else None, flights)
         if commit:
             with Ledger(state_dir(state)) as ledger:
                 try:

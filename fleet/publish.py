@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from uavplan.io.mavlink import mission_items
 from uavplan.io.messages import plan_payload
 from uavplan.io.zenoh_io import PlanPublisher
 
 from .summary import FleetSummary, VehicleSummary
 
 if TYPE_CHECKING:
+    from .flown import FlightPlan
     from .pipeline import FleetRun
 
 
@@ -26,10 +26,17 @@ def aging_payload(run_id: str, row: VehicleSummary) -> dict[str, Any] | None:
             "before": row.aging_before, "after": row.aging_after}
 
 
+def climb_of(run: FleetRun, vehicle_id: str, flights: FlightPlan) -> float:
+    """The take-off climb time of a vehicle under the flights' autopilot model, s."""
+    task = next(t for t in run.tasks if t.id == vehicle_id)
+    return flights.model.climb_time_s(task.problem.start[2] - flights.model.ground_z_m)
+
+
 def publish_run(pub: PlanPublisher, run: FleetRun, summary: FleetSummary,
-                extra: dict[str, Any] | None = None) -> int:
+                extra: dict[str, Any] | None = None, flights: FlightPlan | None = None) -> int:
     """Publish every certified vehicle plan of a run and then the fleet summary (with ``extra`` keys, e.g. the
-    archive's name); returns the number of plans sent."""
+    archive's name); returns the number of plans sent. With ``flights``, each payload carries its certified
+    mission file's items and says which exports are certified as flown."""
     mission = run.mission
     sent = 0
     for task in run.tasks:
@@ -37,11 +44,12 @@ def publish_run(pub: PlanPublisher, run: FleetRun, summary: FleetSummary,
         if not plan.certified or plan.trajectory is None:
             continue
         row = summary.vehicle(task.id)
-        items, _ = mission_items(plan.trajectory, run.origin)
+        items = [] if flights is None else flights.items(task.id, run.origin, climb_of(run, task.id, flights))
         pub.publish_plan(task.id, plan_payload(
             site=mission.site.name, mission_id=mission.content_hash(), vehicle=task.id,
             airframe=mission.vehicle(task.id).airframe, objectives=row.to_json(), trajectory=plan.trajectory,
-            origin=run.origin, mission_items=items, certified=True, aging=aging_payload(run.run_id, row)))
+            origin=run.origin, mission_items=items, certified=True, aging=aging_payload(run.run_id, row),
+            exports=None if flights is None else flights.exports_json(task.id)))
         sent += 1
     pub.publish_fleet({**summary.to_json(), **(extra or {})})
     return sent

@@ -4,6 +4,9 @@ Trajectories are time-aligned: every vehicle starts at t = 0 and hovers at its g
 must keep their centres at least r_i + r_j + margin apart (their safety radii and the mission's separation
 margin). The check samples all plans on one grid (:meth:`uavplan.resolution.Resolution.separation_dt_s`), finds
 every conflicting pair exactly on that grid, and confirms the fleet-wide minimum with FCL's broad phase.
+
+:func:`flown_separation` certifies what is flown (setpoint streams and waypoint missions under the autopilot
+model, :mod:`uavplan.flown`) on the mission clock, with each vehicle's spatial and timing allowances.
 """
 
 from __future__ import annotations
@@ -11,9 +14,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import fcl
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from uavplan.resolution import Resolution
 from uavplan.trajectory import Trajectory
@@ -88,3 +93,67 @@ def separation(plans: Sequence[Plan], margin_m: float, resolution: Resolution, *
     # FCL reports -1 on contact: then trust the exact sphere arithmetic for the depth
     overall = best if fcl_min < 0 or abs(fcl_min - best) < 1e-6 else min(best, fcl_min)
     return SeparationReport(overall, best_pair, tuple(conflicts))
+
+
+class Motion(Protocol):
+    """Anything whose position is known at every instant of the mission clock: a planned trajectory (a
+    setpoint stream) or the nominal flight of a waypoint mission (:class:`uavplan.flown.FlownPath`)."""
+
+    @property
+    def t_f(self) -> float: ...
+
+    def positions(self, t_s: ArrayLike) -> NDArray[np.float64]: ...
+
+    def derivatives(self, t_s: ArrayLike) -> NDArray[np.float64]: ...
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One vehicle as it will fly: its motion on the mission clock, its safety radius, and how far it may stray
+    from that motion in space (``allowance_m``) and in time (``window_s``, either way)."""
+
+    id: str
+    motion: Motion
+    radius_m: float
+    allowance_m: float = 0.0
+    window_s: float = 0.0
+
+
+def flown_separation(flights: Sequence[Flight], margin_m: float, resolution: Resolution, *, t0_s: float,
+                     t1_s: float) -> SeparationReport:
+    """Separation of flights over the mission clock [t0_s, t1_s]: every pair must keep its centres
+    r_i + r_j + margin + allowance_i + allowance_j apart at every instant, whatever the relative time shift
+    within window_i + window_j (each vehicle may run early or late by its window). Exact sphere arithmetic on
+    the separation grid of ``resolution``; shifts on the same grid (between two shifts a vehicle moves no more
+    than between two samples)."""
+    if len(flights) < 2:
+        return SeparationReport(math.inf, None, ())
+    probe = np.linspace(t0_s, t1_s, 800)
+    fastest = max(float(np.max(np.linalg.norm(f.motion.derivatives(probe)[1, :, :3], axis=-1))) for f in flights)
+    dt = resolution.separation_dt_s(min(f.radius_m for f in flights), fastest)
+    w_max = 2 * max(f.window_s for f in flights)
+    pad = int(math.ceil(w_max / dt))
+    n = int(math.ceil((t1_s - t0_s) / dt)) + 1
+    ts = t0_s + dt * np.arange(-pad, n + pad)
+    pos = np.stack([f.motion.positions(ts) for f in flights])  # (V, T, 3)
+    core = slice(pad, pad + n)
+    lo, hi = pos.min(axis=1), pos.max(axis=1)
+    best, best_pair, conflicts = math.inf, None, []
+    for i in range(len(flights)):
+        for j in range(i + 1, len(flights)):
+            a, b = flights[i], flights[j]
+            need = a.radius_m + b.radius_m + margin_m + a.allowance_m + b.allowance_m
+            gap = float(np.max(np.maximum(lo[j] - hi[i], lo[i] - hi[j])))
+            if gap > need and gap - need > best:
+                continue
+            k_max = int(math.ceil((a.window_s + b.window_s) / dt))
+            d_min = math.inf
+            for k in range(-k_max, k_max + 1):
+                d = np.linalg.norm(pos[i, core] - pos[j, pad + k:pad + k + n], axis=-1)
+                d_min = min(d_min, float(d.min()))
+            m = d_min - need
+            if m < best:
+                best, best_pair = m, (a.id, b.id)
+            if m < 0:
+                conflicts.append(Conflict(i, j, m))
+    return SeparationReport(best, best_pair, tuple(conflicts))

@@ -14,6 +14,7 @@ from uavplan.io.atomic import finite
 from .task import VehiclePlan
 
 if TYPE_CHECKING:
+    from .flown import FlightPlan
     from .pipeline import FleetRun
 
 
@@ -87,9 +88,13 @@ class FleetSummary:
     messages: tuple[str, ...]
     vehicles: tuple[VehicleSummary, ...]
     execution: dict[str, Any] | None = field(default=None)
+    flown: dict[str, Any] | None = field(default=None)
+    """The exports as flown: the autopilot model, the mission clock, per vehicle whether its setpoint stream
+    and mission file are certified (and under which model) or why the mission file is refused, and the fleet's
+    separation as flown (:meth:`uavplan.fleet.flown.FlightPlan.to_json`); None unless the fleet is certified."""
 
     @classmethod
-    def of(cls, run: FleetRun) -> FleetSummary:
+    def of(cls, run: FleetRun, flights: FlightPlan | None = None) -> FleetSummary:
         r = run.result
         rows = tuple(VehicleSummary.of(r.plans[t.id], serial=run.identities[t.id],
                                        tau_max_nm=t.problem.airframe.tau_max_nm, wear=run.wear[t.id])
@@ -98,7 +103,8 @@ class FleetSummary:
                    min_separation_margin_m=r.min_separation_m, closest_pair=r.closest_pair,
                    conflicts_resolved=r.conflicts_resolved, deconfliction_rounds=r.rounds,
                    timings_s=dict(r.timings_s), triangles=run.site.n_triangles, messages=tuple(r.messages),
-                   vehicles=rows, execution=r.execution.to_dict() if r.execution is not None else None)
+                   vehicles=rows, execution=r.execution.to_dict() if r.execution is not None else None,
+                   flown=None if flights is None else flights.to_json())
 
     def vehicle(self, vehicle_id: str) -> VehicleSummary:
         return next(v for v in self.vehicles if v.id == vehicle_id)

@@ -72,9 +72,11 @@ def plan_json_schema() -> dict[str, Any]:
 
 def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, objectives: dict[str, Any],
                  trajectory: Trajectory, origin: Origin, mission_items: Sequence[MissionItem], certified: bool,
-                 dt_s: float = PLAN_SAMPLE_DT_S, aging: dict[str, Any] | None = None) -> dict[str, Any]:
+                 dt_s: float = PLAN_SAMPLE_DT_S, aging: dict[str, Any] | None = None,
+                 exports: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON of one certified plan (``uavplan.Plan/1``): ENU samples every ``dt_s`` (t, x, y, z, yaw), the
-    MAVLink mission items, the vehicle's row of the fleet summary as its objectives, and its predicted aging."""
+    MAVLink mission items (of the certified mission file; none when it is refused), the vehicle's row of the
+    fleet summary as its objectives, its predicted aging, and which exports are certified as flown."""
     t = np.arange(0.0, trajectory.t_f + 1e-9, dt_s)
     d = trajectory.derivatives(t)
     return {
@@ -87,4 +89,5 @@ def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, obj
         "mission_items": [{"command": it.command, "frame": it.frame, "params": list(it.params)}
                           for it in mission_items],
         "aging": aging,
+        "exports": exports,
     }

@@ -1,5 +1,5 @@
 """Identity of a mission and of the airframes it flies: the content hash of the file and its meshes, and the
-serial under which each vehicle's airframe accumulates damage in the aging ledger."""
+serial under which each vehicle's airframe accumulates damage in the aging ledger, and its MAVLink system id."""
 
 from __future__ import annotations
 
@@ -21,6 +21,23 @@ def serial_of(m: Mission, vehicle_id: str) -> str:
     if spec is not None and spec.serial is not None:
         return spec.serial
     return f"{m.site.name}/{v.id}"
+
+
+def system_ids(m: Mission) -> dict[str, int]:
+    """Each vehicle's MAVLink system id: its own ``mavlink_system_id``, else the smallest id from its position
+    in the file (1, 2, ...) on that no other vehicle takes. Unique (the file's rules refuse a repeated id)."""
+    taken = {v.mavlink_system_id for v in m.vehicles if v.mavlink_system_id is not None}
+    out: dict[str, int] = {}
+    nxt = 1
+    for v in m.vehicles:
+        if v.mavlink_system_id is not None:
+            out[v.id] = v.mavlink_system_id
+            continue
+        while nxt in taken:
+            nxt += 1
+        out[v.id] = nxt
+        taken.add(nxt)
+    return out
 
 
 def mission_hash(m: Mission, main: bytes | None = None) -> str:

@@ -10,7 +10,7 @@ from pydantic import BaseModel, Field, PrivateAttr, field_validator, model_valid
 from uavplan.errors import MissionError
 
 from .fields import CONFIG, Int
-from .identity import mission_hash, serial_of
+from .identity import mission_hash, serial_of, system_ids
 from .obstacles import ObstacleSpec
 from .rules import check_mission
 from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec
@@ -97,6 +97,10 @@ class Mission(BaseModel):
             if v.id == vehicle_id:
                 return v
         raise MissionError(f"unknown vehicle {vehicle_id!r} (defined: {', '.join(v.id for v in self.vehicles)})")
+
+    def system_ids(self) -> dict[str, int]:
+        """Each vehicle's MAVLink system id (:func:`uavplan.fleet.mission.identity.system_ids`)."""
+        return system_ids(self)
 
     def identity(self, vehicle_id: str) -> str:
         """The ledger serial of this vehicle's airframe (:func:`uavplan.fleet.mission.identity.serial_of`)."""

@@ -67,6 +67,11 @@ def check_mission(m: Mission) -> None:
                 why = fence.violation(p)
                 if why is not None:
                     errors.append((here, f"{label} {fmt(p)} m {why}"))
+    sysids = [str(v.mavlink_system_id) for v in m.vehicles if v.mavlink_system_id is not None]
+    if len(set(sysids)) < len(sysids):
+        unique("vehicles", "mavlink_system_id", [str(v.mavlink_system_id) if v.mavlink_system_id is not None
+                                                 else f"<auto {i}>" for i, v in enumerate(m.vehicles)],
+               "MAVLink system id")
     if not errors:
         unique("vehicles", "serial", [serial_of(m, v.id) for v in m.vehicles], "serial")
     if errors:

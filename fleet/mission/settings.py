@@ -3,15 +3,17 @@ rate, Zenoh session)."""
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, Field, model_validator
 
+from uavplan.flown import AutopilotModel
 from uavplan.planner import PlannerSettings
 from uavplan.pso import DecompositionPSO, MaxIterations
 
 from .errortext import FieldErrors
-from .fields import CONFIG, Int, NonNegative, Positive, ranged
+from .fields import CONFIG, Finite, Int, NonNegative, Positive, ranged
 
 
 class PlannerSpec(BaseModel):
@@ -66,6 +68,29 @@ class ZenohSpec(BaseModel):
     """Endpoints to listen on, e.g. 'tcp/127.0.0.1:0'."""
 
 
+class AutopilotSpec(BaseModel):
+    """How the vehicles' autopilots fly the exported waypoint missions (the model the mission files are
+    certified under, :class:`uavplan.flown.AutopilotModel`): set the autopilots' own parameters to these."""
+
+    model_config = CONFIG
+    acceleration_mps2: Finite = ranged(AutopilotModel, "acceleration_mps2", 2.0)
+    """Along-track acceleration and braking, m/s^2 (PX4 MPC_ACC_HOR, ArduPilot WPNAV_ACCEL), in (0, 20]."""
+    acceptance_radius_m: Finite = ranged(AutopilotModel, "acceptance_radius_m", 0.5)
+    """Acceptance radius written into every waypoint, m, in (0, 10] (ArduPilot Copter: WPNAV_RADIUS)."""
+    takeoff_speed_mps: Finite = ranged(AutopilotModel, "takeoff_speed_mps", 1.0)
+    """Climb speed of the take-off, m/s (PX4 MPC_TKO_SPEED, ArduPilot WPNAV_SPEED_UP), in (0, 10]."""
+    landing_speed_mps: Finite = ranged(AutopilotModel, "landing_speed_mps", 0.5)
+    """Descent speed of the landing, m/s (PX4 MPC_LAND_SPEED, ArduPilot LAND_SPEED), in (0, 10]."""
+    tracking_allowance_m: Finite = ranged(AutopilotModel, "tracking_allowance_m", 0.1)
+    """How far a vehicle may stray from what it is told to fly, m, in [0, 10]: plans keep this much more than
+    the safety radius from obstacles and from each other, and mission files are certified with it."""
+    timing_allowance_s: Finite = ranged(AutopilotModel, "timing_allowance_s", 0.5)
+    """How far ahead of or behind its mission's nominal timing a vehicle may be, s, in [0, 60]."""
+
+    def model(self) -> AutopilotModel:
+        return AutopilotModel(**self.model_dump())
+
+
 class OutputsSpec(BaseModel):
     """Where results go."""
 
@@ -76,5 +101,21 @@ class OutputsSpec(BaseModel):
     """Rate of the published setpoints, Hz, in (0, 1000]."""
     zenoh: ZenohSpec | None = None
     """Optional Zenoh publishing."""
+    start_at: datetime | None = Field(default=None, strict=False)
+    """Mission start (t = 0 of every plan), ISO 8601 with a time zone, e.g. '2026-05-01T09:30:00Z', whole
+    seconds; null: the next whole minute at least 5 minutes after planning (``plan --start-at`` overrides)."""
+    setpoint_frame: Literal["local_ned", "global"] = "local_ned"
+    """Setpoint messages: 'local_ned' (SET_POSITION_TARGET_LOCAL_NED about the site origin) or 'global'
+    (SET_POSITION_TARGET_GLOBAL_INT, WGS84 with altitude relative to home)."""
+    autopilot: AutopilotSpec = AutopilotSpec()
+    """The autopilot model the mission files are certified under."""
+
+    @model_validator(mode="after")
+    def _start(self) -> Self:
+        s = self.start_at
+        if s is not None and (s.tzinfo is None or s.microsecond or s.second != int(s.second)):
+            raise FieldErrors([(("start_at",), f"must be an ISO 8601 time with a time zone in whole seconds, "
+                                               f"got {s.isoformat()}")])
+        return self
 
 

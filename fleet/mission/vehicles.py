@@ -7,7 +7,7 @@ import dataclasses
 import math
 from typing import TYPE_CHECKING, Any, Self
 
-from pydantic import BaseModel, ConfigDict, create_model, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
 from uavplan._validation import Interval
 from uavplan.aging import AgingParameters
@@ -190,6 +190,9 @@ class VehicleSpec(BaseModel):
     """Planning order: higher plans first."""
     weighting: WeightingSpec = WeightingSpec()
     """Preference used to select this vehicle's plan."""
+    mavlink_system_id: Int | None = Field(default=None, ge=1, le=254)
+    """MAVLink system id of this vehicle, the target of its setpoint stream, in [1, 254], unique; null: its
+    position in the file (1, 2, ...), skipping ids other vehicles take."""
 
     @model_validator(mode="after")
     def _level(self) -> Self:

@@ -1,0 +1,198 @@
+"""What the fleet flies, certified: each vehicle's waypoint mission under the autopilot model
+(:mod:`uavplan.flown`) and its setpoint stream, on one mission clock.
+
+For every certified plan:
+
+1. The plan is reduced to waypoints (Douglas-Peucker) with a tolerance that follows from its certified margins:
+   half the fleet's separation margin and its own clearance margin, within [TOL_MIN_M, TOL_MAX_M]; the legs get
+   the speeds that pass each waypoint at the plan's time (:func:`uavplan.flown.timed_mission`).
+2. Its nominal flight is certified (:func:`uavplan.flown.certify_flown`) with the site's checks (exact FCL
+   clearance, geofence) at the site's resolution, the safety radius inflated by the spatial allowance. If it
+   fails, the tolerance is halved (down to TOL_MIN_M); still failing, the mission file is refused.
+3. The fleet is certified as it would fly: mission files where exported, setpoint streams otherwise
+   (:func:`uavplan.fleet.separation.flown_separation`, each vehicle within its spatial and timing allowance).
+   While a pair conflicts, the mission file of its lower-ranked vehicle with one is refused (named with the
+   pair); that vehicle's setpoint stream stays available.
+
+Setpoint streams are the certified plans themselves: planned with the safety radius plus the tracking allowance
+(:func:`uavplan.fleet.pipeline.vehicle_tasks`), so the plan's certificate covers them as flown.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from datetime import datetime
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from uavplan.flown import (
+    AutopilotModel,
+    FlownCertificate,
+    FlownPath,
+    WaypointMission,
+    certify_flown,
+    fly,
+    timed_mission,
+)
+from uavplan.io.mavlink import Firmware, MissionItem, MissionStart, Origin, mission_items, plan_waypoints
+
+from .separation import Flight, SeparationReport, flown_separation
+
+if TYPE_CHECKING:
+    from .pipeline import FleetRun
+
+TOL_MIN_M, TOL_MAX_M = 0.02, 0.5
+"""Range of the waypoint tolerance, m: below 2 cm the waypoints stop being a simplification; above 0.5 m the
+legs' timing drifts from the plan's between waypoints."""
+SETPOINTS = "setpoint-stream/1"
+"""Name of the model the setpoint streams are certified under: the plan itself, planned with the safety radius
+plus the tracking allowance, followed on the mission clock."""
+
+
+@dataclass(frozen=True)
+class VehicleFlight:
+    """One vehicle's exports as flown: its mission (if any), the nominal flight and its certificate, and why
+    the mission file is refused (None when it is exported)."""
+
+    id: str
+    system_id: int
+    tolerance_m: float
+    mission: WaypointMission | None
+    path: FlownPath | None
+    certificate: FlownCertificate | None
+    refused: str | None
+
+    @property
+    def mission_file(self) -> bool:
+        """The mission file is certified and exported."""
+        return self.refused is None and self.mission is not None
+
+    def to_json(self) -> dict[str, Any]:
+        c = self.certificate
+        return {
+            "system_id": self.system_id, "setpoints": {"certified": True, "model": SETPOINTS},
+            "mission_file": {
+                "certified": self.mission_file, "model": c.model if c is not None else None,
+                "refused": self.refused, "tolerance_m": self.tolerance_m,
+                "waypoints": None if self.mission is None else int(len(self.mission.waypoints_m)),
+                "min_clearance_m": None if c is None or not math.isfinite(c.min_clearance_m) else c.min_clearance_m,
+                "nearest_obstacle": None if c is None else c.binding,
+                "spatial_allowance_m": None if c is None else c.spatial_allowance_m,
+                "max_timing_error_s": None if c is None else c.max_timing_error_s,
+                "max_speed_mps": None if c is None else list(c.max_speed_mps),
+                "launch_s": None if c is None else c.launch_s, "touchdown_s": None if c is None else c.touchdown_s,
+            },
+        }
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """The fleet's flights: the autopilot model, the mission clock (``start_at`` is t = 0; the take-offs begin
+    at ``launch_s``), every vehicle's flight, and the separation of the fleet as it would fly."""
+
+    model: AutopilotModel
+    start_at: datetime
+    launch_s: float
+    vehicles: dict[str, VehicleFlight]
+    separation: SeparationReport
+    messages: tuple[str, ...] = field(default=())
+
+    def start(self, climb_s: float) -> MissionStart:
+        return MissionStart(self.start_at, self.launch_s, climb_s)
+
+    def items(self, vehicle_id: str, origin: Origin, climb_s: float, firmware: Firmware = "px4"
+              ) -> list[MissionItem]:
+        """The certified mission file's items of a vehicle (none when its mission file is refused)."""
+        f = self.vehicles[vehicle_id]
+        if not f.mission_file or f.mission is None:
+            return []
+        return mission_items(f.mission, origin, acceptance_radius_m=self.model.acceptance_radius_m,
+                             start=self.start(climb_s), firmware=firmware)
+
+    def exports_json(self, vehicle_id: str) -> dict[str, Any]:
+        """What a plan payload says about its exports (``exports`` of ``uavplan.Plan/1``)."""
+        return {"start_at": self.start_at.isoformat().replace("+00:00", "Z"), "launch_s": self.launch_s,
+                "model": self.model.to_dict(), **self.vehicles[vehicle_id].to_json()}
+
+    def to_json(self) -> dict[str, Any]:
+        sep = self.separation.min_margin_m
+        return {"model": self.model.to_dict(), "setpoint_model": SETPOINTS,
+                "start_at": self.start_at.isoformat().replace("+00:00", "Z"), "launch_s": self.launch_s,
+                "min_separation_margin_m": sep if math.isfinite(sep) else None,
+                "closest_pair": list(self.separation.closest) if self.separation.closest else None,
+                "messages": list(self.messages), "vehicles": {k: v.to_json() for k, v in self.vehicles.items()}}
+
+
+def _tolerance(clearance_m: float, separation_m: float) -> float:
+    """The waypoint tolerance from a plan's certified margins (m): the polyline may use half of each."""
+    room = min(clearance_m, 0.5 * separation_m) if math.isfinite(separation_m) else clearance_m
+    return float(np.clip(0.5 * room if math.isfinite(room) else TOL_MAX_M, TOL_MIN_M, TOL_MAX_M))
+
+
+def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None = None) -> FlightPlan:
+    """Every certified vehicle's mission and flight under ``model`` (default: the mission's
+    ``outputs.autopilot``), certified one by one and as a fleet (see the module docstring)."""
+    mission, site = run.mission, run.site
+    model = mission.outputs.autopilot.model() if model is None else model
+    res = site.resolution
+    ids = mission.system_ids()
+    rank = {t.id: r for r, t in enumerate(sorted(run.tasks, key=lambda s: (-s.priority, s.index)))}
+    plans = {t.id: run.result.plans[t.id] for t in run.tasks}
+    climbs = [model.climb_time_s(t.problem.start[2] - model.ground_z_m) for t in run.tasks]
+    launch_s = -float(math.ceil(max(climbs, default=0.0) + model.settle_s))
+    fleet_sep = run.result.min_separation_m
+    flights: dict[str, VehicleFlight] = {}
+    for task in run.tasks:
+        plan = plans[task.id]
+        traj = plan.trajectory
+        radius = mission.vehicle(task.id).safety_radius_m
+        if traj is None or not plan.certified or plan.certificate is None:
+            flights[task.id] = VehicleFlight(task.id, ids[task.id], math.nan, None, None, None, "no certified plan")
+            continue
+        # the plan's margins beyond the vehicle's own safety radius (it was planned with the allowance added)
+        clear = plan.certificate.min_clearance_m + (task.problem.safety_radius_m - radius)
+        tol = _tolerance(clear - model.tracking_allowance_m, fleet_sep)
+        problem = replace(task.attached(site, []), safety_radius_m=radius)
+        while True:
+            wp, times, yaw = plan_waypoints(traj, tol)
+            wm = timed_mission(wp, times, yaw, problem.v_max_mps, model)
+            path = fly(wm, model, launch_s=launch_s)
+            cert = certify_flown(path, problem, plan_times_s=times, resolution=res, checks=site.checks,
+                                 vertical_speeds_mps=(model.takeoff_speed_mps, model.landing_speed_mps))
+            if cert.ok or tol <= TOL_MIN_M:
+                break
+            tol = max(0.5 * tol, TOL_MIN_M)
+        why = None if cert.ok else f"mission file refused: {cert.reasons[0]} (model {cert.model})"
+        flights[task.id] = VehicleFlight(task.id, ids[task.id], tol, wm, path, cert, why)
+    messages: list[str] = []
+    while True:
+        fleet = [_flight(flights[t.id], plans[t.id].trajectory, mission.vehicle(t.id).safety_radius_m, model)
+                 for t in run.tasks if plans[t.id].trajectory is not None]
+        horizon = max(f.motion.t_f for f in fleet) if fleet else 0.0
+        report = flown_separation(fleet, mission.deconfliction.separation_margin_m, res, t0_s=launch_s,
+                                  t1_s=horizon)
+        movable = [c for c in report.conflicts
+                   if flights[fleet[c.i].id].mission_file or flights[fleet[c.j].id].mission_file]
+        if not movable:
+            break
+        c = min(movable, key=lambda c: c.shortfall_m)
+        a, b = fleet[c.i].id, fleet[c.j].id
+        pick = [v for v in (a, b) if flights[v].mission_file]
+        loser = max(pick, key=rank.__getitem__)
+        other = b if loser == a else a
+        why = (f"mission file refused: flown as a waypoint mission it comes {-c.shortfall_m:.2f} m closer to "
+               f"{other!r} than the {mission.deconfliction.separation_margin_m:g} m margin allows (model "
+               f"{model.name}, timing allowance {model.timing_allowance_s:g} s); fly its setpoint stream")
+        flights[loser] = replace(flights[loser], refused=why)
+        messages.append(f"{loser} and {other}: {why}")
+    return FlightPlan(model, start_at, launch_s, flights, report, tuple(messages))
+
+
+def _flight(f: VehicleFlight, traj: Any, radius_m: float, model: AutopilotModel) -> Flight:
+    """The vehicle as it would fly: its mission file's nominal flight where exported, else its setpoint stream
+    (the plan, hovering at the start before t = 0 and at the goal after t_f)."""
+    if f.mission_file and f.path is not None:
+        return Flight(f.id, f.path, radius_m, f.path.spatial_allowance_m, f.path.timing_allowance_s)
+    return Flight(f.id, traj, radius_m, model.tracking_allowance_m, 0.0)
