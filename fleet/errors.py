@@ -4,7 +4,8 @@ UavplanError
 ├── MissionError
 │   └── MissionFileError   a mission file (or a mesh it names) that cannot be read or does not follow the schema
 ├── LedgerError            the aging ledger cannot be read or written as asked
-└── ReplayError            an archive or flight log that cannot be used as asked
+├── ReplayError            an archive or flight log that cannot be used as asked
+└── SimulationError        a run's output folder that cannot be simulated as asked
 """
 
 from __future__ import annotations
@@ -45,3 +46,7 @@ class LedgerError(UavplanError):
 
 class ReplayError(UavplanError):
     """The archive or flight log cannot be used as asked."""
+
+
+class SimulationError(UavplanError):
+    """A run's output folder (summary, archive, exports) that cannot be simulated as asked."""

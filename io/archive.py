@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import struct
 import warnings
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -160,3 +161,24 @@ def read_archive(path: Path) -> ArchiveContents:
     for v in out.messages.values():
         v.sort(key=lambda m: m[0])
     return out
+
+
+def extend_archive(path: Path, add: Callable[[ArchiveWriter], None]) -> None:
+    """Rewrite the archive at ``path`` with everything it holds (schemas, channels, messages, attachments,
+    metadata, byte for byte) and what ``add`` writes into it, atomically: a reader sees the old archive or
+    the new one. The archive must be complete (an unfinished one is replayed, not extended)."""
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        if reader.get_summary() is None:
+            raise McapError(f"{path}: the archive was not finished; it cannot be extended")
+        with ArchiveWriter(path) as w:
+            for schema, channel, message in reader.iter_messages(log_time_order=True):
+                if schema is not None:
+                    w.schema(schema.name, bytes(schema.data))
+                    w.channel(channel.topic, schema.name, dict(channel.metadata))
+                w.put_bytes(channel.topic, message.log_time, bytes(message.data))
+            for a in reader.iter_attachments():
+                w.attach(a.name, a.media_type, bytes(a.data), a.log_time)
+            for m in reader.iter_metadata():
+                w.metadata(m.name, dict(m.metadata))
+            add(w)

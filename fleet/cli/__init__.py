@@ -13,11 +13,11 @@ from uavplan import __version__
 from uavplan.errors import UavplanError
 
 from ..errors import MissionFileError
-from . import aging, paper, plan, replay, schema, serve, validate, watch
+from . import aging, paper, plan, replay, schema, serve, simulate, validate, watch
 from .common import EXIT_INFEASIBLE, EXIT_OK, EXIT_USAGE, PROG, Parser
 
 __all__ = ["EXIT_INFEASIBLE", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]
-COMMANDS = (paper, plan, serve, watch, replay, aging, validate, schema)
+COMMANDS = (paper, plan, simulate, serve, watch, replay, aging, validate, schema)
 """Command modules, in the order ``--help`` lists them; each adds its sub-parsers with ``add_parser``."""
 
 

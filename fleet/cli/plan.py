@@ -7,6 +7,7 @@ import argparse
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,7 +39,25 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument("--commit", action="store_true",
                    help="record the certified plans as flown in the aging ledger (planning alone ages nothing)")
     p.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+    p.add_argument("--start-at", default=None, metavar="TIME",
+                   help="mission start (t = 0 of every plan; the mission files wait for it and the setpoint "
+                        "streams are stamped on it): ISO 8601 with a time zone in whole seconds, e.g. "
+                        "2026-05-01T09:30:00Z (default: the mission's outputs.start_at, else the next whole minute "
+                        "at least 5 minutes from now)")
     p.set_defaults(run=run)
+
+
+def parse_start(text: str | None) -> datetime | None:
+    """--start-at as an aware datetime, or None; raises ValueError with the reason."""
+    if text is None:
+        return None
+    try:
+        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        raise ValueError(f"--start-at must be an ISO 8601 time such as 2026-05-01T09:30:00Z, got {text!r}") from None
+    if t.tzinfo is None or t.microsecond:
+        raise ValueError(f"--start-at must have a time zone (e.g. Z) and whole seconds, got {text!r}")
+    return t
 
 
 @contextmanager
@@ -105,6 +124,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.seed is not None and args.seed < 0:
         return fail("plan", f"--seed must be >= 0, got {args.seed}")
+    try:
+        start_at = parse_start(args.start_at)
+    except ValueError as exc:
+        return fail("plan", str(exc))
     parse_executor(args.workers, args.cluster)  # usage errors before the mission is read
     mission = load_mission(args.file)
     out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
@@ -112,13 +135,21 @@ def run(args: argparse.Namespace) -> int:
             _publisher(args, mission) as pub:
         outcome = plan_and_deliver(mission, seed=args.seed, workers=args.workers, cluster=args.cluster,
                                    progress=progress, state=args.state, out_dir=out_dir,
-                                   publisher=pub, commit=args.commit)
+                                   publisher=pub, commit=args.commit, start_at=start_at)
     summary, delivery = outcome.summary, outcome.delivery
     print_summary(summary)
     for note in [*(summary.execution or {}).get("notes", []), *delivery.notes]:  # e.g. a lost worker
         print(f"uavplan-fleet: {note}", file=sys.stderr)
-    exported = f" and {len(delivery.exports)} vehicles' .waypoints, .plan and .tlog" if delivery.exports else ""
-    print(f"wrote {out_dir / 'summary.json'}{exported}")
+    flown = summary.flown
+    if delivery.exports and flown is not None:
+        files = sum(1 for v in flown["vehicles"].values() if v["mission_file"]["certified"])
+        print(f"wrote {out_dir / 'summary.json'}, {len(delivery.exports)} setpoint streams (.tlog) and {files} "
+              f"mission files (.plan, .waypoints) certified as flown ({flown['model']['name']}); mission start "
+              f"{flown['start_at']}")
+        for line in flown["messages"]:
+            print(f"uavplan-fleet: {line}", file=sys.stderr)
+    else:
+        print(f"wrote {out_dir / 'summary.json'}")
     if delivery.ledger is not None:
         print(f"recorded run {summary.run_id} for {len(delivery.ledger['after'])} airframes in "
               f"{delivery.ledger['path']}")
