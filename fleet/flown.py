@@ -11,8 +11,10 @@ For every certified plan:
    fails, the tolerance is halved (down to TOL_MIN_M); still failing, the mission file is refused.
 3. The fleet is certified as it would fly: mission files where exported, setpoint streams otherwise
    (:func:`uavplan.fleet.separation.flown_separation`, each vehicle within its spatial and timing allowance).
-   While a pair conflicts, the mission file of its lower-ranked vehicle with one is refused (named with the
-   pair); that vehicle's setpoint stream stays available.
+   While a pair conflicts, the lower-ranked vehicle with a mission file is separated in space: its route (same
+   waypoints, same timing) moves to an altitude layer above or below (LAYERS) if that flight is certified
+   too; if no layer is, its mission file is refused (named with the pair); its setpoint stream stays
+   available.
 
 Setpoint streams are the certified plans themselves: planned with the safety radius plus the tracking allowance
 (:func:`uavplan.fleet.pipeline.vehicle_tasks`), so the plan's certificate covers them as flown.
@@ -63,6 +65,8 @@ class VehicleFlight:
     path: FlownPath | None
     certificate: FlownCertificate | None
     refused: str | None
+    layer_m: float = 0.0
+    """Altitude offset of the mission file's route from the plan's (a layer that separates it in space), m."""
 
     @property
     def mission_file(self) -> bool:
@@ -75,7 +79,7 @@ class VehicleFlight:
             "system_id": self.system_id, "setpoints": {"certified": True, "model": SETPOINTS},
             "mission_file": {
                 "certified": self.mission_file, "model": c.model if c is not None else None,
-                "refused": self.refused, "tolerance_m": self.tolerance_m,
+                "refused": self.refused, "tolerance_m": self.tolerance_m, "layer_m": self.layer_m,
                 "waypoints": None if self.mission is None else int(len(self.mission.waypoints_m)),
                 "min_clearance_m": None if c is None or not math.isfinite(c.min_clearance_m) else c.min_clearance_m,
                 "nearest_obstacle": None if c is None else c.binding,
@@ -125,6 +129,19 @@ class FlightPlan:
                 "messages": list(self.messages), "vehicles": {k: v.to_json() for k, v in self.vehicles.items()}}
 
 
+LAYERS = (1, -1, 2, -2)
+"""Altitude layers a mission file may move to, in steps of :func:`_layer_step`, in this order."""
+
+
+def _layer_step(run: FleetRun, model: AutopilotModel) -> float:
+    """Height of one altitude layer, m: the largest separation two vehicles need under the model (their safety
+    radii, the margin and twice the spatial allowance), rounded up to 0.5 m."""
+    radii = sorted(run.mission.vehicle(t.id).safety_radius_m for t in run.tasks)[-2:]
+    need = sum(radii) + run.mission.deconfliction.separation_margin_m + 2 * (model.tracking_allowance_m
+                                                                          + model.acceptance_radius_m)
+    return 0.5 * math.ceil(need / 0.5)
+
+
 def _tolerance(clearance_m: float, separation_m: float) -> float:
     """The waypoint tolerance from a plan's certified margins (m): the polyline may use half of each."""
     room = min(clearance_m, 0.5 * separation_m) if math.isfinite(separation_m) else clearance_m
@@ -140,7 +157,9 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
     ids = mission.system_ids()
     rank = {t.id: r for r, t in enumerate(sorted(run.tasks, key=lambda s: (-s.priority, s.index)))}
     plans = {t.id: run.result.plans[t.id] for t in run.tasks}
-    climbs = [model.climb_time_s(t.problem.start[2] - model.ground_z_m) for t in run.tasks]
+    layer = _layer_step(run, model)
+    # one launch for the fleet: time for the highest climb, a layer of LAYERS above its start included
+    climbs = [model.climb_time_s(t.problem.start[2] + max(LAYERS) * layer - model.ground_z_m) for t in run.tasks]
     launch_s = -float(math.ceil(max(climbs, default=0.0) + model.settle_s))
     fleet_sep = run.result.min_separation_m
     flights: dict[str, VehicleFlight] = {}
@@ -167,6 +186,7 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
         why = None if cert.ok else f"mission file refused: {cert.reasons[0]} (model {cert.model})"
         flights[task.id] = VehicleFlight(task.id, ids[task.id], tol, wm, path, cert, why)
     messages: list[str] = []
+    tries: dict[str, set[float]] = {}
     while True:
         fleet = [_flight(flights[t.id], plans[t.id].trajectory, mission.vehicle(t.id).safety_radius_m, model)
                  for t in run.tasks if plans[t.id].trajectory is not None]
@@ -182,9 +202,36 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
         pick = [v for v in (a, b) if flights[v].mission_file]
         loser = max(pick, key=rank.__getitem__)
         other = b if loser == a else a
+        tried = tries.setdefault(loser, set())
+        moved = None
+        for k in LAYERS:  # separate in space first: the same route and timing on another altitude layer
+            dz = k * layer
+            if dz in tried:
+                continue
+            tried.add(dz)
+            f = flights[loser]
+            if f.mission is None:
+                break
+            base = f.mission.waypoints_m - np.array([0.0, 0.0, f.layer_m])  # the plan's own altitude
+            wm = replace(f.mission, waypoints_m=base + np.array([0.0, 0.0, dz]))
+            path = fly(wm, model, launch_s=launch_s)
+            problem = replace(run.tasks[[t.id for t in run.tasks].index(loser)].attached(site, []),
+                              safety_radius_m=mission.vehicle(loser).safety_radius_m)
+            cert = certify_flown(path, problem, plan_times_s=f.path.waypoint_times_s if f.path else None,
+                                 resolution=res, checks=site.checks,
+                                 vertical_speeds_mps=(model.takeoff_speed_mps, model.landing_speed_mps))
+            if cert.ok:
+                moved = replace(f, mission=wm, path=path, certificate=cert, layer_m=dz)
+                break
+        if moved is not None:
+            flights[loser] = moved
+            messages.append(f"{loser}: mission file flown {moved.layer_m:+g} m above the plan's altitude, clear of "
+                            f"{other!r} (which it would otherwise come {-c.shortfall_m:.2f} m too close to)")
+            continue
         why = (f"mission file refused: flown as a waypoint mission it comes {-c.shortfall_m:.2f} m closer to "
-               f"{other!r} than the {mission.deconfliction.separation_margin_m:g} m margin allows (model "
-               f"{model.name}, timing allowance {model.timing_allowance_s:g} s); fly its setpoint stream")
+               f"{other!r} than the {mission.deconfliction.separation_margin_m:g} m margin allows, on every "
+               f"altitude layer tried (model {model.name}, timing allowance {model.timing_allowance_s:g} s); fly "
+               f"its setpoint stream")
         flights[loser] = replace(flights[loser], refused=why)
         messages.append(f"{loser} and {other}: {why}")
     return FlightPlan(model, start_at, launch_s, flights, report, tuple(messages))

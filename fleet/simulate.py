@@ -61,6 +61,9 @@ JERK_MPS3 = 4.0
 MPC_JERK_AUTO, ArduPilot WPNAV_JERK); the model's constant-acceleration ramps lead these by about a / (2 j),
 which its timing allowance covers."""
 SPEED_GAIN = 8.0
+BRAKE_SHARE = 1.0
+"""The navigator brakes for a stop at this share of the model's acceleration (below 1 it arrives later and
+overshoots less)."""
 """Gain of the navigator's speed loop, 1/s: the acceleration it asks for is this times the speed error."""
 
 
@@ -184,7 +187,7 @@ class Navigator:
                 target = self.speeds[self.leg]
                 if self.stops[self.leg]:  # the fastest speed from which it still stops at the waypoint
                     rest = max(length - self.s - 0.5 * self.u * a_max / JERK_MPS3, 0.0)
-                    target = min(target, math.sqrt(2 * a_max * rest))
+                    target = min(target, math.sqrt(2 * BRAKE_SHARE * a_max * rest))
                 want = float(np.clip((target - self.u) * SPEED_GAIN, -a_max, a_max))
                 self.acc += float(np.clip(want - self.acc, -JERK_MPS3 * dt, JERK_MPS3 * dt))
                 floor = 0.2 if self.stops[self.leg] else 0.0  # creep the last centimetres of a stop

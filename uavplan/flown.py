@@ -56,7 +56,7 @@ class AutopilotModel:
         Acceptance radius written into every waypoint, m: the autopilot turns within it.
     takeoff_speed_mps, landing_speed_mps : float, default 1.0 and 0.5
         Vertical speeds of NAV_TAKEOFF and NAV_LAND, m/s.
-    tracking_allowance_m : float, default 0.1
+    tracking_allowance_m : float, default 0.15
         How far the vehicle may be from the nominal motion in space, m (position control error).
     timing_allowance_s : float, default 0.5
         How far ahead or behind the nominal motion it may be in time, s.
@@ -70,7 +70,7 @@ class AutopilotModel:
     acceptance_radius_m: float = 0.5
     takeoff_speed_mps: float = 1.0
     landing_speed_mps: float = 0.5
-    tracking_allowance_m: float = 0.1
+    tracking_allowance_m: float = 0.15
     timing_allowance_s: float = 0.5
     settle_s: float = 2.0
     ground_z_m: float = 0.0

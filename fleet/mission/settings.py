@@ -81,7 +81,7 @@ class AutopilotSpec(BaseModel):
     """Climb speed of the take-off, m/s (PX4 MPC_TKO_SPEED, ArduPilot WPNAV_SPEED_UP), in (0, 10]."""
     landing_speed_mps: Finite = ranged(AutopilotModel, "landing_speed_mps", 0.5)
     """Descent speed of the landing, m/s (PX4 MPC_LAND_SPEED, ArduPilot LAND_SPEED), in (0, 10]."""
-    tracking_allowance_m: Finite = ranged(AutopilotModel, "tracking_allowance_m", 0.1)
+    tracking_allowance_m: Finite = ranged(AutopilotModel, "tracking_allowance_m", 0.15)
     """How far a vehicle may stray from what it is told to fly, m, in [0, 10]: plans keep this much more than
     the safety radius from obstacles and from each other, and mission files are certified with it."""
     timing_allowance_s: Finite = ranged(AutopilotModel, "timing_allowance_s", 0.5)

@@ -5,13 +5,26 @@ from __future__ import annotations
 import json
 import math
 import struct
+from datetime import UTC, datetime
+from pathlib import Path
 
 import numpy as np
 import pytest
 from pymavlink import mavutil, mavwp
 
 from uavplan import DecompositionPSO, MaxIterations, minimize
-from uavplan.io.mavlink import Origin, enu_to_ned, export_vehicle, mission_items, yaw_enu_to_ned
+from uavplan.flown import AutopilotModel, fly, timed_mission
+from uavplan.io.mavlink import (
+    MissionStart,
+    Origin,
+    enu_to_ned,
+    export_vehicle,
+    mission_from_items,
+    plan_waypoints,
+    read_plan,
+    read_waypoints,
+    yaw_enu_to_ned,
+)
 from uavplan.scenarios import paper_problem
 
 ORIGIN = Origin(46.6167, 14.2650, 446.0)
@@ -39,13 +52,24 @@ def enu_to_geodetic_reference(e, n, u, lat0, lon0, h0):
     return math.degrees(lat), math.degrees(lon)
 
 
+START = datetime(2026, 5, 1, 9, 30, 0, tzinfo=UTC)
+MODEL = AutopilotModel()
+TOL_M = 0.1
+
+
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     res = minimize(paper_problem(), DecompositionPSO(n_particles=24, n_subproblems=4), MaxIterations(30), seed=0)
     assert res.success
     out = tmp_path_factory.mktemp("mav")
-    info = export_vehicle(out, "uav1", res.selected.trajectory, ORIGIN, tolerance_m=0.1, rate_hz=50.0)
-    return out, res.selected.trajectory, info
+    traj = res.selected.trajectory
+    wp, times, yaw = plan_waypoints(traj, TOL_M)
+    mission = timed_mission(wp, times, yaw, (2.0, 2.0, 2.0), MODEL)
+    start = MissionStart(START, -10.0, MODEL.climb_time_s(2.0))
+    info = export_vehicle(out, "uav1", traj, ORIGIN, start_at_us=int(START.timestamp()) * 1_000_000,
+                          system_id=7, mission=mission, start=start, acceptance_radius_m=0.5, rate_hz=50.0)
+    info["tolerance_m"] = TOL_M
+    return out, traj, info
 
 
 def test_waypoints_load_with_pymavlink(exported):
@@ -57,8 +81,11 @@ def test_waypoints_load_with_pymavlink(exported):
     home = loader.wp(0)
     assert (home.x, home.y, home.z) == pytest.approx((ORIGIN.latitude_deg, ORIGIN.longitude_deg, 446.0), abs=1e-9)
     nav = [loader.wp(i) for i in range(1, loader.count()) if loader.wp(i).command in (22, 16)]
-    _, kept = mission_items(traj, ORIGIN, tolerance_m=0.1)  # the ENU points the export kept
+    kept, _, _ = plan_waypoints(traj, TOL_M)  # the ENU points the export kept
     assert len(nav) == len(kept) == info["waypoints"]
+    delay = [loader.wp(i) for i in range(1, loader.count()) if loader.wp(i).command == 93]
+    # ArduPilot flavour: NAV_DELAY until the UTC time of day of the start (p1 = -1)
+    assert len(delay) == 1 and (delay[0].param1, delay[0].param2, delay[0].param3, delay[0].param4) == (-1, 9, 30, 0)
     for wp, q in zip(nav, kept, strict=True):
         ref = enu_to_geodetic_reference(*q, ORIGIN.latitude_deg, ORIGIN.longitude_deg, ORIGIN.altitude_amsl_m)
         assert (wp.x, wp.y) == pytest.approx(ref, abs=1e-7)  # degrees (1e-7 deg ~ 1 cm); 8 decimals written
@@ -119,8 +146,9 @@ def test_setpoint_stream_reads_back_at_rate_and_matches_the_plan(exported):
         msgs.append(m)
     sp = [m for m in msgs if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
     hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
-    assert len(sp) == info["setpoints"] == int(math.floor(traj.t_f * 50.0 + 1e-9)) + 1
-    assert len(hb) == int(math.floor(traj.t_f)) + 1  # 1 Hz
+    pre = 100  # 2 s of the start pose at 50 Hz before t = 0: an autopilot needs a stream to enter offboard mode
+    assert len(sp) == info["setpoints"] == int(math.floor(traj.t_f * 50.0 + 1e-9)) + 1 + pre
+    assert len(hb) == int(math.floor(traj.t_f + 2.0)) + 1  # 1 Hz over the whole stream
     # the tlog's own record timestamps (8-byte big-endian microseconds) are 20 ms apart between setpoints
     raw = path.read_bytes()
     stamps, off = [], 0
@@ -131,12 +159,106 @@ def test_setpoint_stream_reads_back_at_rate_and_matches_the_plan(exported):
             stamps.append(t_us)
         off += 8 + length
     assert np.allclose(np.diff(stamps), 20000, atol=1)
-    t = np.array([m.time_boot_ms for m in sp]) / 1e3
+    # on the mission clock: the plan's t = 0 is stamped at the mission start
+    assert stamps[pre] == int(START.timestamp()) * 1_000_000
+    t = (np.array(stamps) - stamps[pre]) / 1e6
     p_enu = traj.positions(t)
     ned = np.array([(m.x, m.y, m.z) for m in sp])
     back = np.column_stack([ned[:, 1], ned[:, 0], -ned[:, 2]])  # NED -> ENU, written out here
     assert np.abs(back - p_enu).max() < 1e-3  # float32 in the message: well under 1 mm at 10 m
-    assert all(m.coordinate_frame == 1 and m.type_mask == 2048 for m in sp)
+    assert all(m.coordinate_frame == 1 and m.type_mask == 2048 and m.target_system == 7 for m in sp)
+
+
+def test_setpoint_stream_states_its_origin_and_home(exported):
+    out, traj, _ = exported
+    conn = mavutil.mavlink_connection(str(out / "uav1.tlog"))
+    first = {}
+    while (m := conn.recv_match(type=["SET_GPS_GLOBAL_ORIGIN", "HOME_POSITION"])) is not None:
+        first.setdefault(m.get_type(), m)
+    origin, home = first["SET_GPS_GLOBAL_ORIGIN"], first["HOME_POSITION"]
+    assert origin.target_system == 7
+    assert (origin.latitude, origin.longitude, origin.altitude) == (466167000, 142650000, 446000)  # 1e-7 deg, mm
+    # home is the launch point below the start (0, 0, 2): the origin's latitude and longitude, on the ground
+    assert (home.latitude, home.longitude, home.altitude) == (466167000, 142650000, 446000)
+    assert (home.x, home.y, home.z) == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
+
+
+def _run_tool(name: str, *args: str) -> str:
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    exe = shutil.which(name, path=str(Path(sys.executable).parent)) or shutil.which(name)
+    assert exe is not None, f"{name} (pymavlink's tool) not found"
+    proc = subprocess.run([sys.executable, exe, *args], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "TZ": "UTC"})
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def test_pymavlink_tools_read_the_stream(exported):
+    out, traj, info = exported
+    path = str(out / "uav1.tlog")
+    n = info["setpoints"]
+    dump = _run_tool("mavlogdump.py", "--types", "SET_POSITION_TARGET_LOCAL_NED", path)
+    assert sum(1 for line in dump.splitlines() if "SET_POSITION_TARGET_LOCAL_NED" in line) == n
+    assert "2026-05-01 09:29:58" in dump.splitlines()[0]  # the first record, 2 s before the mission start
+    summary = _run_tool("mavsummarize.py", path)
+    assert "Log started at about 2026-05-01 09:29:58" in summary
+    gpx = _run_tool("mavtogpx.py", "--nofixcheck", path)  # a stream carries no GPS fix
+    assert f"with {n} points" in gpx
+    text = Path(path + ".gpx").read_text()
+    assert text.count("<trkpt") == n and "2026-05-01T09:30:00Z" in text
+
+
+def test_mission_files_read_back_as_the_mission(exported):
+    out, traj, info = exported
+    wp, times, yaw = plan_waypoints(traj, TOL_M)
+    mission = timed_mission(wp, times, yaw, (2.0, 2.0, 2.0), MODEL)
+    for path, reader in ((out / "uav1.plan", read_plan), (out / "uav1.waypoints", read_waypoints)):
+        items, home = reader(path)
+        assert home == ORIGIN
+        back, delay = mission_from_items(items, ORIGIN)
+        np.testing.assert_allclose(back.waypoints_m, wp, atol=2e-3)  # 8 decimals of a degree, mm altitude
+        np.testing.assert_allclose(back.speeds_mps, mission.speeds_mps, atol=1e-4)  # 4 decimals written
+        assert delay is not None
+    items, _ = read_plan(out / "uav1.plan")
+    delay = next(it for it in items if it.command == 93)
+    # PX4 flavour: the seconds from the end of the climb (2 m at 1 m/s, 2 m/s^2: 2.5 s) to the start, 10 s after
+    # the launch
+    assert delay.params[:4] == pytest.approx((10.0 - 2.5, -1.0, -1.0, -1.0))
+    # and the nominal flight of what the file says passes the waypoints at the plan's times
+    path = fly(back, MODEL, launch_s=-10.0)
+    np.testing.assert_allclose(path.waypoint_times_s, times, atol=0.02)
+
+
+def test_plan_imports_with_mavsdk(exported):
+    """MAVSDK's own QGroundControl importer (mission_raw) reads every item of the .plan."""
+    import socket
+
+    from mavsdk import Configuration, Mavsdk
+    from mavsdk.component_type import ComponentType
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    out, _, info = exported
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:  # a free UDP port on 127.0.0.1
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    autopilot = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
+    ground = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        autopilot.add_any_connection(f"udpin://127.0.0.1:{port}")
+        ground.add_any_connection(f"udpout://127.0.0.1:{port}")
+        system = ground.first_autopilot(10.0)
+        assert system is not None
+        imported = MissionRaw(system).import_qgroundcontrol_mission(str(out / "uav1.plan"))
+        file_items = json.loads((out / "uav1.plan").read_text())["mission"]["items"]
+        assert len(imported.mission_items) == len(file_items) == info["mission_items"]
+        assert [m.command for m in imported.mission_items] == [it["command"] for it in file_items]
+    finally:
+        ground.destroy()
+        autopilot.destroy()
 
 
 def test_frame_conversions_by_hand():
