@@ -8,12 +8,13 @@ import math
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pymap3d
 import yaml
 
-CROSSING = {
+CROSSING: dict[str, Any] = {
     "version": 1,
     "site": {"name": "crossing", "origin": {"latitude_deg": 47.0, "longitude_deg": 8.5, "altitude_amsl_m": 400.0},
              "bounds": {"min_enu_m": [-20, -20, 0], "max_enu_m": [20, 20, 12]}},
@@ -38,7 +39,9 @@ def _fly_plan(path: Path, origin: tuple[float, float, float], takeoff_mps: float
     seconds, then straight legs at the DO_CHANGE_SPEED in effect (speed changes taken at once), hover at the last
     waypoint. Written from the MAVLink definitions, sharing no code with the exporter."""
     items = json.loads(path.read_text())["mission"]["items"]
-    pts, speeds, speed, delay = [], [], 0.0, 0.0
+    pts: list[tuple[float, float, float]] = []
+    speeds: list[float] = []
+    speed, delay = 0.0, 0.0
     for it in items:
         p = [math.nan if v is None else v for v in it["params"]]
         if it["command"] == 93:
