@@ -90,9 +90,9 @@ Reference = Callable[[float, Array], tuple[Array, Array, Array, float]]
 """(mission time s, simulated position) -> (position, velocity, acceleration (3,) ENU, yaw rad) to track."""
 
 
-def fly_reference(af: Airframe, reference: Reference, times_s: Array, start_m: Array) -> Array:
+def fly_reference(af: Airframe, reference: Reference, times_s: Array, start_m: Array) -> tuple[Array, Array]:
     """Simulate one vehicle tracking ``reference`` over ``times_s`` (uniform, CONTROL_DT_S apart), from rest at
-    ``start_m``; returns the simulated positions (T, 3) m."""
+    ``start_m``; returns the simulated positions (T, 3) m and the positions it was told to be at (T, 3)."""
     try:
         from rotorpy.controllers.quadrotor_control import SE3Control
         from rotorpy.vehicles.multirotor import Multirotor
@@ -106,29 +106,42 @@ def fly_reference(af: Airframe, reference: Reference, times_s: Array, start_m: A
     control = SE3Control(params)
     control.kp_pos, control.kd_pos = POSITION_GAINS
     out = np.empty((len(times_s), 3))
+    told = np.empty((len(times_s), 3))
     zero = np.zeros(3)
     for k, t in enumerate(times_s):
         out[k] = state["x"]
         p, v, a, yaw = reference(float(t), state["x"])
+        told[k] = p
         flat = {"x": p, "x_dot": v, "x_ddot": a, "x_dddot": zero, "x_ddddot": zero, "yaw": yaw, "yaw_dot": 0.0}
         state = vehicle.step(state, control.update(float(t), state, flat), CONTROL_DT_S)
-    return out
+    return out, told
 
 
-def stream_reference(path: Path, start_at_s: float) -> tuple[Reference, Array]:
-    """The reference of a setpoint stream (times relative to ``start_at_s``, UTC seconds), and its first point."""
-    t, p, v, a = read_setpoints(path)
-    t = t - start_at_s
-    enu = [np.column_stack([x[:, 1], x[:, 0], -x[:, 2]]) for x in (p, v, a)]
+def _fly(job: tuple[Airframe, Reference, Array, Array]) -> tuple[Array, Array]:
+    return fly_reference(*job)
 
-    def ref(tt: float, _: Array) -> tuple[Array, Array, Array, float]:
+
+class StreamReference:
+    """The reference of a setpoint stream read back from its file: linear between its setpoints, on the
+    mission clock (``start_at_s`` UTC seconds is t = 0), holding the first and last setpoint outside it."""
+
+    def __init__(self, path: Path, start_at_s: float) -> None:
+        t, p, v, a = read_setpoints(path)
+        self.t = t - start_at_s
+        self.enu = [np.column_stack([x[:, 1], x[:, 0], -x[:, 2]]) for x in (p, v, a)]  # NED -> ENU
+
+    @property
+    def first(self) -> Array:
+        return self.enu[0][0]
+
+    def __call__(self, tt: float, _: Array) -> tuple[Array, Array, Array, float]:
+        t = self.t
         i = int(np.clip(np.searchsorted(t, tt) - 1, 0, len(t) - 2))
         f = float(np.clip((tt - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0)) if len(t) > 1 else 0.0
-        hold = tt < t[0] or tt > t[-1]
-        pos, vel, acc = ((1 - f) * x[i] + f * x[i + 1] for x in enu)
-        return pos, (0 * vel if hold else vel), (0 * acc if hold else acc), 0.0
-
-    return ref, enu[0][0]
+        pos, vel, acc = ((1 - f) * x[i] + f * x[i + 1] for x in self.enu)
+        if tt < t[0] or tt > t[-1]:
+            return pos, np.zeros(3), np.zeros(3), 0.0
+        return pos, vel, acc, 0.0
 
 
 class Navigator:
@@ -320,9 +333,14 @@ def _deviation(pos: Array, times: Array, nominal: Any, window_s: float) -> Array
     return best
 
 
-def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "missions"),
+def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "missions"), workers: int = 1,
              progress: Callable[[str], None] | None = None) -> SimulationReport:
-    """Fly every vehicle's exports (see the module docstring) and measure tracking, clearance, separation."""
+    """Fly every vehicle's exports (see the module docstring) and measure tracking, clearance, separation.
+
+    scenarios: "setpoints" (every setpoint stream), "missions" (the ArduPilot-flavour ``.waypoints``, which
+    wait for the UTC start; setpoint streams where a mission file is refused), "missions-px4" (the ``.plan``,
+    whose NAV_DELAY counts from the end of the climb). workers: processes flying vehicles in parallel (each
+    vehicle's flight is independent; they share the clock)."""
     from datetime import datetime
 
     flown = ex.summary["flown"]
@@ -340,39 +358,41 @@ def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "mission
     vehicles, pairs = [], []
     paths: dict[str, dict[str, Array]] = {}
     for scenario in scenarios:
-        flown_pos: dict[str, Array] = paths.setdefault(scenario, {})
+        jobs, meta = [], []
         for vid in vids:
             spec = ex.mission.vehicle(vid)
             af = adapter.airframe(ex.mission, spec.airframe)
             plan = ex.folder / (f"{vid}.plan" if scenario == "missions-px4" else f"{vid}.waypoints")
             use_mission = scenario != "setpoints" and flown["vehicles"][vid]["mission_file"]["certified"]
+            ref: Reference
             if use_mission:
                 if not plan.is_file():
                     raise SimulationError(f"{plan}: summary.json says its mission file is certified, but it is "
                                           f"missing")
                 nav = Navigator(plan, origin, model, launch, start_at)
-                ref: Reference = nav
-                first = nav.points[0]
+                ref, first = nav, nav.points[0]
                 nominal: Any = fly(nav.mission, model, launch_s=launch)
                 window, allowance = model.timing_allowance_s, nominal.spatial_allowance_m
             else:
-                ref, first = stream_reference(ex.folder / f"{vid}.tlog", start_at)
+                stream = StreamReference(ex.folder / f"{vid}.tlog", start_at)
+                ref, first = stream, stream.first
                 nominal, window, allowance = None, 0.0, model.tracking_allowance_m
-            if progress:
-                progress(f"{scenario}: flying {vid} ({'mission' if use_mission else 'setpoint stream'})")
-            commanded: list[Array] = []
+            jobs.append((af, ref, times, np.asarray(first, float)))
+            meta.append((vid, use_mission, nominal, window, allowance))
+        if progress:
+            progress(f"{scenario}: flying {len(jobs)} vehicles on {workers} processes")
+        if workers > 1:
+            from concurrent.futures import ProcessPoolExecutor
 
-            def tracked(t: float, x: Array, ref: Reference = ref, log: list[Array] = commanded
-                        ) -> tuple[Array, Array, Array, float]:
-                r = ref(t, x)
-                log.append(r[0])
-                return r
-
-            pos = fly_reference(af, tracked, times, np.asarray(first, float))
-            told = np.asarray(commanded)
+            with ProcessPoolExecutor(workers) as pool:
+                results = list(pool.map(_fly, jobs))
+        else:
+            results = [_fly(j) for j in jobs]
+        flown_pos: dict[str, Array] = paths.setdefault(scenario, {})
+        for (vid, use_mission, nominal, window, allowance), (pos, told) in zip(meta, results, strict=True):
             err = np.linalg.norm(pos[1:] - told[:-1], axis=1)
             dev = err if nominal is None else _deviation(pos, times, nominal, window)
-            clear = ex.site.fcl.clearance(pos, spec.safety_radius_m)
+            clear = ex.site.fcl.clearance(pos, ex.mission.vehicle(vid).safety_radius_m)
             flown_pos[vid] = pos
             vehicles.append(VehicleResult(vid, scenario, "mission" if use_mission else "setpoints",
                                           float(err.max()), float(np.sqrt(np.mean(err**2))), float(dev.max()),

@@ -1,9 +1,10 @@
-"""MAVLink exports of a certified plan: QGC WPL 110 mission, QGroundControl .plan, and a setpoint stream
-(.tlog of SET_POSITION_TARGET_LOCAL_NED with heartbeats).
+"""MAVLink exports: waypoint missions (QGroundControl .plan, PX4 flavour; QGC WPL 110 .waypoints, ArduPilot
+flavour) of a :class:`uavplan.flown.WaypointMission`, their readers, and setpoint streams (.tlog of
+SET_POSITION_TARGET_LOCAL_NED or _GLOBAL_INT with the origin, home and heartbeats, on the mission clock).
 
 Frames: the plan is ENU (x east, y north, z up) in the site's local frame; mission items are WGS84 with
-altitude relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT, up above home); setpoints are local NED
-(x north, y east, z down; yaw_ned = pi/2 - yaw_enu).
+altitude relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT, up above home); local setpoints are NED about the site
+origin (x north, y east, z down; yaw_ned = pi/2 - yaw_enu), which SET_GPS_GLOBAL_ORIGIN states.
 """
 
 from __future__ import annotations

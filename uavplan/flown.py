@@ -369,7 +369,7 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
     """
     res = Resolution() if resolution is None else resolution
     checks = state_checks(problem) if checks is None else tuple(checks)
-    inflated = replace(problem, safety_radius_m=problem.safety_radius_m + path.spatial_allowance_m)
+    inflated = replace(problem, safety_radius_m=round(problem.safety_radius_m + path.spatial_allowance_m, 9))
     pts = path.polyline_samples(res.clearance_step_m(inflated.safety_radius_m))
     results = tuple(c.check(pts, inflated, res) for c in checks)
     clear = next((r for r in results if r.name == CLEARANCE), None)

@@ -25,8 +25,11 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
                                    "violation; 1: a vehicle inside its safety radius or a pair closer than "
                                    "required; 2: bad input.")
     p.add_argument("out_dir", metavar="OUT_DIR", help="output folder of 'uavplan-fleet plan'")
-    p.add_argument("--scenario", choices=("both", "setpoints", "missions"), default="both",
-                   help="what to fly (default both)")
+    p.add_argument("--scenario", choices=("both", "setpoints", "missions", "missions-px4"), default="both",
+                   help="what to fly: setpoint streams, mission files (.waypoints, ArduPilot: wait for the UTC "
+                        "start), missions-px4 (.plan: the delay counts from the end of the climb), or both "
+                        "setpoints and missions (default)")
+    p.add_argument("--workers", type=int, default=1, help="processes flying vehicles in parallel (default 1)")
     p.add_argument("--no-archive", action="store_true", help="do not add the results to the run's archive")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(run=run)
@@ -36,12 +39,14 @@ def run(args: argparse.Namespace) -> int:
     from ..simulate import archive_report, load_exports, simulate
 
     folder = Path(args.out_dir)
+    if args.workers < 1:
+        return fail("simulate", f"--workers must be >= 1, got {args.workers}")
     if not folder.is_dir():
         return fail("simulate", f"{folder}: not a folder (give the output folder of 'uavplan-fleet plan')")
     ex = load_exports(folder)
     scenarios = ("setpoints", "missions") if args.scenario == "both" else (args.scenario,)
     progress = (lambda line: print(line, file=sys.stderr)) if sys.stderr.isatty() else None
-    report = simulate(ex, scenarios=scenarios, progress=progress)
+    report = simulate(ex, scenarios=scenarios, workers=args.workers, progress=progress)
     if not args.no_archive:
         archive_report(ex, report)
     if args.json:

@@ -34,9 +34,10 @@ def _small_site(tmp_path: Path) -> Path:
 
 def test_plan_on_a_local_cluster_writes_what_a_local_run_writes(tmp_path):
     mission = _small_site(tmp_path)
-    local = run_cli("plan", str(mission), "-o", str(tmp_path / "a"), "--no-publish", cwd=tmp_path,
+    start = ("--start-at", "2026-05-01T09:30:00Z")  # the same mission clock: the same stream stamps
+    local = run_cli("plan", str(mission), "-o", str(tmp_path / "a"), "--no-publish", *start, cwd=tmp_path,
                     env_cache=tmp_path / "cache")
-    dask = run_cli("plan", str(mission), "-o", str(tmp_path / "b"), "--no-publish", "--cluster", "local:2",
+    dask = run_cli("plan", str(mission), "-o", str(tmp_path / "b"), "--no-publish", "--cluster", "local:2", *start,
                    cwd=tmp_path, env_cache=tmp_path / "cache")
     assert local.returncode == 0 and dask.returncode == 0, local.stderr + dask.stderr
     a = json.loads((tmp_path / "a" / "summary.json").read_text())
@@ -46,9 +47,12 @@ def test_plan_on_a_local_cluster_writes_what_a_local_run_writes(tmp_path):
     assert [{k: v for k, v in x.items() if k not in drop} for x in a["vehicles"]] == \
            [{k: v for k, v in x.items() if k not in drop} for x in b["vehicles"]]
     assert a["messages"] == b["messages"] and a["min_separation_margin_m"] == b["min_separation_margin_m"]
-    for v in a["vehicles"]:  # the exported setpoints are the same bytes
-        for name in (f"{v['id']}.waypoints", f"{v['id']}.plan"):
-            assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    assert a["flown"] == b["flown"]  # the same exports certified as flown
+    for v in a["vehicles"]:  # the exported setpoints and mission files are the same bytes
+        for name in (f"{v['id']}.waypoints", f"{v['id']}.plan", f"{v['id']}.tlog"):
+            assert (tmp_path / "a" / name).exists() == (tmp_path / "b" / name).exists()
+            if (tmp_path / "a" / name).exists():
+                assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     ex = b["execution"]
     assert ex["executor"] == "dask local:2 (2 workers)" and ex["workers_lost"] == [] and ex["notes"] == []
     assert ex["task_payload_bytes"]["max"] * 100 < ex["site_bytes"]  # tasks travel without the meshes

@@ -35,9 +35,18 @@ def test_plan_bundled_site_certifies_every_vehicle(tmp_path):
     assert data["conflicts_resolved"] >= 1  # the bundled site is built to need deconfliction
     for label in ("min separation margin", "min clearance", "certified"):
         assert label in proc.stdout
-    for v in data["vehicles"]:  # every certified vehicle is exported, in the MAVLink formats
-        for ext in ("waypoints", "plan", "tlog"):
-            assert (out / f"{v['id']}.{ext}").stat().st_size > 0
+    flown = data["flown"]
+    assert flown["model"]["name"] == "uavplan-autopilot/1" and flown["launch_s"] < 0
+    for v in data["vehicles"]:  # every certified vehicle's setpoint stream; its mission files where certified
+        assert (out / f"{v['id']}.tlog").stat().st_size > 0
+        certified = flown["vehicles"][v["id"]]["mission_file"]["certified"]
+        for ext in ("waypoints", "plan"):
+            assert (out / f"{v['id']}.{ext}").exists() == certified
+        if not certified:  # one line naming the other vehicle of the pair
+            why = flown["vehicles"][v["id"]]["mission_file"]["refused"]
+            assert any(repr(o["id"]) in why for o in data["vehicles"] if o["id"] != v["id"])
+    assert flown["min_separation_margin_m"] >= 0.0  # the fleet as it would fly, certified
+    assert sorted(x["system_id"] for x in flown["vehicles"].values()) == [1, 2, 3, 4, 5]  # unique by default
     from uavplan.io.archive import read_archive
 
     archive = read_archive(out / "riverside.mcap")

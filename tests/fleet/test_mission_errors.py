@@ -63,7 +63,7 @@ def edit(changes: dict[int, str]) -> str:
 
 
 ALL = ("id, airframe, serial, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, priority, "
-       "weighting")
+       "weighting, mavlink_system_id")
 
 CASES: dict[str, tuple[dict[int, str], str]] = {
     # name: (line edits, the exact start of the message after "m.yaml:")

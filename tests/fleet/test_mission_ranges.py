@@ -15,6 +15,7 @@ from pydantic.fields import FieldInfo
 
 import uavplan.aging
 import uavplan.airframe
+import uavplan.flown
 import uavplan.planner
 import uavplan.problem
 import uavplan.pso
@@ -26,7 +27,8 @@ from uavplan.fleet.mission.fields import CORE_PARAMETER
 OWNERS = {cls.__name__: cls for cls in (uavplan.airframe.Airframe, uavplan.problem.MissionProblem,
                                          uavplan.problem.Weighting, uavplan.problem.ViolationWeights,
                                          uavplan.planner.PlannerSettings, uavplan.pso.DecompositionPSO,
-                                         uavplan.pso.MaxIterations, uavplan.aging.Environment)}
+                                         uavplan.pso.MaxIterations, uavplan.aging.Environment,
+                                         uavplan.flown.AutopilotModel)}
 
 
 def _models(root: type[BaseModel]) -> Iterator[type[BaseModel]]:

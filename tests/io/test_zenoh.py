@@ -92,7 +92,12 @@ def test_plan_publishes_every_certified_plan(tmp_path):
         assert enc == f"application/json;{PLAN_SCHEMA}"
         jsonschema.validate(payload, schema)  # the payload keeps the schema shipped in the package
         assert payload["certified"] is True and payload["vehicle"] == key.split("/")[2]
-        assert payload["samples"][0][0] == 0.0 and payload["mission_items"]
+        assert payload["samples"][0][0] == 0.0
+        # the items of the certified mission file, none where it is refused (the payload says why)
+        mission_file = payload["exports"]["mission_file"]
+        assert bool(payload["mission_items"]) == mission_file["certified"]
+        assert mission_file["certified"] or "refused" in mission_file["refused"]
+        assert payload["exports"]["setpoints"]["certified"] and payload["exports"]["start_at"].endswith("Z")
         # the predicted aging is the summary's exact increment for this vehicle's airframe
         row = payload["objectives"]
         assert payload["aging"]["predicted_increment"] == row["aging_increment"]["damage"]

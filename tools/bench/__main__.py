@@ -8,6 +8,7 @@
     aging     aging per mission, surrogate against exact f5, the cost of f5 in the swarm
     paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
+    flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from collections.abc import Callable
 from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "fleet": "fleet", "cluster": "cluster", "outputs": "outputs",
-               "aging": "aging", "paper": "paper", "hash": "planhash"}
+               "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:

@@ -53,9 +53,14 @@ vehicles:
     serial: RS-0002
     start: {position_m: [5, 0, 2]}
     goal: {position_m: [-30, 30, 5], yaw_deg: -90}
+    mavlink_system_id: 12
 planner: {particles: 24, iterations: 10, subproblems: 4, seed: 7, method: bspline, time_law: linear, waypoints: 4}
 deconfliction: {separation_margin_m: 0.8, max_rounds: 5}
 outputs:
   dir: out/harbour
   setpoint_rate_hz: 100
   zenoh: {mode: client, connect: ["tcp/192.168.1.10:7447"], listen: ["tcp/127.0.0.1:0"]}
+  start_at: "2026-05-01T09:30:00Z"
+  setpoint_frame: global
+  autopilot: {acceleration_mps2: 1.5, acceptance_radius_m: 0.3, takeoff_speed_mps: 1.2, landing_speed_mps: 0.6,
+              tracking_allowance_m: 0.2, timing_allowance_s: 0.8}
