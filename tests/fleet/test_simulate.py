@@ -102,7 +102,7 @@ def test_simulate_exits_1_when_the_flight_enters_an_obstacle(planned: Path, tmp_
             data = a.data
             if a.name == "short.yaml":
                 doc = yaml.safe_load(data)
-                doc["obstacles"].append({"name": "crate", "box": {"center_m": [3.0, 0.0, 0.5], "size_m": [1, 1, 1]}})
+                doc["obstacles"].append({"name": "crate", "box": {"center_m": [3.0, 0.0, 1.5], "size_m": [1, 1, 3]}})
                 data = yaml.safe_dump(doc).encode()
             w.attach(a.name, a.media_type, bytes(data), a.log_time)
     proc = _cli("simulate", str(out), "--scenario", "setpoints", "--no-archive", cwd=tmp_path)
