@@ -234,31 +234,15 @@ def test_mission_files_read_back_as_the_mission(exported):
 
 
 def test_plan_imports_with_mavsdk(exported):
-    """MAVSDK's own QGroundControl importer (mission_raw) reads every item of the .plan."""
-    import socket
-
-    from mavsdk import Configuration, Mavsdk
-    from mavsdk.component_type import ComponentType
-    from mavsdk.plugins.mission_raw import MissionRaw
+    """MAVSDK's own QGroundControl importer (mission_raw, over a loopback link to a MAVSDK autopilot) reads every
+    item of the .plan, in order."""
+    from tools.bench.flown import mavsdk_import
 
     out, _, info = exported
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:  # a free UDP port on 127.0.0.1
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    autopilot = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    ground = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        autopilot.add_any_connection(f"udpin://127.0.0.1:{port}")
-        ground.add_any_connection(f"udpout://127.0.0.1:{port}")
-        system = ground.first_autopilot(10.0)
-        assert system is not None
-        imported = MissionRaw(system).import_qgroundcontrol_mission(str(out / "uav1.plan"))
-        file_items = json.loads((out / "uav1.plan").read_text())["mission"]["items"]
-        assert len(imported.mission_items) == len(file_items) == info["mission_items"]
-        assert [m.command for m in imported.mission_items] == [it["command"] for it in file_items]
-    finally:
-        ground.destroy()
-        autopilot.destroy()
+    counts = mavsdk_import([out / "uav1.plan"])["uav1"]
+    assert counts["imported"] == counts["in_file"] == info["mission_items"]
+    assert counts["commands"] == [it["command"] for it in json.loads((out / "uav1.plan").read_text())["mission"]
+                                  ["items"]]
 
 
 def test_frame_conversions_by_hand():

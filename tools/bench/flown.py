@@ -76,7 +76,7 @@ def read_with_tools(folder: Path) -> dict[str, Any]:
     return out
 
 
-def mavsdk_import(plans: list[Path]) -> dict[str, dict[str, int]]:
+def mavsdk_import(plans: list[Path]) -> dict[str, dict[str, Any]]:
     """Item counts of each .plan as MAVSDK imports it, against the file's own, over a loopback link between a
     MAVSDK ground station and a MAVSDK autopilot (the importer needs a connected system)."""
     from mavsdk import Configuration, Mavsdk
@@ -95,8 +95,12 @@ def mavsdk_import(plans: list[Path]) -> dict[str, dict[str, int]]:
         if system is None:
             raise RuntimeError("MAVSDK: no autopilot appeared on the loopback link")
         raw = MissionRaw(system)
-        return {p.stem: {"imported": len(raw.import_qgroundcontrol_mission(str(p)).mission_items),
-                         "in_file": len(json.loads(p.read_text())["mission"]["items"])} for p in plans}
+        out: dict[str, dict[str, Any]] = {}
+        for p in plans:
+            items = raw.import_qgroundcontrol_mission(str(p)).mission_items
+            out[p.stem] = {"imported": len(items), "in_file": len(json.loads(p.read_text())["mission"]["items"]),
+                           "commands": [int(m.command) for m in items]}
+        return out
     finally:
         ground.destroy()
         autopilot.destroy()
