@@ -178,7 +178,7 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
             wp, times, yaw = plan_waypoints(traj, tol)
             wm = timed_mission(wp, times, yaw, problem.v_max_mps, model)
             path = fly(wm, model, launch_s=launch_s)
-            cert = certify_flown(path, problem, plan_times_s=times, resolution=res, checks=site.checks,
+            cert = certify_flown(path, problem, plan_times_s=times, resolution=res,
                                  vertical_speeds_mps=(model.takeoff_speed_mps, model.landing_speed_mps))
             if cert.ok or tol <= TOL_MIN_M:
                 break
@@ -218,7 +218,7 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
             problem = replace(run.tasks[[t.id for t in run.tasks].index(loser)].attached(site, []),
                               safety_radius_m=mission.vehicle(loser).safety_radius_m)
             cert = certify_flown(path, problem, plan_times_s=f.path.waypoint_times_s if f.path else None,
-                                 resolution=res, checks=site.checks,
+                                 resolution=res,
                                  vertical_speeds_mps=(model.takeoff_speed_mps, model.landing_speed_mps))
             if cert.ok:
                 moved = replace(f, mission=wm, path=path, certificate=cert, layer_m=dz)

@@ -23,8 +23,26 @@ from uavplan.trajectory import Trajectory
 
 from .site import Site
 
-ATTEMPTS = 3
-"""Plans per vehicle and wave: the first, then up to two with a finer sampling or a larger clearance margin."""
+
+@dataclass(frozen=True)
+class Escalation:
+    """One planning attempt after an infeasible one: a new seed always; iterations and particles as multiples of
+    the mission's, extra free waypoints, and the search box's scale (:meth:`MissionProblem.waypoint_bounds`)."""
+
+    iterations: float
+    particles: float = 1.0
+    extra_waypoints: int = 0
+    search_scale: float = 1.0
+
+
+ESCALATION = (Escalation(1.0), Escalation(2.0), Escalation(2.0, 1.0, 2, 3.0), Escalation(3.0, 1.5, 2, 1000.0))
+"""The attempts before a vehicle is reported infeasible: as given; a new seed with twice the iterations; a wider
+search (3 x the search box, 2 more waypoints); the whole flight volume with 3 x the iterations and 1.5 x the
+particles. At most 4 attempts and 9.5 x the mission's swarm evaluations in all; an attempt whose candidates fail
+the certificate (exact clearance, or speed and torque between samples) is retried with more clearance or finer
+sampling within the same 4."""
+ATTEMPTS = len(ESCALATION)
+ESCALATION_TEXT = "4 attempts, at most 9.5 x the mission's evaluations"
 
 Avoid = tuple[str, Trajectory, float]
 """(vehicle id, its plan, the centre distance to keep from it in m)."""
@@ -72,6 +90,20 @@ class Convergence:
 
 
 @dataclass(frozen=True)
+class Attempt:
+    """One planning attempt of a vehicle: its settings and what it gave."""
+
+    attempt: int
+    iterations: int
+    particles: int
+    waypoints: int
+    search_scale: float
+    status: str
+    message: str
+    evaluations: int
+
+
+@dataclass(frozen=True)
 class VehiclePlan:
     """What planning one vehicle gave: the selected trajectory and its certificate (or why there is none)."""
 
@@ -87,6 +119,7 @@ class VehiclePlan:
     pareto: tuple[ParetoMember, ...] = ()
     convergence: Convergence | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
+    attempt_log: tuple[Attempt, ...] = ()
 
     @property
     def certified(self) -> bool:
@@ -134,31 +167,43 @@ def _retry_settings(planner: PlannerSettings, result: PlanResult) -> tuple[Plann
 
 def plan_vehicle(task: VehicleTask, avoid: Sequence[Avoid], round_: int, site: Site | None = None) -> VehiclePlan:
     """Plan one vehicle in ``site`` (default: the worker's), certified by the site's checks, in up to
-    :data:`ATTEMPTS` attempts."""
+    :data:`ATTEMPTS` attempts (:data:`ESCALATION`), each kept in the plan's ``attempt_log``."""
     site = site or _SITE
     if site is None:
         raise RuntimeError("plan_vehicle: no site (init_worker was not called)")
     problem = task.attached(site, avoid)
     t0 = time.perf_counter()
-    planner = task.planner
+    planner, algorithm, iterations = task.planner, task.algorithm, task.iterations
     failures: list[str] = []
+    log: list[Attempt] = []
     attempts = 0
     result: PlanResult | None = None
     for attempt in range(ATTEMPTS):
         attempts = attempt + 1
-        result = minimize(problem, task.algorithm, MaxIterations(task.iterations),
+        result = minimize(problem, algorithm, MaxIterations(iterations),
                           seed=task_seed(task.seed, task.index, round_, attempt), planner=planner)
-        if result.success or result.status is not Status.NOT_CERTIFIED:
-            break  # certified, or no candidate met the sampled constraints: another attempt is the same
-        planner, failure = _retry_settings(planner, result)
-        if failure is not None:
-            failures.append(failure)
+        log.append(Attempt(attempts, iterations, algorithm.n_particles, planner.n_waypoints, planner.search_scale,
+                           result.status.name, result.message, result.n_evaluations))
+        if result.success:
+            break
+        if result.status is Status.NOT_CERTIFIED:
+            planner, failure = _retry_settings(planner, result)
+            if failure is not None:
+                failures.append(failure)
+        elif attempt + 1 < ATTEMPTS:  # infeasible: escalate (new seed, more iterations, a wider search)
+            step = ESCALATION[attempt + 1]
+            iterations = int(math.ceil(task.iterations * step.iterations))
+            algorithm = replace(task.algorithm, n_particles=int(math.ceil(task.algorithm.n_particles * step.particles)))
+            planner = replace(planner, n_waypoints=min(task.planner.n_waypoints + step.extra_waypoints, 50),
+                              search_scale=step.search_scale)
     assert result is not None
     wall = time.perf_counter() - t0
     sel = result.selected
     msg = result.message
     if failures and not result.success:
         msg = f"certification failed ({'; '.join(failures)}); after {attempts} attempts: {msg}"
+    elif not result.success and attempts > 1:
+        msg = f"{msg} [after {attempts} attempts, the escalation budget: {ESCALATION_TEXT}]"
     hist = result.history
     return VehiclePlan(
         vehicle_id=task.id, message=msg, trajectory=sel.trajectory if sel else None,
@@ -167,7 +212,7 @@ def plan_vehicle(task: VehicleTask, avoid: Sequence[Avoid], round_: int, site: S
         pareto=tuple(ParetoMember(dict(s.objectives), s.violation, tuple(s.weights or ())) for s in result.pareto_set),
         convergence=Convergence(tuple(int(e) for e in hist.evaluations), tuple(float(g) for g in hist.best_g[:, 0]),
                                 tuple(float(f) for f in hist.feasible_share)),
-        timings_s=dict(result.timings_s),
+        timings_s=dict(result.timings_s), attempt_log=tuple(log),
     )
 
 

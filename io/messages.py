@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from uavplan.angles import wrap_angle
 from uavplan.trajectory import Trajectory
 
 from .mavlink import MissionItem, Origin
@@ -79,12 +80,13 @@ def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, obj
     fleet summary as its objectives, its predicted aging, and which exports are certified as flown."""
     t = np.arange(0.0, trajectory.t_f + 1e-9, dt_s)
     d = trajectory.derivatives(t)
+    d[0, :, 3] = wrap_angle(d[0, :, 3])  # a heading, in (-pi, pi]: the planned turn shows in the samples
     return {
         "schema": PLAN_SCHEMA, "site": site, "mission_id": mission_id, "vehicle": vehicle, "airframe": airframe,
         "certified": certified, "objectives": objectives, "t_f_s": float(trajectory.t_f),
         "origin": {"latitude_deg": origin.latitude_deg, "longitude_deg": origin.longitude_deg,
                    "altitude_amsl_m": origin.altitude_amsl_m},
-        "frame": "ENU (x east, y north, z up), m; yaw rad from east towards north",
+        "frame": "ENU (x east, y north, z up), m; yaw rad from east towards north, in (-pi, pi]",
         "samples": [[float(t[k]), *map(float, d[0, k, :4])] for k in range(len(t))],
         "mission_items": [{"command": it.command, "frame": it.frame, "params": list(it.params)}
                           for it in mission_items],

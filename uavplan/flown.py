@@ -242,8 +242,13 @@ class FlownPath:
     waypoint_times_s: Array
     yaw_rad: Array
     spatial_allowance_m: float
+    """The tracking allowance plus the largest corner cut, m (what the fleet's separation check inflates by)."""
     timing_allowance_s: float
     leg_speeds_mps: Array = field(default_factory=lambda: np.zeros(0))
+    tracking_allowance_m: float = 0.0
+    corner_cuts_m: Array = field(default_factory=lambda: np.zeros(0))
+    """(K,) how far the turn at each mission waypoint may cut inside the polyline, m (0 at the ends)."""
+    acceptance_radius_m: float = 0.0
 
     def arc_at(self, t_s: ArrayLike) -> Array:
         """Arc length (m) along the polyline at mission times t_s (s), held at the ends."""
@@ -322,12 +327,16 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
     total = float(np.sum(u0 * d + 0.5 * acc * d * d))
     scale = arc[-1] / total if total > 0 else 1.0
     turns = mission.turn_angles_rad()
-    cut = model.acceptance_radius_m * float(np.max(np.sin(0.5 * turns[1:-1]), initial=0.0))
+    cuts = model.acceptance_radius_m * np.sin(0.5 * turns) * (np.asarray(mission.holds_s) <= 0)
+    cuts[[0, -1]] = 0.0
+    cut = float(np.max(cuts, initial=0.0))
     return FlownPath(vertices_m=vertices, arc_m=arc, phase_t_s=starts, phase_s_m=s0 * scale,
                      phase_u_mps=u0 * scale, phase_a_mps2=acc * scale, t0_s=t0, t_f=float(t0 + d.sum()),
                      waypoint_times_s=np.asarray(times), yaw_rad=np.asarray(mission.yaw_rad, float),
                      spatial_allowance_m=model.tracking_allowance_m + cut,
-                     timing_allowance_s=model.timing_allowance_s, leg_speeds_mps=np.asarray(mission.speeds_mps))
+                     timing_allowance_s=model.timing_allowance_s, leg_speeds_mps=np.asarray(mission.speeds_mps),
+                     tracking_allowance_m=model.tracking_allowance_m, corner_cuts_m=cuts,
+                     acceptance_radius_m=model.acceptance_radius_m)
 
 
 # ---- the certificate of the flight ----------------------------------------------------------------------------
@@ -335,7 +344,7 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
 class FlownCertificate:
     """What the nominal flight shows under the model. ``ok`` when every check holds.
 
-    min_clearance_m: the clearance check's margin with the safety radius inflated by the spatial allowance.
+    min_clearance_m: the clearance check's margin with the safety radius inflated by the allowances.
     max_speed_mps: per-axis largest commanded speed (legs, climb, descent). max_timing_error_s: largest
     |nominal - plan| passing time over the waypoints. checks: every state check's result (clearance first).
     """
@@ -362,16 +371,30 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
                   vertical_speeds_mps: tuple[float, float] = (0.0, 0.0)) -> FlownCertificate:
     """Check the nominal flight of a mission against ``problem``: every state check (default: the problem's,
     as for the plan's certificate) on the flown polyline sampled at the resolution's clearance step, with the
-    safety radius inflated by ``path.spatial_allowance_m``; per-axis speeds within v_max; the flight volume.
+    safety radius inflated by the tracking allowance, and within the acceptance radius of each pass-through
+    waypoint by its corner cut as well; per-axis speeds within v_max; the flight volume.
 
     plan_times_s: (K,) the plan's passing times of the waypoints, for the timing error (optional).
     vertical_speeds_mps: the take-off and landing speeds (checked against v_max along z).
     """
     res = Resolution() if resolution is None else resolution
     checks = state_checks(problem) if checks is None else tuple(checks)
-    inflated = replace(problem, safety_radius_m=round(problem.safety_radius_m + path.spatial_allowance_m, 9))
-    pts = path.polyline_samples(res.clearance_step_m(inflated.safety_radius_m))
-    results = tuple(c.check(pts, inflated, res) for c in checks)
+
+    def run(points: Array, allowance: float) -> tuple[CheckResult, ...]:
+        inflated = replace(problem, safety_radius_m=round(problem.safety_radius_m + allowance, 9))
+        return tuple(c.check(points, inflated, res) for c in checks)
+
+    # the whole flight within the tracking allowance; around each turn, within its corner cut as well
+    base = path.tracking_allowance_m
+    pts = path.polyline_samples(res.clearance_step_m(problem.safety_radius_m + base))
+    results = run(pts, base)
+    for k in np.flatnonzero(path.corner_cuts_m > 1e-6):
+        s0 = path.arc_m[k + 1]  # vertex k + 1 of the flown polyline is mission waypoint k (0 is the launch)
+        step = res.clearance_step_m(problem.safety_radius_m + base + path.corner_cuts_m[k])
+        r = path.acceptance_radius_m
+        arc = np.linspace(s0 - r, s0 + r, max(3, int(math.ceil(2 * r / step)) + 1))
+        near = run(path.points_at_arc(arc), base + float(path.corner_cuts_m[k]))
+        results = tuple(min(a, b, key=lambda c: c.margin_m) for a, b in zip(results, near, strict=True))
     clear = next((r for r in results if r.name == CLEARANCE), None)
     d = np.diff(path.vertices_m[1:-1], axis=0)
     n = np.linalg.norm(d, axis=1)

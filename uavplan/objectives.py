@@ -21,7 +21,7 @@ from .trajectory import PathModel, SVRPath, TimeLaw, Trajectory, apply_weights, 
 Array = NDArray[np.float64]
 MOVER_DT_S = 0.02
 VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
-              "energy_budget")
+              "energy_budget", "geofence")
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class Evaluation:
     objectives : (B, 5) f1 length m, f2 harshness, f3 t_f s, f4 energy N^2 m^2 s, f5 aging (life fraction).
     relaxed : (B, 5) the same with z1 = f1 (1 + beta <v_t>).
     violation : (B,) <v_t> (eq. 17); exactly 0 for a candidate that meets every sampled constraint.
-    parts : (B, 9) the mean violations in the order of ``VIOLATIONS``.
+    parts : (B, 10) the mean violations in the order of ``VIOLATIONS``.
     body_torque_integral : (B,) integral of |M|^2 dt over the three body torques (N^2 m^2 s).
     shaft_energy_j : (B,) integral of the four rotors' shaft power (J).
     min_clearance_m : (B,) smallest sampled obstacle distance minus the safety radius.
@@ -56,10 +56,11 @@ class Evaluation:
 class DecisionSpace:
     """Maps decision vectors (B, n) to knot values (B, N + 2, 4) and t_f (B,)."""
 
-    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0) -> None:
+    def __init__(self, problem: MissionProblem, n_waypoints: int, t_f_min_s: float, peak_rate: float = 1.0, *,
+                 search_scale: float = 1.0, search_include: Array | None = None) -> None:
         self.problem, self.n_waypoints = problem, n_waypoints
-        route = problem.route.copy()
-        route[1:, 3] = route[0, 3] + np.cumsum((np.diff(route[:, 3]) + np.pi) % (2 * np.pi) - np.pi)  # unwrap yaw
+        route = problem.route_unwrapped  # yaw continuous, each leg turning the way the mission asks
+        self.route = route
         k = len(problem.via)
         n_knots = n_waypoints + k + 2
         # via points are fixed knots spread evenly among the free ones
@@ -76,9 +77,10 @@ class DecisionSpace:
         self.base = route[seg] * (1 - w) + route[np.minimum(seg + 1, k + 1)] * w
         free_axes = [0, 1] + ([] if problem.fixed_altitude else [2]) + ([3] if problem.optimise_yaw else [])
         self.free_axes = np.array(free_axes)
-        lo3, hi3 = problem.waypoint_bounds()
-        lo4 = np.append(lo3, -np.pi)
-        hi4 = np.append(hi3, np.pi)
+        lo3, hi3 = problem.waypoint_bounds(search_scale, search_include)
+        # free yaw knots: up to half a turn either side of the headings the route passes
+        lo4 = np.append(lo3, route[:, 3].min() - np.pi)
+        hi4 = np.append(hi3, route[:, 3].max() + np.pi)
         self.lower = np.concatenate([np.tile(lo4[self.free_axes], n_waypoints), [t_f_min_s]])
         self.upper = np.concatenate([np.tile(hi4[self.free_axes], n_waypoints), [float(problem.t_max_s or np.inf)]])
         if self.lower[-1] >= self.upper[-1]:
@@ -120,14 +122,17 @@ class Evaluator:
     clearance_margin_m : float, default 0.02. Extra clearance asked of the sampled trajectory, so that the
         dense certification between samples passes.
     limit_margin : float, default 0.01. Fraction by which the sampled speed and torque limits are tightened.
+    search_scale, search_include : the waypoints' search box (:meth:`MissionProblem.waypoint_bounds`).
     """
 
     def __init__(self, problem: MissionProblem, path: PathModel, time_law: TimeLaw, *, n_waypoints: int,
-                 n_samples: int = 96, clearance_margin_m: float = 0.02, limit_margin: float = 0.01) -> None:
+                 n_samples: int = 96, clearance_margin_m: float = 0.02, limit_margin: float = 0.01,
+                 search_scale: float = 1.0, search_include: Array | None = None) -> None:
         self.problem, self.path, self.time_law = problem, path, time_law
         self.n_samples = n_samples
         self.clearance_margin_m, self.limit_margin = clearance_margin_m, limit_margin
-        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate)
+        self.space = DecisionSpace(problem, n_waypoints, self.t_f_floor_s, time_law.peak_rate,
+                                   search_scale=search_scale, search_include=search_include)
         self.tau = np.linspace(0.0, 1.0, n_samples)
         self.law = time_law.derivatives(self.tau)
         w = np.full(n_samples, 1.0 / (n_samples - 1))
@@ -211,7 +216,13 @@ class Evaluator:
         parts[:, 4] = tv.sum(axis=0).mean(axis=-1)
         if prob.world.bounded:
             parts[:, 5] = prob.world.bounds_excess_xyz(*pos).mean(axis=-1)
-        start, goal = np.asarray(prob.start), np.asarray(prob.goal)
+        if prob.world.geofence is not None:  # the safety sphere inside the fence, as for an obstacle (eq. 11)
+            need = prob.safety_radius_m + self.clearance_margin_m
+            fence_d = prob.world.geofence.signed_distance_xyz(*pos)
+            parts[:, 9] = np.maximum(need - fence_d, 0.0).mean(axis=-1) / (prob.safety_radius_m + 1.0)
+        # the ends as the trajectory must reach them: yaw continuous from the start (a goal yaw of pi and of -pi is
+        # one heading, reached by the leg's turn), so the error is a distance on the circle, not of raw angles
+        start, goal = self.space.route[0], self.space.route[-1]
         bnd = np.abs(d[0, :, :, 0].T - start).sum(-1) + np.abs(d[0, :, :, -1].T - goal).sum(-1)
         parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
         if prob.moving_obstacles:

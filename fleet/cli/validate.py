@@ -20,9 +20,13 @@ def _count(n: int, what: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """An OK line and 0; a bad file raises its one-line MissionFileError (exit 2)."""
-    from ..mission import validate_file
+    import sys
+
+    from ..mission import mesh_warnings, validate_file
 
     mission = validate_file(args.file)
+    for note in mesh_warnings(mission):  # an open mesh is flown as closed across its openings: say so
+        print(f"uavplan-fleet: warning: {note}", file=sys.stderr)
     print(f"OK: {args.file}: site {mission.site.name!r}, {_count(len(mission.vehicles), 'vehicle')}, "
           f"{_count(len(mission.obstacles), 'obstacle')}")
     return EXIT_OK
