@@ -131,6 +131,9 @@ class FlightPlan:
 
 LAYERS = (1, -1, 2, -2)
 """Altitude layers a mission file may move to, in steps of :func:`_layer_step`, in this order."""
+MIN_LAYER_HEIGHT_M = 2.0
+"""A layer below the plan's altitude keeps every waypoint at least this high above the ground (or at the plan's
+own lowest altitude, if that is lower)."""
 
 
 def _layer_step(run: FleetRun, model: AutopilotModel) -> float:
@@ -213,6 +216,8 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
             if f.mission is None:
                 break
             base = f.mission.waypoints_m - np.array([0.0, 0.0, f.layer_m])  # the plan's own altitude
+            if base[:, 2].min() + dz < min(base[:, 2].min(), model.ground_z_m + MIN_LAYER_HEIGHT_M):
+                continue  # not down to the ground
             wm = replace(f.mission, waypoints_m=base + np.array([0.0, 0.0, dz]))
             path = fly(wm, model, launch_s=launch_s)
             problem = replace(run.tasks[[t.id for t in run.tasks].index(loser)].attached(site, []),
@@ -225,8 +230,9 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
                 break
         if moved is not None:
             flights[loser] = moved
-            messages.append(f"{loser}: mission file flown {moved.layer_m:+g} m above the plan's altitude, clear of "
-                            f"{other!r} (which it would otherwise come {-c.shortfall_m:.2f} m too close to)")
+            where = "above" if moved.layer_m > 0 else "below"
+            messages.append(f"{loser}: mission file flown {abs(moved.layer_m):g} m {where} the plan's altitude, clear "
+                            f"of {other!r} (which it would otherwise come {-c.shortfall_m:.2f} m too close to)")
             continue
         why = (f"mission file refused: flown as a waypoint mission it comes {-c.shortfall_m:.2f} m closer to "
                f"{other!r} than the {mission.deconfliction.separation_margin_m:g} m margin allows, on every "

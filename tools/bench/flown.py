@@ -207,7 +207,7 @@ def markdown(rows: list[dict[str, Any]], timing: dict[str, float] | None) -> str
         for k, why in fl.get("refused", {}).items():
             lines.append(f"- {r['site']}: {k}: {why}")
         for m in fl.get("messages", []):
-            if "above the plan" in m:
+            if "the plan's altitude" in m:
                 lines.append(f"- {r['site']}: {m}")
     if timing:
         lines += ["", f"Plan time of missions/site.yaml, one run each in this session: base {timing['base_s']:.1f} s, "
