@@ -113,13 +113,13 @@ def test_qp_fallback_plans_alike_on_one_process_two_processes_and_a_local_cluste
     assert pickle.loads(pickle.dumps(plan)).objectives == plan.objectives  # what a task returns pickles
     outs = {}
     for name, extra in (("one", ["--workers", "1"]), ("two", ["--workers", "2"]), ("dask", ["--cluster", "local:2"])):
-        proc = run_cli("plan", str(mission_file), "-o", str(tmp_path / name), "--no-publish", *extra, cwd=tmp_path,
-                       env_cache=tmp_path / "cache")
+        proc = run_cli("plan", str(mission_file), "-o", str(tmp_path / name), "--no-publish", *extra,
+                       "--start-at", "2026-05-01T09:30:00Z", cwd=tmp_path, env_cache=tmp_path / "cache")
         assert proc.returncode == 0, proc.stderr
         outs[name] = json.loads((tmp_path / name / "summary.json").read_text())
     drop = {"plan_time_s"}
     rows = {k: [{f: v for f, v in x.items() if f not in drop} for x in d["vehicles"]] for k, d in outs.items()}
     assert rows["one"] == rows["two"] == rows["dask"]
-    for ext in ("waypoints", "plan"):
+    for ext in ("waypoints", "plan", "tlog"):  # on one mission clock, the same bytes
         assert (tmp_path / "one" / f"a.{ext}").read_bytes() == (tmp_path / "two" / f"a.{ext}").read_bytes() \
             == (tmp_path / "dask" / f"a.{ext}").read_bytes()
