@@ -92,7 +92,7 @@ def vehicle_tasks(mission: Mission, site: Site, *, seed: int, wear: dict[str, Da
                                   alpha=weighting.alpha, beta=weighting.beta, omega=weighting.omega)
         problem = MissionProblem(
             start=adapter.pose(v.start), goal=adapter.pose(v.goal), world=site.world, airframe=airframe,
-            safety_radius_m=v.safety_radius_m + allowance, v_max_mps=adapter.v_max(mission, v.airframe),
+            safety_radius_m=round(v.safety_radius_m + allowance, 9), v_max_mps=adapter.v_max(mission, v.airframe),
             t_max_s=v.t_max_s, fixed_altitude=v.fixed_altitude, weighting=weighting, name=v.id,
             via=adapter.via_poses(v), energy_budget_j=v.energy_budget_j, checks=site.checks,
             aging=PhysicalAging(parameters=params, environment=env, wear=worn))
