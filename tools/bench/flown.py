@@ -157,20 +157,24 @@ def bench_site(name: str, path: Path, out: Path, *, workers: int, simulate_too: 
 
 
 def time_plan(checkout: Path | None, out: Path) -> float:
-    """Wall time (s) of one ``uavplan-fleet plan missions/site.yaml --no-publish`` with ``checkout``'s code."""
-    env = {**os.environ}
-    if checkout is not None:
-        env["PYTHONPATH"] = str(checkout)  # its uavplan/fleet and uavplan/io links resolve inside it
+    """Wall time (s) of one ``uavplan-fleet plan missions/site.yaml --no-publish`` with ``checkout``'s code (run
+    from inside it: ``python -m`` puts the working folder first on the path, so its uavplan is the one imported)."""
+    root = ROOT if checkout is None else checkout.resolve()
+    env = {**os.environ, "PYTHONPATH": str(root)}
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(ROOT / "missions" / "site.yaml"),
-                           "-o", str(out), "--no-publish"], capture_output=True, text=True, env=env, timeout=1800)
+    proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(root / "missions" / "site.yaml"),
+                           "-o", str(out.resolve()), "--no-publish"], capture_output=True, text=True, env=env,
+                          cwd=root, timeout=1800)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
-        raise RuntimeError(f"plan with {checkout or 'this checkout'} failed: {proc.stderr.strip()[-400:]}")
+        raise RuntimeError(f"plan with {root} failed: {proc.stderr.strip()[-400:]}")
+    used = "flown" in json.loads((out / "summary.json").read_text())
+    if used != (checkout is None):
+        raise RuntimeError(f"plan with {root} did not run that checkout's code")
     return wall
 
 
-def markdown(rows: list[dict[str, Any]], timing: dict[str, float] | None) -> str:
+def markdown(rows: list[dict[str, Any]], timing: dict[str, Any] | None) -> str:
     def f(x: Any, d: int = 3) -> str:
         return "-" if x is None else f"{x:.{d}f}" if isinstance(x, float) else str(x)
 
@@ -210,8 +214,9 @@ def markdown(rows: list[dict[str, Any]], timing: dict[str, float] | None) -> str
             if "the plan's altitude" in m:
                 lines.append(f"- {r['site']}: {m}")
     if timing:
-        lines += ["", f"Plan time of missions/site.yaml, one run each in this session: base {timing['base_s']:.1f} s, "
-                      f"this branch {timing['this_s']:.1f} s, ratio {timing['ratio']:.3f}"]
+        lines += ["", f"Plan time of missions/site.yaml, alternating runs in this session: ratios (this / base) "
+                      f"{', '.join(f'{r:.3f}' for r in timing['ratios'])}; median base {timing['base_s']:.1f} s, "
+                      f"this branch {timing['this_s']:.1f} s"]
     return "\n".join(lines) + "\n"
 
 
@@ -221,17 +226,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "tools" / "bench" / "out" / "flown"))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--base", default=None, help="a checkout (e.g. of main) to time the bundled site's plan against")
+    ap.add_argument("--timing-runs", type=int, default=1, help="alternating base/this runs of the timing (default 1)")
+    ap.add_argument("--timing-only", action="store_true", help="only the plan-time comparison")
     ap.add_argument("--no-sim", action="store_true", help="skip the simulator")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    timing = None
+    timing: dict[str, Any] | None = None
     if args.base:
-        base_s = time_plan(Path(args.base), out / "timing-base")
-        this_s = time_plan(None, out / "timing-this")
-        timing = {"base_s": base_s, "this_s": this_s, "ratio": this_s / base_s}
-        print(f"plan time missions/site.yaml: base {base_s:.1f} s, this {this_s:.1f} s, ratio {this_s / base_s:.3f}",
-              flush=True)
+        ratios, bases, theirs = [], [], []
+        for k in range(args.timing_runs):
+            base_s = time_plan(Path(args.base), out / f"timing-base-{k}")
+            this_s = time_plan(None, out / f"timing-this-{k}")
+            bases.append(base_s)
+            theirs.append(this_s)
+            ratios.append(this_s / base_s)
+            print(f"plan time missions/site.yaml: base {base_s:.1f} s, this {this_s:.1f} s, ratio {ratios[-1]:.3f}",
+                  flush=True)
+        timing = {"base_s": sorted(bases)[len(bases) // 2], "this_s": sorted(theirs)[len(theirs) // 2],
+                  "ratio": sorted(ratios)[len(ratios) // 2], "ratios": ratios}
+        if args.timing_only:
+            (out / "timing.json").write_text(json.dumps(timing, indent=2))
+            return 0
     rows = []
     for name in args.sites:
         print(f"== {name}", flush=True)
