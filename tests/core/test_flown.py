@@ -98,3 +98,19 @@ def test_certificate_checks_the_climb_and_the_commanded_speeds():
 def test_model_ranges_are_declared():
     with pytest.raises(ParameterError, match="acceleration_mps2"):
         AutopilotModel(acceleration_mps2=0.0)
+
+
+def test_a_corner_cut_counts_only_near_its_corner():
+    # a right-angle turn at (10, 0): its cut (0.5 sin 45 deg = 0.35 m) applies within 0.5 m of the corner only; a
+    # ball beside the first leg 0.5 m from it keeps 0.5 - 0.3 - 0.15 = 0.05 m and passes, where the uniform
+    # inflation would have failed it
+    wp = np.array([[0.0, 0.0, 5.0], [10.0, 0.0, 5.0], [10.0, 10.0, 5.0]])
+    path = fly(WaypointMission(wp, np.array([1.0, 1.0]), np.zeros(3), np.zeros(3)), MODEL)
+    world = World.of([Sphere("ball", (4.0, -1.5, 5.0), 1.0)], (-5.0, -5.0, 0.0), (15.0, 15.0, 10.0))
+    problem = MissionProblem(start=(0.0, 0.0, 5.0), goal=(10.0, 10.0, 5.0), world=world, safety_radius_m=0.3)
+    cert = certify_flown(path, problem)
+    assert cert.ok and cert.min_clearance_m == pytest.approx(0.05, abs=2e-3)
+    # the same ball beside the corner is judged with the cut: 0.5 - 0.3 - 0.15 - 0.354 < 0
+    near = World.of([Sphere("ball", (10.0, -1.5, 5.0), 1.0)], (-5.0, -5.0, 0.0), (15.0, 15.0, 10.0))
+    assert not certify_flown(path, MissionProblem(start=(0.0, 0.0, 5.0), goal=(10.0, 10.0, 5.0), world=near,
+                                                  safety_radius_m=0.3)).ok
