@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from uavplan import DecompositionPSO, MaxIterations, MissionProblem, World, certify, minimize
-from uavplan.io.mavlink import Origin, mission_items, write_setpoints
+from uavplan.flown import AutopilotModel, timed_mission
+from uavplan.io.mavlink import Origin, mission_items, plan_waypoints, write_setpoints
 from uavplan.io.messages import plan_payload
 
 SWARM = DecompositionPSO(n_particles=24, n_subproblems=4)
@@ -66,7 +67,10 @@ def test_a_one_way_turn_is_planned_certified_and_exported_that_way(tmp_path):
     def replayed_turn(headings_rad: np.ndarray) -> float:  # how an autopilot turns through them: shorter way each
         return float(np.sum(wrap_angle(np.diff(headings_rad))))
 
-    items, _ = mission_items(traj, Origin(46.6, 14.2, 446.0))
+    wp, times, yaw_kept = plan_waypoints(traj, 0.25)
+    model = AutopilotModel()
+    items = mission_items(timed_mission(wp, times, yaw_kept, problem.v_max_mps, model), Origin(46.6, 14.2, 446.0),
+                          acceptance_radius_m=model.acceptance_radius_m)
     heading_ned = np.radians([it.params[3] for it in items if it.command in (16, 22)])
     assert np.all(np.abs(wrap_angle(np.diff(heading_ned))) < math.pi - 1e-6)
     assert replayed_turn(-heading_ned) == pytest.approx(1.5 * math.pi, abs=1e-2)  # NED heading is clockwise
@@ -77,7 +81,8 @@ def test_a_one_way_turn_is_planned_certified_and_exported_that_way(tmp_path):
     assert replayed_turn(yaw) == pytest.approx(1.5 * math.pi, abs=1e-2)
     from pymavlink import mavutil
 
-    write_setpoints(tmp_path / "v.tlog", traj, rate_hz=20.0)
+    write_setpoints(tmp_path / "v.tlog", traj, Origin(46.6, 14.2, 446.0), start_at_us=1_777_627_800_000_000,
+                    target_system=1, rate_hz=20.0)
     log = mavutil.mavlink_connection(str(tmp_path / "v.tlog"))
     ned = []
     while (m := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
