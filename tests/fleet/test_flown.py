@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pymap3d
 import yaml
+from pymavlink import mavutil
 
 CROSSING: dict[str, Any] = {
     "version": 1,
@@ -66,6 +67,15 @@ def _fly_plan(path: Path, origin: tuple[float, float, float], takeoff_mps: float
     return out
 
 
+def _setpoints_enu(tlog: Path) -> np.ndarray:
+    """The positions (N, 3) ENU of a tlog's SET_POSITION_TARGET_LOCAL_NED stream (NED about the site origin)."""
+    log = mavutil.mavlink_connection(str(tlog))
+    pts = []
+    while (msg := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
+        pts.append((msg.y, msg.x, -msg.z))
+    return np.asarray(pts)
+
+
 def test_crossing_mission_files_flown_as_waypoint_missions_keep_the_separation(tmp_path: Path) -> None:
     mission = tmp_path / "crossing.yaml"
     mission.write_text(yaml.safe_dump(CROSSING))
@@ -74,7 +84,12 @@ def test_crossing_mission_files_flown_as_waypoint_missions_keep_the_separation(t
                            "--no-publish"], capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["success"] and summary["conflicts_resolved"] >= 1  # the plans are deconflicted in time
+    assert summary["success"]
+    # the premise: the walls leave one way through, so the certified plans (the setpoint streams) cross in space
+    # and only timing keeps them apart; mission files must carry that timing, be separated in space, or be refused
+    streams = [_setpoints_enu(out / f"{v['id']}.tlog")[::5] for v in CROSSING["vehicles"]]
+    in_space = np.linalg.norm(streams[0][:, None, :] - streams[1][None, :, :], axis=2).min()
+    assert in_space < 0.3 + 0.3 + 0.5, f"the planned paths stay {in_space:.2f} m apart in space: nothing to test"
     model = (summary.get("flown") or {}).get("model", {})
     origin = (47.0, 8.5, 400.0)
     t = np.arange(0.0, 120.0, 0.01)
