@@ -61,6 +61,9 @@ JERK_MPS3 = 4.0
 MPC_JERK_AUTO, ArduPilot WPNAV_JERK); the model's constant-acceleration ramps lead these by about a / (2 j),
 which its timing allowance covers."""
 SPEED_GAIN = 8.0
+STOP_CREEP_MPS = 0.2
+"""The least speed of the last centimetres of a stop, m/s (capped by the leg's commanded speed, so a slow final
+leg is not flown early)."""
 BRAKE_SHARE = 1.0
 """The navigator brakes for a stop at this share of the model's acceleration (below 1 it arrives later and
 overshoots less)."""
@@ -203,7 +206,8 @@ class Navigator:
                     target = min(target, math.sqrt(2 * BRAKE_SHARE * a_max * rest))
                 want = float(np.clip((target - self.u) * SPEED_GAIN, -a_max, a_max))
                 self.acc += float(np.clip(want - self.acc, -JERK_MPS3 * dt, JERK_MPS3 * dt))
-                floor = 0.2 if self.stops[self.leg] else 0.0  # creep the last centimetres of a stop
+                # creep the last centimetres of a stop, never faster than the leg's commanded speed
+                floor = min(STOP_CREEP_MPS, self.speeds[self.leg]) if self.stops[self.leg] else 0.0
                 self.u = max(self.u + self.acc * dt, floor)
                 self.s = min(self.s + self.u * dt, length)
                 acc = self.acc

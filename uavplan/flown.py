@@ -58,8 +58,9 @@ class AutopilotModel:
         Vertical speeds of NAV_TAKEOFF and NAV_LAND, m/s.
     tracking_allowance_m : float, default 0.15
         How far the vehicle may be from the nominal motion in space, m (position control error).
-    timing_allowance_s : float, default 0.5
-        How far ahead or behind the nominal motion it may be in time, s.
+    timing_allowance_s : float, default 1.0
+        How far ahead or behind the nominal motion it may be in time, s (the S-curves of a jerk-limited
+        autopilot lag the model's constant-acceleration ramps by about a / (2 j) at every speed change).
     settle_s : float, default 2.0
         Least hover at the start between the end of the climb and the mission start, s.
     ground_z_m : float, default 0.0
@@ -71,7 +72,7 @@ class AutopilotModel:
     takeoff_speed_mps: float = 1.0
     landing_speed_mps: float = 0.5
     tracking_allowance_m: float = 0.15
-    timing_allowance_s: float = 0.5
+    timing_allowance_s: float = 1.0
     settle_s: float = 2.0
     ground_z_m: float = 0.0
     name: ClassVar[str] = MODEL_NAME
