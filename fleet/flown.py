@@ -140,7 +140,7 @@ def _layer_step(run: FleetRun, model: AutopilotModel) -> float:
     """Height of one altitude layer, m: the largest separation two vehicles need under the model (their safety
     radii, the margin and twice the spatial allowance), rounded up to 0.5 m."""
     radii = sorted(run.mission.vehicle(t.id).safety_radius_m for t in run.tasks)[-2:]
-    need = sum(radii) + run.mission.deconfliction.separation_margin_m + 2 * (model.tracking_allowance_m
+    need = sum(radii) + run.mission.deconfliction.separation_margin_m + 2 * (model.mission_tracking_allowance_m
                                                                           + model.acceptance_radius_m)
     return 0.5 * math.ceil(need / 0.5)
 
@@ -175,7 +175,7 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
             continue
         # the plan's margins beyond the vehicle's own safety radius (it was planned with the allowance added)
         clear = plan.certificate.min_clearance_m + (task.problem.safety_radius_m - radius)
-        tol = _tolerance(clear - model.tracking_allowance_m, fleet_sep)
+        tol = _tolerance(clear - model.mission_tracking_allowance_m, fleet_sep)
         problem = replace(task.attached(site, []), safety_radius_m=radius)
         while True:
             wp, times, yaw = plan_waypoints(traj, tol)

@@ -13,7 +13,7 @@ The model (:class:`AutopilotModel`, name ``uavplan-autopilot/1``), in the site's
   without a hold are passed through: the autopilot turns within ``acceptance_radius_m`` of the corner, so the
   flown path leaves the polyline by at most ``acceptance_radius_m * sin(theta / 2)`` at a turn of angle theta.
 - **Landing.** NAV_LAND right after the last waypoint: a vertical descent at ``landing_speed_mps`` to the ground.
-- **Allowances.** The vehicle stays within ``tracking_allowance_m`` (plus the corner cut) of that nominal motion
+- **Allowances.** The vehicle stays within ``mission_tracking_allowance_m`` (plus the corner cut) of that nominal motion
   in space, and within ``timing_allowance_s`` of it in time (start synchronisation, the autopilot's own speed
   planning). The certificate inflates the safety radius by the spatial allowance; the fleet's separation
   certificate compares every pair over every relative time shift within the sum of their timing allowances.
@@ -57,7 +57,11 @@ class AutopilotModel:
     takeoff_speed_mps, landing_speed_mps : float, default 1.0 and 0.5
         Vertical speeds of NAV_TAKEOFF and NAV_LAND, m/s.
     tracking_allowance_m : float, default 0.15
-        How far the vehicle may be from the nominal motion in space, m (position control error).
+        How far a vehicle flying its setpoint stream may be from it in space, m (position control error).
+    mission_tracking_allowance_m : float, default 0.35
+        How far a vehicle flying its waypoint mission may be from this model's nominal flight in space, m, on
+        top of the corner cut: the navigator's speed shaping and corners are tracked less tightly than a smooth
+        setpoint stream (``uavplan-fleet simulate`` measured up to 0.29 m on the bundled and hard sites).
     timing_allowance_s : float, default 1.0
         How far ahead or behind the nominal motion it may be in time, s (the S-curves of a jerk-limited
         autopilot lag the model's constant-acceleration ramps by about a / (2 j) at every speed change).
@@ -72,6 +76,7 @@ class AutopilotModel:
     takeoff_speed_mps: float = 1.0
     landing_speed_mps: float = 0.5
     tracking_allowance_m: float = 0.15
+    mission_tracking_allowance_m: float = 0.35
     timing_allowance_s: float = 1.0
     settle_s: float = 2.0
     ground_z_m: float = 0.0
@@ -83,6 +88,7 @@ class AutopilotModel:
         "takeoff_speed_mps": Interval(float, 0.0, 10.0, closed="right"),
         "landing_speed_mps": Interval(float, 0.0, 10.0, closed="right"),
         "tracking_allowance_m": Interval(float, 0.0, 10.0),
+        "mission_tracking_allowance_m": Interval(float, 0.0, 10.0),
         "timing_allowance_s": Interval(float, 0.0, 60.0),
         "settle_s": Interval(float, 0.0, 600.0),
         "ground_z_m": Interval(float, None, None),
@@ -334,9 +340,9 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
     return FlownPath(vertices_m=vertices, arc_m=arc, phase_t_s=starts, phase_s_m=s0 * scale,
                      phase_u_mps=u0 * scale, phase_a_mps2=acc * scale, t0_s=t0, t_f=float(t0 + d.sum()),
                      waypoint_times_s=np.asarray(times), yaw_rad=np.asarray(mission.yaw_rad, float),
-                     spatial_allowance_m=model.tracking_allowance_m + cut,
+                     spatial_allowance_m=model.mission_tracking_allowance_m + cut,
                      timing_allowance_s=model.timing_allowance_s, leg_speeds_mps=np.asarray(mission.speeds_mps),
-                     tracking_allowance_m=model.tracking_allowance_m, corner_cuts_m=cuts,
+                     tracking_allowance_m=model.mission_tracking_allowance_m, corner_cuts_m=cuts,
                      acceptance_radius_m=model.acceptance_radius_m)
 
 

@@ -85,6 +85,9 @@ class AutopilotSpec(BaseModel):
     tracking_allowance_m: Finite = ranged(AutopilotModel, "tracking_allowance_m", 0.15)
     """How far a vehicle may stray from what it is told to fly, m, in [0, 10]: plans keep this much more than
     the safety radius from obstacles and from each other, and mission files are certified with it."""
+    mission_tracking_allowance_m: Finite = ranged(AutopilotModel, "mission_tracking_allowance_m", 0.35)
+    """How far a vehicle flying its waypoint mission may stray from the model's nominal flight, m, in [0, 10]
+    (beyond the corner cut): mission files are certified with it, and refused where it does not fit."""
     timing_allowance_s: Finite = ranged(AutopilotModel, "timing_allowance_s", 1.0)
     """How far ahead of or behind its mission's nominal timing a vehicle may be, s, in [0, 60]."""
 

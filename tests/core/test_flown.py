@@ -67,7 +67,7 @@ def test_timed_mission_is_late_only_where_the_speed_limit_binds():
 def test_corner_cut_enters_the_spatial_allowance():
     wp = np.array([[0.0, 0.0, 5.0], [5.0, 0.0, 5.0], [5.0, 5.0, 5.0]])
     path = fly(WaypointMission(wp, np.array([1.0, 1.0]), np.zeros(3), np.zeros(3)), MODEL)
-    assert path.spatial_allowance_m == pytest.approx(0.15 + 0.5 * math.sin(math.pi / 4))
+    assert path.spatial_allowance_m == pytest.approx(0.35 + 0.5 * math.sin(math.pi / 4))
 
 
 def _problem(world: World) -> MissionProblem:
@@ -78,7 +78,7 @@ def _problem(world: World) -> MissionProblem:
 def test_certificate_inflates_the_safety_radius_by_the_allowance(allowance, ok):
     # a sphere whose surface the leg passes 0.35 m from: 0.3 m safety radius plus 0.1 m allowance do not fit
     world = World.of([Sphere("ball", (10.0, 1.35, 5.0), 1.0)], (-5.0, -5.0, 0.0), (25.0, 5.0, 10.0))
-    model = AutopilotModel(tracking_allowance_m=allowance)
+    model = AutopilotModel(mission_tracking_allowance_m=allowance)
     cert = certify_flown(fly(_line(20.0, 1.5), model), _problem(world))
     assert cert.ok is ok
     assert cert.min_clearance_m == pytest.approx(0.35 - 0.3 - allowance, abs=2e-3)  # samples 1.75 cm apart
@@ -105,7 +105,8 @@ def test_a_corner_cut_counts_only_near_its_corner():
     # ball beside the first leg 0.5 m from it keeps 0.5 - 0.3 - 0.15 = 0.05 m and passes, where the uniform
     # inflation would have failed it
     wp = np.array([[0.0, 0.0, 5.0], [10.0, 0.0, 5.0], [10.0, 10.0, 5.0]])
-    path = fly(WaypointMission(wp, np.array([1.0, 1.0]), np.zeros(3), np.zeros(3)), MODEL)
+    path = fly(WaypointMission(wp, np.array([1.0, 1.0]), np.zeros(3), np.zeros(3)),
+               AutopilotModel(mission_tracking_allowance_m=0.15))
     world = World.of([Sphere("ball", (4.0, -1.5, 5.0), 1.0)], (-5.0, -5.0, 0.0), (15.0, 15.0, 10.0))
     problem = MissionProblem(start=(0.0, 0.0, 5.0), goal=(10.0, 10.0, 5.0), world=world, safety_radius_m=0.3)
     cert = certify_flown(path, problem)
