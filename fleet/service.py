@@ -1,22 +1,49 @@
-"""The long-running planner service (``uavplan-fleet serve``) over Zenoh.
+"""The long-running planner service (``uavplan-fleet serve``) over Zenoh, hardened for a network.
 
-A queryable ``uavplan/<site>/request`` takes a mission (YAML or JSON text) as the query payload, plans it
-through the same pipeline as ``uavplan-fleet plan`` (:func:`uavplan.fleet.pipeline.plan_and_deliver`),
-publishes every certified plan, and replies with the summary (JSON) or a clear error; it keeps serving after a
-bad request and stops cleanly on SIGINT/SIGTERM. Its liveliness token ``uavplan/<site>/planner`` exists while it
-runs.
+A queryable on :func:`request_key` takes a mission (YAML or JSON text) as the query payload, plans it through
+the same pipeline as ``uavplan-fleet plan`` (:func:`uavplan.fleet.pipeline.plan_and_deliver`), publishes every
+certified plan, and replies with the summary (``application/json;uavplan.FleetSummary/1``) or a one-line JSON
+error ``{"error": "...", "code": "..."}`` (encoding ``application/json``). Its liveliness token
+``uavplan/<site>/planner`` exists while it runs.
+
+What a client cannot do (:class:`Limits`):
+
+- **Leave a query unanswered.** Every query gets exactly one reply, and the query is finalised right after it,
+  whatever happened (schema error, crash of the planning process, time limit, shutdown).
+- **Read files.** Mesh paths are relative to ``--missions-dir`` and confined to it (no absolute path, no escape
+  by ``..`` or a symbolic link); a missing file and a forbidden one get the same message
+  (:func:`uavplan.fleet.mission.load_mission_bytes`).
+- **Ask for unbounded work.** A request of more than ``max_request_bytes`` is refused unread; a mission whose
+  budget, sum over vehicles of particles x iterations x subproblems (the mission's ``planner`` section, the
+  same for every vehicle, so particles x iterations x subproblems x vehicles), exceeds ``max_budget`` is
+  refused before planning; and every request has ``time_limit_s`` from its arrival to its reply, after which
+  its planning process is killed and the reply says so.
+- **Block other clients.** Requests are planned in a bounded pool of ``jobs`` worker processes (each its own
+  process group, killed with everything it started when its request runs out of time); up to ``queue`` more
+  wait for a free worker; a request beyond that is answered at once with ``code: "busy"``.
+- **Keep it running.** SIGTERM or SIGINT stops it within about a second, long requests included: queued and
+  running requests are answered ``code: "stopping"``, the worker processes are killed, and ``serve`` returns 0.
+
+Error codes: ``bad_request`` (the mission cannot be used: one line naming field and line, as ``validate``
+prints), ``too_large``, ``over_budget``, ``busy``, ``time_limit``, ``stopping``, ``internal`` (the planning
+process died or failed unexpectedly; the service carries on with a new one).
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing
+import multiprocessing.connection
 import os
+import queue
 import signal
 import sys
-import tempfile
 import threading
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -25,6 +52,69 @@ from uavplan.io.messages import FLEET_SCHEMA
 from uavplan.io.zenoh_io import PlanPublisher
 
 FLEET_SCHEMA_ENC = f"application/json;{FLEET_SCHEMA}"
+ERROR_ENC = zenoh.Encoding.APPLICATION_JSON
+REQUEST_LABEL = "<request>"
+"""How messages name the mission of a request."""
+
+
+def request_key(site: str) -> str:
+    """The key expression of the service's request queryable (the one place it is spelled)."""
+    return f"uavplan/{site}/request"
+
+
+def planner_token_key(site: str) -> str:
+    """The liveliness token that exists while a service plans ``site``."""
+    return f"uavplan/{site}/planner"
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What one request may use; see the module docstring."""
+
+    jobs: int = 2
+    """Requests planned at the same time, each in its own worker process, >= 1."""
+    queue: int = 4
+    """Requests that may wait for a free worker, >= 0; beyond jobs + queue a request is answered 'busy'."""
+    time_limit_s: float = 300.0
+    """From a request's arrival to its reply, s (> 0): queueing, validation, planning and publication."""
+    max_budget: int = 2_000_000
+    """Largest sum over vehicles of particles x iterations x subproblems (ten times the bundled site's
+    192,000). Escalation of an infeasible vehicle may use up to 9.5 x its evaluations; the time limit bounds
+    that."""
+    max_request_bytes: int = 1 << 20
+    """Largest query payload, bytes."""
+
+
+def request_budget(particles: int, iterations: int, subproblems: int, vehicles: int) -> int:
+    """A request's budget: particles x iterations x subproblems x vehicles (dimensionless work units)."""
+    return particles * iterations * subproblems * vehicles
+
+
+class RequestError(UavplanError):
+    """A request refused with an error code (see the module docstring)."""
+
+    def __init__(self, code: str, text: str) -> None:
+        super().__init__(text)
+        self.code = code
+
+
+def error_payload(code: str, text: str) -> bytes:
+    """The JSON of an error reply: one line."""
+    return json.dumps({"error": " ".join(str(text).split()), "code": code}).encode()
+
+
+def check_missions_dir(path: Path) -> str | None:
+    """Why ``path`` cannot serve as the missions folder (missing, not a folder, not readable, not writable),
+    or None when it can."""
+    if not path.exists():
+        return f"--missions-dir {path}: no such folder; create it or name an existing one"
+    if not path.is_dir():
+        return f"--missions-dir {path}: is not a folder"
+    if not os.access(path, os.R_OK | os.X_OK):
+        return f"--missions-dir {path}: cannot be read by this user; grant read access or name another folder"
+    if not os.access(path, os.W_OK):
+        return f"--missions-dir {path}: is not writable by this user; grant write access or name another folder"
+    return None
 
 
 def stop_event() -> threading.Event:
@@ -35,51 +125,342 @@ def stop_event() -> threading.Event:
     return stop
 
 
-def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1,
-          ready: Callable[[], None] | None = None, state: str | None = None) -> int:
-    """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0). Every request is
-    planned with the airframes' wear read from the aging ledger of ``state`` at that moment (never written)."""
-    from .mission import load_mission
+# ---------------------------------------------------------------------------------------------- worker process
+
+
+class _Collector(PlanPublisher):
+    """A stand-in for the service's publisher inside a worker process: records what would be published, for
+    the service to publish from its own session."""
+
+    def __init__(self) -> None:  # no session: nothing is sent from the worker
+        self.sent: list[tuple[str, str, dict[str, Any]]] = []
+
+    def publish_plan(self, vehicle: str, payload: dict[str, Any]) -> None:
+        self.sent.append(("plan", vehicle, payload))
+
+    def publish_fleet(self, summary: dict[str, Any]) -> None:
+        self.sent.append(("fleet", "", summary))
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class _WorkerConfig:
+    site: str
+    missions_dir: str
+    workers: int
+    state: str | None
+    max_budget: int
+
+
+def _plan_request(raw: bytes, cfg: _WorkerConfig) -> tuple[bool, bytes, str, list[tuple[str, str, dict[str, Any]]]]:
+    """Validate, budget and plan one request: (ok, reply payload, error code, what to publish)."""
+    from .mission import load_mission_bytes
     from .pipeline import plan_and_deliver
 
-    stop = stop_event()
-    session = zenoh.open(conf)
-    token = session.liveliness().declare_token(f"uavplan/{site}/planner")
-    publisher = PlanPublisher(session, site)
-    lock = threading.Lock()
-
-    def on_request(query: zenoh.Query) -> None:
-        text = query.payload.to_bytes() if query.payload is not None else b""
-        with lock:  # one plan at a time: the machine's cores go to its workers
-            fd, tmp = tempfile.mkstemp(dir=base_dir, prefix=".request-", suffix=".yaml")
-            try:
-                with os.fdopen(fd, "wb") as fh:
-                    fh.write(text)
-                mission = load_mission(tmp)
-                if mission.site.name != site:
-                    raise UavplanError(f"request for site {mission.site.name!r}, but this service plans {site!r}")
-                outcome = plan_and_deliver(mission, workers=workers, state=state, publisher=publisher)
-                query.reply(str(query.key_expr), json.dumps(outcome.to_json(), allow_nan=False).encode(),
-                            encoding=zenoh.Encoding(FLEET_SCHEMA_ENC))
-            except UavplanError as exc:
-                msg = str(exc).replace(tmp, "<request>")
-                query.reply_err(json.dumps({"error": msg}).encode())
-            except Exception as exc:  # noqa: BLE001 - a service must survive any request
-                query.reply_err(json.dumps({"error": f"internal error: {type(exc).__name__}: {exc}"}).encode())
-            finally:
-                Path(tmp).unlink(missing_ok=True)
-
-    queryable = session.declare_queryable(f"uavplan/{site}/request", on_request)
-    print(f"uavplan-fleet serve: planning requests on uavplan/{site}/request", file=sys.stderr, flush=True)
-    if ready is not None:
-        ready()
+    root = os.path.realpath(cfg.missions_dir)
     try:
-        while not stop.wait(0.2):
+        mission = load_mission_bytes(raw, label=REQUEST_LABEL, meshes_in=Path(root))
+        if mission.site.name != cfg.site:
+            raise RequestError("bad_request", f"{REQUEST_LABEL}: site.name: this service plans {cfg.site!r}, "
+                                              f"got {mission.site.name!r}")
+        p = mission.planner
+        budget = request_budget(p.particles, p.iterations, p.subproblems, len(mission.vehicles))
+        if budget > cfg.max_budget:
+            raise RequestError("over_budget", f"{REQUEST_LABEL}: planner: particles x iterations x subproblems x "
+                                              f"vehicles must be <= {cfg.max_budget:,} on this service, got "
+                                              f"{p.particles} x {p.iterations} x {p.subproblems} x "
+                                              f"{len(mission.vehicles)} = {budget:,}")
+        collector = _Collector()
+        outcome = plan_and_deliver(mission, workers=cfg.workers, state=cfg.state, publisher=collector)
+        body = json.dumps(outcome.to_json(), allow_nan=False).encode()
+        return True, body, "", collector.sent
+    except RequestError as exc:
+        return False, error_payload(exc.code, str(exc)), exc.code, []
+    except UavplanError as exc:  # the server's own folder layout is not the client's business
+        return False, error_payload("bad_request", str(exc).replace(root + os.sep, "")), "bad_request", []
+    except Exception as exc:  # noqa: BLE001 - a service must survive any request
+        text = f"internal error: {type(exc).__name__}: {exc}".replace(root + os.sep, "")
+        return False, error_payload("internal", text), "internal", []
+
+
+def _orphan_guard(parent: int) -> None:
+    """End this worker once its service has gone (killed without a chance to end it)."""
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(1)
+
+
+def _worker_main(conn: multiprocessing.connection.Connection, cfg: _WorkerConfig, parent: int) -> None:
+    """A worker process: its own process group (so that the service can kill it with whatever it started),
+    deaf to the terminal's Ctrl-C (the service stops it), planning one request after the other."""
+    os.setpgid(0, 0)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_orphan_guard, args=(parent,), daemon=True).start()
+    from . import pipeline  # noqa: F401 - import the planner before the first request arrives
+
+    conn.send(("ready",))
+    while True:
+        try:
+            raw = conn.recv_bytes()
+        except (EOFError, OSError):
+            return
+        conn.send(_plan_request(raw, cfg))
+
+
+class _Worker:
+    """One worker process and its pipe, started again after it is killed or dies."""
+
+    def __init__(self, cfg: _WorkerConfig) -> None:
+        self.cfg = cfg
+        self.proc: Any = None
+        self.conn: multiprocessing.connection.Connection | None = None
+        self.closed = False
+        self._lock = threading.Lock()
+
+    def start(self) -> None:
+        """Start a worker process (none once the service is closing)."""
+        with self._lock:
+            if self.closed:
+                return
+            # spawn: never fork a process that runs a Zenoh session; not daemonic, so that --workers N can
+            # start its own pool (it is killed as a process group instead)
+            ctx = multiprocessing.get_context("spawn")
+            mine, theirs = ctx.Pipe()
+            self.proc = ctx.Process(target=_worker_main, args=(theirs, self.cfg, os.getpid()), daemon=False,
+                                    name="uavplan-serve-worker")
+            self.proc.start()
+            theirs.close()
+            self.conn = mine
+
+    def kill(self, *, final: bool = False) -> None:
+        """Kill the worker's whole process group and reap it; ``final``: start no other one."""
+        with self._lock:
+            self.closed = self.closed or final
+            proc, self.proc = self.proc, None
+            conn, self.conn = self.conn, None
+        if conn is not None:
+            conn.close()
+        if proc is None:
+            return
+        for target in (lambda: os.killpg(proc.pid, signal.SIGKILL), lambda: os.kill(proc.pid, signal.SIGKILL)):
+            try:
+                target()
+            except (ProcessLookupError, PermissionError):
+                pass
+        proc.join(timeout=5.0)
+
+    def wait_ready(self, timeout_s: float, stop: threading.Event) -> bool:
+        """Wait until the worker has imported the planner (its 'ready'), at most ``timeout_s`` or until
+        ``stop`` is set; True if it is ready."""
+        end = time.monotonic() + timeout_s
+        conn = self.conn
+        try:
+            while conn is not None and not stop.is_set() and time.monotonic() < end:
+                if conn.poll(0.1):
+                    return bool(conn.recv() == ("ready",))
+        except (EOFError, OSError):
             pass
+        return False
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.is_alive()
+
+
+# ------------------------------------------------------------------------------------------------- the service
+
+
+@dataclass
+class _Job:
+    query: zenoh.Query
+    raw: bytes
+    deadline: float
+
+
+def answer(query: zenoh.Query, key: str, payload: bytes, *, ok: bool, encoding: zenoh.Encoding) -> None:
+    """Reply once and finalise the query at once (the querier's ``get`` ends then, not at its timeout)."""
+    try:
+        if ok:
+            query.reply(key, payload, encoding=encoding)
+        else:
+            query.reply_err(payload, encoding=encoding)
+    except Exception:  # noqa: BLE001, S110 - the session may be closing; the query is dropped below anyway
+        pass
     finally:
-        queryable.undeclare()
-        publisher.close()
-        token.undeclare()
+        try:
+            query.drop()
+        except Exception:  # noqa: BLE001, S110
+            pass
+
+
+class PlannerService:
+    """The queryable, the bounded pool of worker processes, and the publisher of certified plans."""
+
+    def __init__(self, session: zenoh.Session, site: str, *, base_dir: Path, limits: Limits, workers: int = 1,
+                 state: str | None = None, stop: threading.Event | None = None) -> None:
+        self.session, self.site, self.limits = session, site, limits
+        self.key = request_key(site)
+        self.publisher = PlanPublisher(session, site)
+        self._publish_lock = threading.Lock()
+        self._slots = threading.BoundedSemaphore(limits.jobs + limits.queue)
+        self._jobs: queue.Queue[_Job | None] = queue.Queue()
+        self.stopping = threading.Event()
+        cfg = _WorkerConfig(site, str(base_dir), workers, state, limits.max_budget)
+        self._workers = [_Worker(cfg) for _ in range(limits.jobs)]
+        self._threads = [threading.Thread(target=self._dispatch, args=(w,), daemon=True, name=f"serve-{i}")
+                         for i, w in enumerate(self._workers)]
+        self._token: Any = None
+        self._queryable: Any = None
+        try:
+            for w in self._workers:
+                w.start()
+            for w in self._workers:  # answer the first requests at full speed (a worker not ready in time is
+                w.wait_ready(120.0, stop or threading.Event())  # one whose request waits for its imports)
+            for t in self._threads:
+                t.start()
+            self._token = session.liveliness().declare_token(planner_token_key(site))
+            self._queryable = session.declare_queryable(self.key, self._on_query)
+        except BaseException:
+            self.close()
+            raise
+
+    def _fail(self, query: zenoh.Query, code: str, text: str) -> None:
+        answer(query, self.key, error_payload(code, text), ok=False, encoding=ERROR_ENC)
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        """Zenoh's callback: answer at once what can be answered at once, queue the rest."""
+        arrived = time.monotonic()
+        try:
+            if self.stopping.is_set():
+                return self._fail(query, "stopping", "the service is stopping; send the request again later")
+            raw = query.payload.to_bytes() if query.payload is not None else b""
+            if len(raw) > self.limits.max_request_bytes:
+                return self._fail(query, "too_large", f"{REQUEST_LABEL}: the request must be at most "
+                                                      f"{self.limits.max_request_bytes:,} bytes, got {len(raw):,}")
+            if not self._slots.acquire(blocking=False):
+                return self._fail(query, "busy", f"the service is busy ({self.limits.jobs} requests planning, "
+                                                 f"{self.limits.queue} waiting); send the request again later")
+            self._jobs.put(_Job(query, raw, arrived + self.limits.time_limit_s))
+        except Exception as exc:  # noqa: BLE001 - every query gets its reply
+            self._fail(query, "internal", f"internal error: {type(exc).__name__}: {exc}")
+        return None
+
+    def _dispatch(self, worker: _Worker) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            try:
+                self._run(worker, job)
+            except Exception as exc:  # noqa: BLE001 - every query gets its reply
+                self._fail(job.query, "internal", f"internal error: {type(exc).__name__}: {exc}")
+            finally:
+                self._slots.release()
+
+    def _run(self, worker: _Worker, job: _Job) -> None:
+        limit = self.limits.time_limit_s
+        if self.stopping.is_set():
+            return self._fail(job.query, "stopping", "the service stopped before planning this request")
+        if not worker.alive():
+            worker.kill()
+            worker.start()
+        conn = worker.conn
+        try:
+            if conn is None:
+                raise EOFError("no worker process")
+            conn.send_bytes(job.raw)
+            while True:
+                remaining = job.deadline - time.monotonic()
+                if self.stopping.is_set():
+                    worker.kill()
+                    return self._fail(job.query, "stopping", "the service stopped while planning this request")
+                if remaining <= 0:
+                    worker.kill()
+                    worker.start()
+                    return self._fail(job.query, "time_limit", f"the request took longer than this service's "
+                                                               f"time limit of {limit:g} s and was cancelled")
+                if conn.poll(min(remaining, 0.1)):
+                    msg = conn.recv()
+                    if msg[0] == "ready":
+                        continue
+                    break
+        except (EOFError, OSError):
+            if self.stopping.is_set():
+                return self._fail(job.query, "stopping", "the service stopped while planning this request")
+            code = worker.proc.exitcode if worker.proc is not None else None
+            worker.kill()
+            worker.start()
+            how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+            return self._fail(job.query, "internal", f"internal error: the planning process ended ({how}) "
+                                                     f"while planning this request")
+        ok, body, _code, sent = msg
+        if ok:
+            with self._publish_lock:  # one publisher for every worker
+                for kind, vehicle, payload in sent:
+                    if kind == "plan":
+                        self.publisher.publish_plan(vehicle, payload)
+                    else:
+                        self.publisher.publish_fleet(payload)
+            answer(job.query, self.key, body, ok=True, encoding=zenoh.Encoding(FLEET_SCHEMA_ENC))
+        else:
+            answer(job.query, self.key, body, ok=False, encoding=ERROR_ENC)
+        return None
+
+    def close(self) -> None:
+        """Stop: no new queries, every queued and running request answered 'stopping', workers killed."""
+        self.stopping.set()
+        try:
+            if self._queryable is not None:
+                self._queryable.undeclare()
+        except Exception:  # noqa: BLE001, S110 - stopping anyway
+            pass
+        while True:  # queued requests: answered here, not planned
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                break
+            if job is not None:
+                self._fail(job.query, "stopping", "the service stopped before planning this request")
+                self._slots.release()
+        for w in self._workers:
+            w.kill(final=True)
+        for _ in self._threads:
+            self._jobs.put(None)
+        for t in self._threads:
+            if t.is_alive():
+                t.join(timeout=2.0)
+        self.publisher.close()
+        if self._token is not None:
+            self._token.undeclare()
+
+
+def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1,
+          ready: Callable[[], None] | None = None, state: str | None = None, limits: Limits | None = None) -> int:
+    """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0 after a requested
+    stop). Every request is planned with the airframes' wear read from the aging ledger of ``state`` at that
+    moment (never written), with ``workers`` processes of its own."""
+    limits = limits or Limits()
+    stop = stop_event()
+    try:
+        session = zenoh.open(conf)
+    except zenoh.ZError as exc:
+        raise UavplanError(f"cannot open the Zenoh session: {' '.join(str(exc).split())}; check --listen "
+                           f"and --zenoh-config") from None
+    try:
+        service = PlannerService(session, site, base_dir=base_dir, limits=limits, workers=workers, state=state,
+                                 stop=stop)
+        print(f"uavplan-fleet serve: planning requests on {service.key} ({limits.jobs} at a time, "
+              f"{limits.queue} waiting, {limits.time_limit_s:g} s each)", file=sys.stderr, flush=True)
+        if ready is not None:
+            ready()
+        try:
+            while not stop.wait(0.2):
+                pass
+        finally:
+            service.close()
+    finally:
         session.close()
     print("uavplan-fleet serve: stopped", file=sys.stderr, flush=True)
     return 0

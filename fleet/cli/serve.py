@@ -5,29 +5,87 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import STATE_HELP, Parser, zenoh_config
+from .common import STATE_HELP, Parser, fail, zenoh_config
 
 SERVICE_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where ``serve`` listens (and ``watch`` connects) by default."""
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not 0 < value < 1e6:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1e6) s, got {text}")
+    return value
+
+
 def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
+    from ..service import Limits
+
+    d = Limits()
     srv = sub.add_parser("serve", help="a long-running planner service over Zenoh",
                          description="Serve planning requests: a queryable uavplan/<site>/request takes a mission "
-                                     "(YAML or JSON) and replies with the summary or an error; certified plans are "
-                                     "published. Stops on SIGINT/SIGTERM.")
+                                     "(YAML or JSON) and replies with the summary or a one-line JSON error "
+                                     "{\"error\": ..., \"code\": ...}; certified plans are published. Mesh paths "
+                                     "are confined to --missions-dir. Stops on SIGINT/SIGTERM (exit 0).")
     srv.add_argument("--site", default="default", help="site name this service plans (default 'default')")
     srv.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
                      help=f"Zenoh endpoint to listen on (default {SERVICE_ENDPOINT}; repeatable)")
     srv.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
-    srv.add_argument("--missions-dir", default=".", help="folder that mesh paths in requests are relative to")
-    srv.add_argument("--workers", type=int, default=1, help="worker processes per request (default 1)")
+    srv.add_argument("--missions-dir", default=".",
+                     help="folder that mesh paths in requests are relative to and confined to (must exist and be "
+                          "readable and writable)")
+    srv.add_argument("--workers", type=_positive_int, default=1, help="worker processes per request (default 1)")
+    srv.add_argument("--jobs", type=_positive_int, default=d.jobs,
+                     help=f"requests planned at the same time, one process each (default {d.jobs})")
+    srv.add_argument("--queue", type=_count, default=d.queue,
+                     help=f"requests that may wait for a free process; more are answered 'busy' (default {d.queue})")
+    srv.add_argument("--time-limit", type=_seconds, default=d.time_limit_s, metavar="S",
+                     help=f"seconds from a request's arrival to its reply; then it is cancelled "
+                          f"(default {d.time_limit_s:g})")
+    srv.add_argument("--max-budget", type=_positive_int, default=d.max_budget, metavar="N",
+                     help=f"largest particles x iterations x subproblems x vehicles of a request "
+                          f"(default {d.max_budget:,})")
+    srv.add_argument("--max-request-bytes", type=_positive_int, default=d.max_request_bytes, metavar="N",
+                     help=f"largest request payload (default {d.max_request_bytes:,})")
     srv.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP + "; read for wear, never written")
     srv.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..service import serve
+    from ..service import Limits, check_missions_dir, serve
 
-    conf = zenoh_config(args.zenoh_config, listen=args.listen or [SERVICE_ENDPOINT])
-    return serve(conf, args.site, base_dir=Path(args.missions_dir), workers=args.workers, state=args.state)
+    missions = Path(args.missions_dir)
+    problem = check_missions_dir(missions)
+    if problem is not None:
+        return fail("serve", problem)
+    try:
+        conf = zenoh_config(args.zenoh_config, listen=args.listen or [SERVICE_ENDPOINT])
+    except Exception as exc:  # noqa: BLE001 - zenoh reports a bad config file or endpoint as a ZError
+        what = f"--zenoh-config {args.zenoh_config}" if args.zenoh_config else "--listen"
+        return fail("serve", f"{what}: {' '.join(str(exc).split())}")
+    limits = Limits(jobs=args.jobs, queue=args.queue, time_limit_s=args.time_limit, max_budget=args.max_budget,
+                    max_request_bytes=args.max_request_bytes)
+    return serve(conf, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits)

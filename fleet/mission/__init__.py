@@ -12,7 +12,7 @@ numbers, and the adapter to core objects. One module per job:
 from __future__ import annotations
 
 from ..errors import MissionFileError
-from .loading import load_mission, mesh_warnings, mission_json_schema, mission_meshes, validate_file
+from .loading import load_mission, load_mission_bytes, mesh_warnings, mission_json_schema, mission_meshes, validate_file
 from .model import FORMAT_VERSION, Mission
 from .obstacles import BoxSpec, CylinderSpec, MeshSpec, ObstacleSpec, SphereSpec
 from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec, ZenohSpec
@@ -23,6 +23,6 @@ __all__ = [
     "BUILTIN_AIRFRAME", "FORMAT_VERSION", "AirframeSpec", "BoundsSpec", "BoxSpec", "CylinderSpec",
     "DeconflictionSpec", "EnvironmentSpec", "GeofenceSpec", "MeshSpec", "Mission", "MissionFileError",
     "ObstacleSpec", "OriginSpec", "OutputsSpec", "PlannerSpec", "PoseSpec", "PreferenceSpec", "SiteSpec",
-    "SphereSpec", "VehicleSpec", "WeightingSpec", "ZenohSpec", "load_mission", "mission_json_schema",
-    "mesh_warnings", "mission_meshes", "validate_file",
+    "SphereSpec", "VehicleSpec", "WeightingSpec", "ZenohSpec", "load_mission", "load_mission_bytes",
+    "mission_json_schema", "mesh_warnings", "mission_meshes", "validate_file",
 ]

@@ -51,13 +51,16 @@ def _read(label: str) -> tuple[Path, bytes, str]:
         raise MissionFileError("is a folder, not a mission file", source=label) from None
     except OSError as exc:
         raise MissionFileError(f"cannot read the mission file: {exc.strerror or exc}", source=label) from None
+    return path, raw, _decode(raw, label)
+
+
+def _decode(raw: bytes, label: str) -> str:
     try:
-        text = raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise MissionFileError(f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at offset {exc.start} cannot be "
                                f"decoded", source=label, line=line) from None
-    return path, raw, text
 
 
 def load_mission(path: str | os.PathLike[str]) -> Mission:
@@ -76,6 +79,23 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
     """
     label = os.fspath(path)
     file, raw, text = _read(label)
+    return _load(label, raw, text, context={"base_dir": file.parent, "source": label}, file=file)
+
+
+def load_mission_bytes(raw: bytes, *, label: str, meshes_in: Path) -> Mission:
+    """Parse and validate a mission sent as bytes (a planner service's request), meshes included, with every
+    mesh path confined to the folder ``meshes_in``.
+
+    A mesh path must be relative and name a regular file inside ``meshes_in`` once every ``..`` and symbolic
+    link is resolved; an absolute path, an escape and a missing file all get the same message, so that the
+    sender learns nothing about which files exist outside (or inside) the folder. Messages name the mission
+    ``label``. Raises :class:`MissionFileError` as :func:`load_mission` does.
+    """
+    text = _decode(raw, label)
+    return _load(label, raw, text, context={"base_dir": meshes_in, "source": label, "confine": True}, file=None)
+
+
+def _load(label: str, raw: bytes, text: str, *, context: dict[str, Any], file: Path | None) -> Mission:
     try:
         doc = parse_yaml(text)
     except YamlProblem as exc:
@@ -84,7 +104,7 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
         raise MissionFileError(f"the top level must be a mapping with the keys version, site, vehicles, got "
                                f"{show(doc.data)}", source=label, line=doc.line_of(())) from None
     try:
-        mission = Mission.model_validate(doc.data, context={"base_dir": file.parent, "source": label})
+        mission = Mission.model_validate(doc.data, context=context)
     except ValidationError as exc:
         found: list[tuple[int, int, str, str]] = []
         errs = exc.errors(include_url=False)

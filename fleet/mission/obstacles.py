@@ -101,6 +101,21 @@ def _is_file(path: Path) -> bool:
         return False
 
 
+def confined_file(folder: Path, name: str) -> Path | None:
+    """The real path of the regular file ``name`` names inside ``folder``, or None when ``name`` is absolute,
+    leaves ``folder`` (by ``..`` or a symbolic link, resolved) or names no regular file there."""
+    try:
+        if not name or "\0" in name or "\\" in name or Path(name).is_absolute():
+            return None
+        root = Path(os.path.realpath(folder))
+        path = Path(os.path.realpath(root / name))
+        if not path.is_relative_to(root) or not path.is_file():
+            return None
+        return path
+    except (OSError, ValueError):
+        return None
+
+
 class ObstacleSpec(BaseModel):
     """A named static obstacle of exactly one kind: mesh, box, sphere or cylinder."""
 
@@ -127,11 +142,18 @@ class ObstacleSpec(BaseModel):
             ctx = info.context if isinstance(info.context, dict) else {}
             base = Path(ctx.get("base_dir", "."))
             source = ctx.get("source")
-            path = Path(os.path.abspath(base / self.mesh.file))
-            if not _is_file(path):
-                rel = f"relative to {source}" if source else "relative to the current directory"
-                raise FieldErrors([(("mesh", "file"), f"obstacle {self.name!r}: mesh file {self.mesh.file} "
-                                                      f"not found ({rel})")])
+            if ctx.get("confine"):
+                path = confined_file(base, self.mesh.file)
+                if path is None:  # the same words for a missing file and a forbidden one: nothing leaks
+                    raise FieldErrors([(("mesh", "file"), f"obstacle {self.name!r}: mesh file {self.mesh.file} is "
+                                                          f"not a file in the service's missions folder (give a "
+                                                          f"path relative to it, without leaving it)")])
+            else:
+                path = Path(os.path.abspath(base / self.mesh.file))
+                if not _is_file(path):
+                    rel = f"relative to {source}" if source else "relative to the current directory"
+                    raise FieldErrors([(("mesh", "file"), f"obstacle {self.name!r}: mesh file {self.mesh.file} "
+                                                          f"not found ({rel})")])
             self.mesh._resolved_path = path
         return self
 
