@@ -36,6 +36,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import queue
+import re
 import signal
 import sys
 import threading
@@ -115,6 +116,16 @@ def check_missions_dir(path: Path) -> str | None:
     if not os.access(path, os.W_OK):
         return f"--missions-dir {path}: is not writable by this user; grant write access or name another folder"
     return None
+
+
+def zenoh_error_text(exc: BaseException) -> str:
+    """One line of a Zenoh error, without its Rust source locations."""
+    text = str(exc)
+    m = re.search(r'msg: "(.*?)"', text)
+    if m is not None:
+        text = m.group(1)
+    text = re.sub(r" at /\S+:\d+\.?", "", text)
+    return " ".join(text.split())
 
 
 def stop_event() -> threading.Event:
@@ -446,8 +457,8 @@ def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1,
     try:
         session = zenoh.open(conf)
     except zenoh.ZError as exc:
-        raise UavplanError(f"cannot open the Zenoh session: {' '.join(str(exc).split())}; check --listen "
-                           f"and --zenoh-config") from None
+        raise UavplanError(f"cannot open the Zenoh session: {zenoh_error_text(exc)}; check --listen and "
+                           f"--zenoh-config") from None
     try:
         service = PlannerService(session, site, base_dir=base_dir, limits=limits, workers=workers, state=state,
                                  stop=stop)

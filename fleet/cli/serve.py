@@ -75,7 +75,7 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..service import Limits, check_missions_dir, serve
+    from ..service import Limits, check_missions_dir, serve, zenoh_error_text
 
     missions = Path(args.missions_dir)
     problem = check_missions_dir(missions)
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         conf = zenoh_config(args.zenoh_config, listen=args.listen or [SERVICE_ENDPOINT])
     except Exception as exc:  # noqa: BLE001 - zenoh reports a bad config file or endpoint as a ZError
         what = f"--zenoh-config {args.zenoh_config}" if args.zenoh_config else "--listen"
-        return fail("serve", f"{what}: {' '.join(str(exc).split())}")
+        return fail("serve", f"{what}: {zenoh_error_text(exc)}")
     limits = Limits(jobs=args.jobs, queue=args.queue, time_limit_s=args.time_limit, max_budget=args.max_budget,
                     max_request_bytes=args.max_request_bytes)
     return serve(conf, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits)

@@ -55,8 +55,10 @@ def test_serve_answers_good_bad_good_and_stops_cleanly(tmp_path):
         assert s1["success"] and s1["vehicles"][0]["certified"] and s1["published"] == 1
         r2 = ask(b"version: 1\nsite: [unclosed\n")
         assert len(r2) == 1 and r2[0].err is not None
-        err = json.loads(r2[0].err.payload.to_bytes())["error"]
-        assert "YAML syntax error" in err and "<request>" in err  # clear, and no temporary path leaked
+        assert str(r2[0].err.encoding) == "application/json"
+        err = json.loads(r2[0].err.payload.to_bytes())
+        assert err["code"] == "bad_request"
+        assert "YAML syntax error" in err["error"] and "<request>" in err["error"]  # clear, no path leaked
         r3 = ask(good)  # still serving after the bad request
         assert r3[0].ok is not None and json.loads(r3[0].ok.payload.to_bytes())["success"]
         time.sleep(0.5)
@@ -108,3 +110,164 @@ def test_watch_prints_and_records_what_arrives(tmp_path):
     assert "uav2: length 12.25 m" in out
     got = read_archive(record)
     assert set(got.messages) == {"/uavplan/yard/uav1/plan", "/uavplan/yard/uav2/plan"}
+
+
+# ------------------------------------------------------------------------------------ the hardened service
+
+def _run_serve(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "serve", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _one_line_exit_2(r: subprocess.CompletedProcess[str], *words: str) -> None:
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert all(w in lines[0] for w in words), lines[0]
+
+
+def test_serve_refuses_a_missing_unusable_or_unwritable_missions_dir(tmp_path):
+    _one_line_exit_2(_run_serve("--missions-dir", str(tmp_path / "nope")), "--missions-dir", "no such folder")
+    (tmp_path / "file.yaml").write_text("x")
+    _one_line_exit_2(_run_serve("--missions-dir", str(tmp_path / "file.yaml")), "is not a folder")
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o555)
+    else:  # root writes through file modes; a folder of procfs is one root cannot write to
+        ro = Path("/proc/self")
+    assert not os.access(ro, os.W_OK)
+    _one_line_exit_2(_run_serve("--missions-dir", str(ro)), "is not writable")
+
+
+def test_serve_reports_bad_endpoints_and_ports_in_use_in_one_line(tmp_path):
+    _one_line_exit_2(_run_serve("--missions-dir", str(tmp_path), "--listen", "bogus"), "--listen", "bogus")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        _one_line_exit_2(_run_serve("--missions-dir", str(tmp_path), "--listen", f"tcp/127.0.0.1:{port}"),
+                         "cannot open the Zenoh session", "Address already in use")
+
+
+def test_mesh_paths_are_confined_to_the_missions_dir_without_telling_what_exists(tmp_path):
+    from uavplan.fleet.mission import MissionFileError, load_mission_bytes
+    from uavplan.fleet.service import REQUEST_LABEL
+
+    missions, outside = tmp_path / "missions", tmp_path / "outside"
+    (missions / "meshes").mkdir(parents=True)
+    (missions / "sub").mkdir()
+    (missions / "folder.stl").mkdir()
+    outside.mkdir()
+    mesh = ROOT / "missions" / "meshes" / "water_tower.stl"
+    (missions / "meshes" / "tower.stl").write_bytes(mesh.read_bytes())
+    (outside / "secret.stl").write_bytes(mesh.read_bytes())
+    (missions / "escape.stl").symlink_to(outside / "secret.stl")
+    (missions / "inside.stl").symlink_to(missions / "meshes" / "tower.stl")
+    (missions / "meshes" / "fifo.stl").unlink(missing_ok=True)
+    os.mkfifo(missions / "meshes" / "fifo.stl")
+    text = (ROOT / "missions" / "paper.yaml").read_text()
+
+    def load(file: str) -> str | None:
+        raw = text.replace("obstacles:\n", "obstacles:\n  - {name: m, mesh: {file: " + json.dumps(file)
+                           + ", position_m: [3.0, 6.5, 0.0], scale: 0.05}}\n", 1).encode()
+        try:
+            mission = load_mission_bytes(raw, label=REQUEST_LABEL, meshes_in=missions)
+        except MissionFileError as exc:
+            return str(exc)
+        assert mission.obstacles[0].resolved_path == (missions / "meshes" / "tower.stl").resolve()
+        return None
+
+    # inside the folder, however it is spelled, a mesh is read
+    for ok in ("meshes/tower.stl", "inside.stl", "sub/../meshes/tower.stl", "./meshes/tower.stl",
+               "nosuchdir/../meshes/tower.stl"):
+        assert load(ok) is None, ok
+    # out of it (absolute, by .., by a symbolic link), missing, or not a regular file: the same words
+    refused = {f: load(f) for f in (str(outside / "secret.stl"), "../outside/secret.stl", str(mesh),
+                                    "meshes/../../outside/secret.stl", "escape.stl", "nothere.stl",
+                                    "../outside/nothere.stl", "/etc/nothere.stl", "meshes/fifo.stl",
+                                    "folder.stl", "meshes\\\\tower.stl")}
+    for f, msg in refused.items():
+        assert msg is not None and msg.startswith("<request>:15: obstacles[0].mesh.file: "), (f, msg)
+        assert str(tmp_path) not in msg.replace(f, "") and "not found" not in msg, msg
+    assert len({msg.replace(f, "<F>") for f, msg in refused.items() if msg}) == 1, refused
+
+
+def test_a_request_over_the_budget_is_refused_before_planning(tmp_path):
+    from uavplan.fleet.service import Limits, _plan_request, _WorkerConfig, request_budget
+
+    good = (ROOT / "missions" / "paper.yaml").read_text()
+    raw = good.replace("particles: 48, iterations: 100", "particles: 100000, iterations: 100000").encode()
+    cfg = _WorkerConfig("paper", str(ROOT / "missions"), 1, str(tmp_path / "state"), Limits().max_budget)
+    t0 = time.monotonic()
+    ok, body, code, sent = _plan_request(raw, cfg)
+    assert time.monotonic() - t0 < 10  # the schema check and the product, no planning
+    assert not ok and code == "over_budget" and sent == []
+    msg = json.loads(body)["error"]
+    assert request_budget(100000, 100000, 8, 1) == 8 * 10**10
+    assert "100000 x 100000 x 8 x 1 = 80,000,000,000" in msg and f"<= {Limits().max_budget:,}" in msg, msg
+    # the bundled missions fit the default budget: 48 x 100 x 8 x 5 (site.yaml)
+    assert request_budget(48, 100, 8, 5) == 192_000 <= Limits().max_budget
+
+
+def test_serve_answers_many_concurrent_clients_in_time_and_stops_on_sigterm(tmp_path):
+    """12 clients with their own Zenoh sessions at once (good, malformed, oversized, escaping, one slow): one
+    JSON reply each within the deadline, of its kind; a killed worker is replaced; over capacity is 'busy' at
+    once; SIGTERM with requests running and queued stops the service within 5 s, every request answered."""
+    from tools.bench import serveload as sl
+
+    jobs, queue, limit, max_bytes = 2, 10, 15.0, 64 * 1024
+    missions, outside = sl.prepare(tmp_path / "w")
+    kinds = sl.requests(outside, max_request_bytes=max_bytes, slow_iterations=20000)
+    port = sl.free_port()
+    proc = sl.start_service(port, missions, cache=tmp_path / "cache", jobs=jobs, queue=queue, time_limit_s=limit,
+                            max_budget=10_000_000, max_request_bytes=max_bytes)
+    try:
+        sl.wait_up(port, proc)
+        first = sl.worker_pids(proc.pid)
+        assert len(first) == jobs
+        batch = sl.mix(kinds, 12)
+        assert {r.kind for r in batch} == {"good", "malformed", "oversized", "escaping", "slow"}
+        deadline = limit + 8.0
+        results = sl.run_clients(port, batch, deadline)
+        for r in results:
+            assert len(r.replies) == 1 and r.latency_s is not None and r.latency_s < deadline, (r.request.name, r)
+            code, text = r.replies[0]
+            assert code in r.request.expect, (r.request.name, r.replies)  # capacity 12: nobody is busy
+            assert r.encodings[0] == ("application/json;uavplan.FleetSummary/1" if code == "ok"
+                                      else "application/json")
+            assert "\n" not in text
+        slow = next(r for r in results if r.request.kind == "slow")
+        assert slow.latency_s is not None and limit - 0.5 < slow.latency_s < limit + 5.0
+        escapes = [(r.request.name, r.replies[0][1]) for r in results if r.request.kind == "escaping"]
+        assert escapes and sl.same_words(escapes) and all(str(tmp_path) not in t.replace(f, "") for f, t in escapes)
+        # the slow request's process was killed and replaced: same number of workers, one new
+        time.sleep(1.0)
+        now = sl.worker_pids(proc.pid)
+        assert len(now) == jobs and len(now & first) == jobs - 1, (first, now)
+
+        # fill every worker and queue place with slow requests: the next one is busy at once
+        client = sl.client_session(port)
+        try:
+            assert wait_for_peers(client)
+            slow_raw = kinds["slow"][0].payload
+            held = [client.get(sl.request_key(sl.SITE), payload=slow_raw, timeout=60.0)
+                    for _ in range(jobs + queue)]
+            time.sleep(1.5)
+            t0 = time.monotonic()
+            busy = [sl.decode(r) for r in client.get(sl.request_key(sl.SITE), payload=slow_raw, timeout=30.0)]
+            assert [b[0] for b in busy] == ["busy"] and time.monotonic() - t0 < 3.0, busy
+            # SIGTERM now: two requests planning, ten queued, all answered 'stopping'; exit 0 within 5 s
+            t0 = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=20) == 0
+            stop_s = time.monotonic() - t0
+            assert stop_s < 5.0, stop_s
+            codes = [[sl.decode(r)[0] for r in h] for h in held]
+            assert codes == [["stopping"]] * (jobs + queue), codes
+        finally:
+            client.close()
+        time.sleep(1.0)
+        assert not [p for p in first | now if os.path.exists(f"/proc/{p}") and
+                    "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
+    finally:
+        if proc.poll() is None:
+            proc.kill()

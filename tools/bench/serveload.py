@@ -207,12 +207,20 @@ def run_clients(port: int, reqs: Sequence[Request], deadline_s: float) -> list[R
 
 
 def worker_pids(pid: int) -> set[int]:
+    """The service's worker processes (multiprocessing's spawned children, not its resource tracker)."""
     import psutil
 
+    out = set()
     try:
-        return {c.pid for c in psutil.Process(pid).children(recursive=True)}
+        for c in psutil.Process(pid).children(recursive=True):
+            try:
+                if any("spawn_main" in a for a in c.cmdline()):
+                    out.add(c.pid)
+            except (psutil.NoSuchProcess, psutil.ZombieProcess):
+                pass
     except psutil.NoSuchProcess:
-        return set()
+        pass
+    return out
 
 
 def sigterm_during(port: int, proc: subprocess.Popen[str], payload: bytes, *, after_s: float = 1.0
