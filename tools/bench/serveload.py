@@ -170,6 +170,8 @@ def decode(reply: zenoh.Reply) -> tuple[str, str, str]:
     if reply.ok is not None:
         body = json.loads(reply.ok.payload.to_bytes())
         return "ok" if body.get("success") else "ok-infeasible", str(body.get("site")), str(reply.ok.encoding)
+    if reply.err is None:
+        return "no-reply", "", ""
     err = json.loads(reply.err.payload.to_bytes())
     return str(err.get("code")), str(err.get("error")), str(reply.err.encoding)
 
