@@ -321,7 +321,11 @@ def report(results: Sequence[Result], deadline_s: float) -> int:
         print(f"  {k:10s} {sum(c.values()):3d}: " + ", ".join(f"{code} {n}" for code, n in sorted(c.items()))
               + f"; max latency {worst[k]:.2f} s")
     print(f"  max reply latency {max(worst.values()):.2f} s")
-    return failures
+    escapes = [(r.request.name, r.replies[0][1]) for r in results
+               if r.request.kind == "escaping" and len(r.replies) == 1 and r.replies[0][0] == "bad_request"]
+    alike = same_words(escapes) if escapes else True
+    print(f"  escaping requests refused with the same words (missing and forbidden alike): {alike}")
+    return failures + (0 if alike else 1)
 
 
 def summary_of(results: Sequence[Result]) -> dict[str, Any]:
