@@ -400,7 +400,10 @@ class PlannerService:
         except (EOFError, OSError):
             if self.stopping.is_set():
                 return self._fail(job.query, "stopping", "the service stopped while planning this request")
-            code = worker.proc.exitcode if worker.proc is not None else None
+            code = None
+            if worker.proc is not None:
+                worker.proc.join(timeout=2.0)  # its pipe closes just before it is reaped
+                code = worker.proc.exitcode
             worker.kill()
             worker.start()
             how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"

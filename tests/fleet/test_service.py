@@ -209,23 +209,25 @@ def test_a_request_over_the_budget_is_refused_before_planning(tmp_path):
 
 
 def test_serve_answers_many_concurrent_clients_in_time_and_stops_on_sigterm(tmp_path):
-    """12 clients with their own Zenoh sessions at once (good, malformed, oversized, escaping, one slow): one
+    """12 clients with their own Zenoh sessions at once (good, malformed, oversized, escaping, one crashing,
+    one slow): one
     JSON reply each within the deadline, of its kind; a killed worker is replaced; over capacity is 'busy' at
     once; SIGTERM with requests running and queued stops the service within 5 s, every request answered."""
     from tools.bench import serveload as sl
 
-    jobs, queue, limit, max_bytes = 2, 10, 15.0, 64 * 1024
+    jobs, queue, limit, max_bytes = 2, 10, 20.0, 64 * 1024
     missions, outside = sl.prepare(tmp_path / "w")
     kinds = sl.requests(outside, max_request_bytes=max_bytes, slow_iterations=20000)
     port = sl.free_port()
+    log = (tmp_path / "serve.log").open("w")
     proc = sl.start_service(port, missions, cache=tmp_path / "cache", jobs=jobs, queue=queue, time_limit_s=limit,
-                            max_budget=10_000_000, max_request_bytes=max_bytes)
+                            max_budget=10_000_000, max_request_bytes=max_bytes, stderr=log)
     try:
         sl.wait_up(port, proc)
         first = sl.worker_pids(proc.pid)
         assert len(first) == jobs
         batch = sl.mix(kinds, 12)
-        assert {r.kind for r in batch} == {"good", "malformed", "oversized", "escaping", "slow"}
+        assert {r.kind for r in batch} == {"good", "malformed", "oversized", "escaping", "crash", "slow"}
         deadline = limit + 8.0
         results = sl.run_clients(port, batch, deadline)
         for r in results:
@@ -239,10 +241,13 @@ def test_serve_answers_many_concurrent_clients_in_time_and_stops_on_sigterm(tmp_
         assert slow.latency_s is not None and limit - 0.5 < slow.latency_s < limit + 5.0
         escapes = [(r.request.name, r.replies[0][1]) for r in results if r.request.kind == "escaping"]
         assert escapes and sl.same_words(escapes) and all(str(tmp_path) not in t.replace(f, "") for f, t in escapes)
-        # the slow request's process was killed and replaced: same number of workers, one new
+        # the slow request's process was killed and the crashed one died: both replaced
+        crashed = next(r for r in results if r.request.kind == "crash").replies[0]
+        assert crashed[0] == "bad_request" or "signal 11" in crashed[1], crashed
         time.sleep(1.0)
         now = sl.worker_pids(proc.pid)
-        assert len(now) == jobs and len(now & first) == jobs - 1, (first, now)
+        replaced = 1 + (crashed[0] == "internal")
+        assert len(now) == jobs and len(now & first) == jobs - replaced, (first, now)
 
         # fill every worker and queue place with slow requests: the next one is busy at once
         client = sl.client_session(port)
@@ -268,6 +273,8 @@ def test_serve_answers_many_concurrent_clients_in_time_and_stops_on_sigterm(tmp_
         time.sleep(1.0)
         assert not [p for p in first | now if os.path.exists(f"/proc/{p}") and
                     "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
+        assert (tmp_path / "serve.log").read_text().rstrip().endswith("uavplan-fleet serve: stopped")
     finally:
         if proc.poll() is None:
             proc.kill()
+        log.close()

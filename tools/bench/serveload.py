@@ -108,6 +108,12 @@ def requests(outside: Path, *, max_request_bytes: int, slow_iterations: int) -> 
         "escaping": [Request("escaping", f, _with_mesh(good, f).encode(), bad) for f in (
             str(outside / "secret.stl"), "../outside/secret.stl", "meshes/../../outside/secret.stl", "link.stl",
             "nothere.stl", "../outside/nothere.stl", "/etc/passwd.stl")],
+        # schema-valid extremes that crash the planning process (a segmentation fault in FCL/Eigen): the
+        # service answers 'internal' and replaces the process ('bad_request' once such input is refused)
+        "crash": [Request("crash", "mesh-at-1e300", _with_mesh(good, "meshes/water_tower.stl").replace(
+            "position_m: [3.0, 6.5, 0.0]", "position_m: [1.0e+300, 0.0, 0.0]").replace(
+            "max_enu_m: [7.0, 7.0, 4.0]", "max_enu_m: [1.0e+301, 7.0, 4.0]").encode(),
+            frozenset({"internal", "bad_request"}))],
         "slow": [Request("slow", f"iterations-{slow_iterations}", _with_planner(
             good, particles=48, iterations=slow_iterations, subproblems=8).encode(), frozenset({"time_limit"}))],
     }
@@ -115,9 +121,11 @@ def requests(outside: Path, *, max_request_bytes: int, slow_iterations: int) -> 
 
 
 def mix(by_kind: dict[str, list[Request]], n: int) -> list[Request]:
-    """``n`` requests cycling through the kinds (one slow request at most), each kind's variants in turn."""
-    kinds = [k for k in by_kind if k != "slow"]
-    out = list(by_kind["slow"][:1])
+    """``n`` requests: one slow and one crashing request, then the other kinds in turn, each kind's variants
+    in turn."""
+    singles = ("slow", "crash")
+    kinds = [k for k in by_kind if k not in singles]
+    out = [by_kind[k][0] for k in singles if k in by_kind]
     i = 0
     while len(out) < n:
         k = kinds[i % len(kinds)]
@@ -133,8 +141,9 @@ def free_port() -> int:
 
 
 def start_service(port: int, missions: Path, *, cache: Path, jobs: int, queue: int, time_limit_s: float,
-                  max_budget: int, max_request_bytes: int, stderr: IO[str] | int | None = subprocess.PIPE
-                  ) -> subprocess.Popen[str]:
+                  max_budget: int, max_request_bytes: int, stderr: IO[str]) -> subprocess.Popen[str]:
+    """The service, its stderr (and its workers', where a crashing mesh library prints a lot) to a file: a pipe
+    nobody reads would fill and stall the workers."""
     env = {**os.environ, "UAVPLAN_CACHE": str(cache)}
     return subprocess.Popen(
         [sys.executable, "-m", "uavplan.fleet.cli", "serve", "--site", SITE, "--listen", f"tcp/127.0.0.1:{port}",
@@ -278,8 +287,9 @@ def main(argv: list[str] | None = None) -> int:
     by_kind = requests(outside, max_request_bytes=max_bytes, slow_iterations=20000)
     port = free_port()
     t_start = time.monotonic()
+    log = (Path(args.work) / "serve.log").open("w")
     proc = start_service(port, missions, cache=Path(args.work) / "cache", jobs=args.jobs, queue=args.queue,
-                         time_limit_s=args.time_limit, max_budget=budget, max_request_bytes=max_bytes, stderr=None)
+                         time_limit_s=args.time_limit, max_budget=budget, max_request_bytes=max_bytes, stderr=log)
     try:
         wait_up(port, proc)
         print(f"service up in {time.monotonic() - t_start:.1f} s ({args.jobs} jobs, {args.queue} queued, "
@@ -295,6 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if proc.poll() is None:
             proc.kill()
+        log.close()
+    print(f"service log: {log.name}")
     print("PASS" if failures == 0 else f"FAIL ({failures})")
     return 0 if failures == 0 else 1
 
