@@ -8,8 +8,10 @@ error ``{"error": "...", "code": "..."}`` (encoding ``application/json``). Its l
 
 What a client cannot do (:class:`Limits`):
 
-- **Leave a query unanswered.** Every query gets exactly one reply, and the query is finalised right after it,
-  whatever happened (schema error, crash of the planning process, time limit, shutdown).
+- **Leave a query unanswered.** Every query on the request key gets exactly one reply, and the query is
+  finalised right after it, whatever happened (schema error, crash of the planning process, time limit,
+  shutdown). A query on a wildcard that merely covers the request key (a ground station's late-joiner query
+  on ``uavplan/<site>/**``) is not a request: it is finalised at once without a reply from the planner.
 - **Read files.** Mesh paths are relative to ``--missions-dir`` and confined to it (no absolute path, no escape
   by ``..`` or a symbolic link); a missing file and a forbidden one get the same message
   (:func:`uavplan.fleet.mission.load_mission_bytes`).
@@ -344,6 +346,9 @@ class PlannerService:
         """Zenoh's callback: answer at once what can be answered at once, queue the rest."""
         arrived = time.monotonic()
         try:
+            if str(query.key_expr) != self.key:  # a wildcard query (a ground station's uavplan/<site>/**) is
+                query.drop()                     # not a request: finalised at once, without a reply
+                return None
             if self.stopping.is_set():
                 return self._fail(query, "stopping", "the service is stopping; send the request again later")
             raw = query.payload.to_bytes() if query.payload is not None else b""

@@ -69,6 +69,11 @@ def test_serve_answers_good_bad_good_and_stops_cleanly(tmp_path):
             assert wait_for_peers(late)
             replies = [r.ok for r in late.get("uavplan/paper/*/plan", timeout=5.0) if r.ok is not None]
             assert [json.loads(r.payload.to_bytes()) for r in replies] == [plans[-1]]
+            # a wildcard over the whole site is no planning request: the latest plan and fleet summary only
+            every = list(late.get("uavplan/paper/**", timeout=5.0))
+            assert all(r.err is None for r in every)
+            assert sorted(str(r.ok.key_expr) for r in every if r.ok is not None) == [
+                "uavplan/paper/fleet", "uavplan/paper/uav1/plan"]
         finally:
             late.close()
         sub.undeclare()
