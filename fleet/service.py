@@ -18,8 +18,9 @@ What a client cannot do (:class:`Limits`):
 - **Ask for unbounded work.** A request of more than ``max_request_bytes`` is refused unread; a mission whose
   budget, sum over vehicles of particles x iterations x subproblems (the mission's ``planner`` section, the
   same for every vehicle, so particles x iterations x subproblems x vehicles), exceeds ``max_budget`` is
-  refused before planning; and every request has ``time_limit_s`` from its arrival to its reply, after which
-  its planning process is killed and the reply says so.
+  refused before planning; every request has ``time_limit_s`` from its arrival to its reply, after which
+  its planning process is killed and the reply says so; and a planning process may use at most
+  ``max_memory_mb`` of address space.
 - **Block other clients.** Requests are planned in a bounded pool of ``jobs`` worker processes (each its own
   process group, killed with everything it started when its request runs out of time); up to ``queue`` more
   wait for a free worker; a request beyond that is answered at once with ``code: "busy"``.
@@ -27,8 +28,8 @@ What a client cannot do (:class:`Limits`):
   running requests are answered ``code: "stopping"``, the worker processes are killed, and ``serve`` returns 0.
 
 Error codes: ``bad_request`` (the mission cannot be used: one line naming field and line, as ``validate``
-prints), ``too_large``, ``over_budget``, ``busy``, ``time_limit``, ``stopping``, ``internal`` (the planning
-process died or failed unexpectedly; the service carries on with a new one).
+prints), ``too_large``, ``over_budget``, ``over_memory``, ``busy``, ``time_limit``, ``stopping``, ``internal``
+(the planning process died or failed unexpectedly; the service carries on with a new one).
 """
 
 from __future__ import annotations
@@ -86,6 +87,9 @@ class Limits:
     that."""
     max_request_bytes: int = 1 << 20
     """Largest query payload, bytes."""
+    max_memory_mb: int = 4096
+    """Address space of each planning process, MiB (RLIMIT_AS; 0: unlimited); the bundled site peaks at about
+    300 MiB resident, 600 MiB of address space."""
 
 
 def request_budget(particles: int, iterations: int, subproblems: int, vehicles: int) -> int:
@@ -165,6 +169,7 @@ class _WorkerConfig:
     workers: int
     state: str | None
     max_budget: int
+    max_memory_mb: int = 0
 
 
 def _plan_request(raw: bytes, cfg: _WorkerConfig) -> tuple[bool, bytes, str, list[tuple[str, str, dict[str, Any]]]]:
@@ -191,6 +196,10 @@ def _plan_request(raw: bytes, cfg: _WorkerConfig) -> tuple[bool, bytes, str, lis
         return True, body, "", collector.sent
     except RequestError as exc:
         return False, error_payload(exc.code, str(exc)), exc.code, []
+    except MemoryError as exc:
+        text = (f"the request needs more memory than this service allows a planning process "
+                f"({cfg.max_memory_mb:,} MiB): {exc}")
+        return False, error_payload("over_memory", text), "over_memory", []
     except UavplanError as exc:  # the server's own folder layout is not the client's business
         return False, error_payload("bad_request", str(exc).replace(root + os.sep, "")), "bad_request", []
     except Exception as exc:  # noqa: BLE001 - a service must survive any request
@@ -212,6 +221,12 @@ def _worker_main(conn: multiprocessing.connection.Connection, cfg: _WorkerConfig
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     threading.Thread(target=_orphan_guard, args=(parent,), daemon=True).start()
+    if cfg.max_memory_mb > 0:
+        import resource
+
+        _, hard = resource.getrlimit(resource.RLIMIT_AS)
+        want = cfg.max_memory_mb << 20
+        resource.setrlimit(resource.RLIMIT_AS, (want if hard == resource.RLIM_INFINITY else min(want, hard), hard))
     from . import pipeline  # noqa: F401 - import the planner before the first request arrives
 
     conn.send(("ready",))
@@ -320,7 +335,7 @@ class PlannerService:
         self._slots = threading.BoundedSemaphore(limits.jobs + limits.queue)
         self._jobs: queue.Queue[_Job | None] = queue.Queue()
         self.stopping = threading.Event()
-        cfg = _WorkerConfig(site, str(base_dir), workers, state, limits.max_budget)
+        cfg = _WorkerConfig(site, str(base_dir), workers, state, limits.max_budget, limits.max_memory_mb)
         self._workers = [_Worker(cfg) for _ in range(limits.jobs)]
         self._threads = [threading.Thread(target=self._dispatch, args=(w,), daemon=True, name=f"serve-{i}")
                          for i, w in enumerate(self._workers)]

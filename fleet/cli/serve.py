@@ -70,6 +70,8 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
                           f"(default {d.max_budget:,})")
     srv.add_argument("--max-request-bytes", type=_positive_int, default=d.max_request_bytes, metavar="N",
                      help=f"largest request payload (default {d.max_request_bytes:,})")
+    srv.add_argument("--max-memory-mb", type=_count, default=d.max_memory_mb, metavar="MIB",
+                     help=f"address space of each planning process, MiB; 0: unlimited (default {d.max_memory_mb})")
     srv.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP + "; read for wear, never written")
     srv.set_defaults(run=run)
 
@@ -87,5 +89,5 @@ def run(args: argparse.Namespace) -> int:
         what = f"--zenoh-config {args.zenoh_config}" if args.zenoh_config else "--listen"
         return fail("serve", f"{what}: {zenoh_error_text(exc)}")
     limits = Limits(jobs=args.jobs, queue=args.queue, time_limit_s=args.time_limit, max_budget=args.max_budget,
-                    max_request_bytes=args.max_request_bytes)
+                    max_request_bytes=args.max_request_bytes, max_memory_mb=args.max_memory_mb)
     return serve(conf, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits)

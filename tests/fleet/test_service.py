@@ -215,7 +215,7 @@ def test_a_request_over_the_budget_is_refused_before_planning(tmp_path):
 
 def test_serve_answers_many_concurrent_clients_in_time_and_stops_on_sigterm(tmp_path):
     """12 clients with their own Zenoh sessions at once (good, malformed, oversized, escaping, one crashing,
-    one slow): one
+    one over the memory limit, one slow): one
     JSON reply each within the deadline, of its kind; a killed worker is replaced; over capacity is 'busy' at
     once; SIGTERM with requests running and queued stops the service within 5 s, every request answered."""
     from tools.bench import serveload as sl
@@ -232,7 +232,8 @@ def test_serve_answers_many_concurrent_clients_in_time_and_stops_on_sigterm(tmp_
         first = sl.worker_pids(proc.pid)
         assert len(first) == jobs
         batch = sl.mix(kinds, 12)
-        assert {r.kind for r in batch} == {"good", "malformed", "oversized", "escaping", "crash", "slow"}
+        assert {r.kind for r in batch} == {"good", "malformed", "oversized", "escaping", "crash", "memory",
+                                          "slow"}
         deadline = limit + 8.0
         results = sl.run_clients(port, batch, deadline)
         for r in results:

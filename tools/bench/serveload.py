@@ -105,6 +105,9 @@ def requests(outside: Path, *, max_request_bytes: int, slow_iterations: int) -> 
             Request("oversized", "budget", _with_planner(good, particles=100000, iterations=100000,
                                                          subproblems=8).encode(), frozenset({"over_budget"})),
         ],
+        "memory": [Request("memory", "grid-665MiB", _with_mesh(good, "meshes/water_tower.stl").replace(
+            "position_m: [3.0, 6.5, 0.0]", "position_m: [200.0, 200.0, 0.0], scale: 10").replace(
+            "max_enu_m: [7.0, 7.0, 4.0]", "max_enu_m: [400.0, 400.0, 300.0]").encode(), frozenset({"over_memory"}))],
         "escaping": [Request("escaping", f, _with_mesh(good, f).encode(), bad) for f in (
             str(outside / "secret.stl"), "../outside/secret.stl", "meshes/../../outside/secret.stl", "link.stl",
             "nothere.stl", "../outside/nothere.stl", "/etc/passwd.stl")],
@@ -123,7 +126,7 @@ def requests(outside: Path, *, max_request_bytes: int, slow_iterations: int) -> 
 def mix(by_kind: dict[str, list[Request]], n: int) -> list[Request]:
     """``n`` requests: one slow and one crashing request, then the other kinds in turn, each kind's variants
     in turn."""
-    singles = ("slow", "crash")
+    singles = ("slow", "crash", "memory")
     kinds = [k for k in by_kind if k not in singles]
     out = [by_kind[k][0] for k in singles if k in by_kind]
     i = 0
@@ -141,14 +144,16 @@ def free_port() -> int:
 
 
 def start_service(port: int, missions: Path, *, cache: Path, jobs: int, queue: int, time_limit_s: float,
-                  max_budget: int, max_request_bytes: int, stderr: IO[str]) -> subprocess.Popen[str]:
+                  max_budget: int, max_request_bytes: int, stderr: IO[str], max_memory_mb: int = 1024
+                  ) -> subprocess.Popen[str]:
     """The service, its stderr (and its workers', where a crashing mesh library prints a lot) to a file: a pipe
     nobody reads would fill and stall the workers."""
     env = {**os.environ, "UAVPLAN_CACHE": str(cache)}
     return subprocess.Popen(
         [sys.executable, "-m", "uavplan.fleet.cli", "serve", "--site", SITE, "--listen", f"tcp/127.0.0.1:{port}",
          "--missions-dir", str(missions), "--jobs", str(jobs), "--queue", str(queue), "--time-limit",
-         str(time_limit_s), "--max-budget", str(max_budget), "--max-request-bytes", str(max_request_bytes)],
+         str(time_limit_s), "--max-budget", str(max_budget), "--max-request-bytes", str(max_request_bytes),
+         "--max-memory-mb", str(max_memory_mb)],
         stderr=stderr, text=True, env=env)
 
 
