@@ -394,6 +394,9 @@ class PlannerService:
         limit = self.limits.time_limit_s
         if self.stopping.is_set():
             return self._fail(job.query, "stopping", "the service stopped before planning this request")
+        if time.monotonic() >= job.deadline:  # waited out its time in the queue: the worker stays warm
+            return self._fail(job.query, "time_limit", f"the request waited longer than this service's time "
+                                                       f"limit of {limit:g} s for a free planning process")
         if not worker.alive():
             worker.kill()
             worker.start()
