@@ -29,7 +29,7 @@ from .executors import open_executor, parse_executor
 from .flown import FlightPlan, flights_of
 from .ledger import Ledger, Record, state_dir
 from .mission import Mission, adapter
-from .publish import publish_run
+from .publish import Publication, publish_run
 from .site import Site, site_of
 from .summary import FleetSummary
 from .task import VehicleTask, init_worker
@@ -140,6 +140,8 @@ class Delivery:
     exports: dict[str, dict[str, Any]] | None = None
     archive: Path | None = None
     published: int | None = None
+    """Plans that reached a matching subscriber (see :class:`uavplan.fleet.publish.Publication`)."""
+    publication: Publication | None = None
     ledger: dict[str, Any] | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -151,6 +153,8 @@ class Delivery:
             out["archive"] = self.archive.name
         if self.published is not None:
             out["published"] = self.published
+        if self.publication is not None:
+            out["publication"] = self.publication.to_json()
         if self.ledger is not None:
             out["ledger"] = self.ledger
         return out
@@ -231,8 +235,10 @@ def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int 
             d.archive = write_run_archive(out_dir / f"{mission.site.name}.mcap", run, outcome.summary,
                                           committed=commit, flights=flights)
         if publisher is not None:
-            d.published = publish_run(publisher, run, outcome.summary,
-                                      {"archive": d.archive.name} if d.archive is not None else None, flights)
+            d.publication = publish_run(publisher, run, outcome.summary,
+                                        {"archive": d.archive.name} if d.archive is not None else None, flights)
+            d.published = d.publication.matched
+            d.notes.append(d.publication.note(mission.site.name))
         if commit:
             with Ledger(state_dir(state)) as ledger:
                 try:

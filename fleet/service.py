@@ -1,10 +1,11 @@
 """The long-running planner service (``uavplan-fleet serve``) over Zenoh.
 
-A queryable ``uavplan/<site>/request`` takes a mission (YAML or JSON text) as the query payload, plans it
-through the same pipeline as ``uavplan-fleet plan`` (:func:`uavplan.fleet.pipeline.plan_and_deliver`),
-publishes every certified plan, and replies with the summary (JSON) or a clear error; it keeps serving after a
-bad request and stops cleanly on SIGINT/SIGTERM. Its liveliness token ``uavplan/<site>/planner`` exists while it
-runs.
+A queryable on :func:`uavplan.io.zenoh_io.request_key` (``uavplan/<site>/@planner/request``) takes a mission
+(YAML or JSON text) as the query payload, plans it through the same pipeline as ``uavplan-fleet plan``
+(:func:`uavplan.fleet.pipeline.plan_and_deliver`), publishes every certified plan (and keeps the site's latest
+plans, its own and those of one-shot ``plan`` runs, for plain ``get``), and replies with the summary (JSON) or
+a clear error; it keeps serving after a bad request and stops cleanly on SIGINT/SIGTERM. Its liveliness token
+``uavplan/<site>/planner`` exists while it runs.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import zenoh
 
 from uavplan.errors import UavplanError
 from uavplan.io.messages import FLEET_SCHEMA
-from uavplan.io.zenoh_io import PlanPublisher
+from uavplan.io.zenoh_io import PlanPublisher, request_key
 
 FLEET_SCHEMA_ENC = f"application/json;{FLEET_SCHEMA}"
 
@@ -35,17 +36,18 @@ def stop_event() -> threading.Event:
     return stop
 
 
-def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1,
+def serve(conf: zenoh.Config | zenoh.Session, site: str, *, base_dir: Path, workers: int = 1,
           ready: Callable[[], None] | None = None, state: str | None = None) -> int:
     """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0). Every request is
-    planned with the airframes' wear read from the aging ledger of ``state`` at that moment (never written)."""
+    planned with the airframes' wear read from the aging ledger of ``state`` at that moment (never written).
+    ``conf`` is a Zenoh config, or an open session that the service takes over (and closes)."""
     from .mission import load_mission
     from .pipeline import plan_and_deliver
 
     stop = stop_event()
-    session = zenoh.open(conf)
+    session = conf if isinstance(conf, zenoh.Session) else zenoh.open(conf)
     token = session.liveliness().declare_token(f"uavplan/{site}/planner")
-    publisher = PlanPublisher(session, site)
+    publisher = PlanPublisher(session, site, store=True)
     lock = threading.Lock()
 
     def on_request(query: zenoh.Query) -> None:
@@ -69,8 +71,8 @@ def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1,
             finally:
                 Path(tmp).unlink(missing_ok=True)
 
-    queryable = session.declare_queryable(f"uavplan/{site}/request", on_request)
-    print(f"uavplan-fleet serve: planning requests on uavplan/{site}/request", file=sys.stderr, flush=True)
+    queryable = session.declare_queryable(request_key(site), on_request)
+    print(f"uavplan-fleet serve: planning requests on {request_key(site)}", file=sys.stderr, flush=True)
     if ready is not None:
         ready()
     try:

@@ -90,9 +90,11 @@ class ArchiveWriter:
         """One JSON message (no NaN) on a declared topic, logged and published at ``t_ns``."""
         self.put_bytes(topic, t_ns, json.dumps(message, allow_nan=False).encode())
 
-    def put_bytes(self, topic: str, t_ns: int, data: bytes) -> None:
-        """One message already encoded as JSON bytes."""
-        self._w.add_message(self._channels[topic], log_time=t_ns, publish_time=t_ns, data=data)
+    def put_bytes(self, topic: str, t_ns: int, data: bytes, publish_ns: int | None = None) -> None:
+        """One message already encoded as JSON bytes, logged at ``t_ns`` and published at ``publish_ns``
+        (default ``t_ns``)."""
+        self._w.add_message(self._channels[topic], log_time=t_ns,
+                            publish_time=t_ns if publish_ns is None else publish_ns, data=data)
 
     def attach(self, name: str, media_type: str, data: bytes, t_ns: int = 0) -> None:
         self._w.add_attachment(t_ns, t_ns, name, media_type, data)

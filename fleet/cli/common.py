@@ -45,3 +45,25 @@ def zenoh_config(config_file: str | None, spec: ZenohSpec | None = None, *,
     if spec is not None:
         return session_config(mode=spec.mode, listen=spec.listen or listen, connect=spec.connect or connect)
     return session_config(listen=listen, connect=connect)
+
+
+def zenoh_session(config_file: str | None, spec: ZenohSpec | None = None, *, host: bool,
+                  listen: Sequence[str] | None = None,
+                  connect: Sequence[str] | None = None) -> tuple[zenoh.Session, str]:
+    """The session a networked command opens and how it reaches others: a Zenoh JSON5 file used unchanged,
+    else the mission's ``outputs.zenoh``, else the given endpoints (a peer), else the default loopback
+    rendezvous (:func:`uavplan.io.zenoh_io.open_rendezvous`; ``host`` for ``serve`` and ``watch``)."""
+    import zenoh
+
+    from uavplan.io.zenoh_io import open_rendezvous, wait_for_peers
+
+    if config_file or spec is not None or listen or connect:
+        via = (f"Zenoh config {config_file}" if config_file else "the mission's outputs.zenoh" if spec is not None
+               else "endpoints " + ", ".join([*(listen or ()), *(connect or ())]))
+        session = zenoh.open(zenoh_config(config_file, spec, listen=listen or ("tcp/127.0.0.1:0",),
+                                          connect=connect or ()))
+        if connect or (spec is not None and spec.connect):
+            wait_for_peers(session)  # samples put before a link is up are lost
+        return session, via
+    return open_rendezvous(host=host)
+

@@ -11,7 +11,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .common import EXIT_INFEASIBLE, EXIT_OK, STATE_HELP, Parser, fail, zenoh_config
+from .common import EXIT_INFEASIBLE, EXIT_OK, STATE_HELP, Parser, fail, zenoh_session
 
 if TYPE_CHECKING:
     from uavplan.io.zenoh_io import PlanPublisher
@@ -35,7 +35,8 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument("--no-publish", action="store_true", help="do not publish the certified plans over Zenoh")
     p.add_argument("--zenoh-config", default=None, metavar="FILE",
                    help="a Zenoh JSON5 config file, used unchanged (default: the mission's outputs.zenoh, else a "
-                        "peer on 127.0.0.1 without scouting)")
+                        "client of the loopback rendezvous tcp/127.0.0.1:7457 that serve/watch host, else of a "
+                        "zenohd on tcp/127.0.0.1:7447; no scouting)")
     p.add_argument("--commit", action="store_true",
                    help="record the certified plans as flown in the aging ledger (planning alone ages nothing)")
     p.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
@@ -99,16 +100,11 @@ def _publisher(args: argparse.Namespace, mission: Mission) -> Iterator[PlanPubli
     if args.no_publish:
         yield None
         return
-    import zenoh
+    from uavplan.io.zenoh_io import PlanPublisher
 
-    from uavplan.io.zenoh_io import PlanPublisher, wait_for_peers
-
-    spec = mission.outputs.zenoh
-    session = zenoh.open(zenoh_config(args.zenoh_config, spec))
+    session, via = zenoh_session(args.zenoh_config, mission.outputs.zenoh, host=False)
     try:
-        if spec is not None and spec.connect:
-            wait_for_peers(session)
-        pub = PlanPublisher(session, mission.site.name)
+        pub = PlanPublisher(session, mission.site.name, via=via)
         try:
             yield pub
         finally:
