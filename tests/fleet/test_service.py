@@ -14,7 +14,7 @@ from pathlib import Path
 import zenoh
 
 from uavplan.io.archive import read_archive
-from uavplan.io.zenoh_io import PlanPublisher, session_config, wait_for_peers
+from uavplan.io.zenoh_io import PlanPublisher, request_key, session_config, wait_for_peers
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -47,7 +47,7 @@ def test_serve_answers_good_bad_good_and_stops_cleanly(tmp_path):
         good = (ROOT / "missions" / "paper.yaml").read_bytes()
 
         def ask(payload: bytes) -> list[zenoh.Reply]:
-            return list(client.get("uavplan/paper/request", payload=payload, timeout=120.0))
+            return list(client.get(request_key("paper"), payload=payload, timeout=120.0))
 
         r1 = ask(good)
         assert len(r1) == 1 and r1[0].ok is not None

@@ -8,15 +8,17 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 import uuid
 from pathlib import Path
 
 import jsonschema
 import yaml
 import zenoh
+import zenoh.ext as zx
 
 from uavplan.io.messages import PLAN_SCHEMA, plan_json_schema
-from uavplan.io.zenoh_io import PlanPublisher, session_config, wait_for_peers
+from uavplan.io.zenoh_io import PlanPublisher, open_rendezvous, request_key, session_config, wait_for_peers
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -58,6 +60,103 @@ def test_late_joiner_gets_the_latest_plan_from_the_queryable():
         a.close()
 
 
+def _wait(pred, timeout_s: float = 5.0) -> bool:
+    end = time.monotonic() + timeout_s
+    while not pred():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.02)
+    return True
+
+
+def test_advanced_subscriber_with_history_gets_the_latest_plan_of_every_vehicle():
+    port = free_port()
+    a = zenoh.open(session_config(listen=[f"tcp/127.0.0.1:{port}"]))
+    b = None
+    try:
+        pub = PlanPublisher(a, "yard", match_wait_s=0.1)
+        pub.publish_plan("uav1", {"n": 1})
+        pub.publish_plan("uav1", {"n": 2})
+        pub.publish_plan("uav2", {"n": 3})
+        assert (pub.sent, pub.matched) == (3, 0)  # nobody was there
+        b = zenoh.open(session_config(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{port}"]))
+        got: dict[str, tuple[dict, zenoh.Timestamp | None]] = {}
+        sub = zx.declare_advanced_subscriber(
+            b, "uavplan/yard/*/plan", lambda s: got.__setitem__(str(s.key_expr), (json.loads(s.payload.to_bytes()),
+                                                                                    s.timestamp)),
+            history=zx.HistoryConfig(detect_late_publishers=True))
+        assert _wait(lambda: len(got) == 2)
+        assert {k: v[0] for k, v in got.items()} == {"uavplan/yard/uav1/plan": {"n": 2},
+                                                     "uavplan/yard/uav2/plan": {"n": 3}}
+        assert all(ts is not None for _, ts in got.values())  # samples carry the publisher's timestamp
+        # live samples follow the history; a matching subscriber is now reported
+        assert pub.publish_plan("uav2", {"n": 4})
+        assert _wait(lambda: got["uavplan/yard/uav2/plan"][0] == {"n": 4})
+        assert (pub.sent, pub.matched) == (4, 1)
+        sub.undeclare()
+        pub.close()
+    finally:
+        if b is not None:
+            b.close()
+        a.close()
+
+
+def test_rendezvous_hosted_once_joined_by_the_others_and_routes_between_clients():
+    port, absent = free_port(), free_port()
+    rv, router = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{absent}"
+    host, how = open_rendezvous(host=True, rendezvous=rv, router=router)
+    sessions = [host]
+    try:
+        assert how == f"hosting the rendezvous on {rv}"
+        second, how2 = open_rendezvous(host=True, rendezvous=rv, router=router)  # a second watch: joins
+        sessions.append(second)
+        assert how2.startswith(f"joined {rv}")
+        got: list[str] = []
+        second.declare_subscriber("uavplan/**", lambda s: got.append(str(s.key_expr)))
+        planner, how3 = open_rendezvous(host=False, rendezvous=rv, router=router)
+        sessions.append(planner)
+        assert how3.startswith(f"joined {rv}")
+        pub = PlanPublisher(planner, "yard")
+        assert pub.publish_plan("uav1", {"n": 1})  # a client reaches a client through the hosted router
+        assert _wait(lambda: got == ["uavplan/yard/uav1/plan"])
+        pub.close()
+    finally:
+        for s in reversed(sessions):
+            s.close()
+    alone, how4 = open_rendezvous(host=False, rendezvous=rv, router=router)
+    try:
+        assert how4.startswith("no uavplan rendezvous")
+        pub = PlanPublisher(alone, "yard", match_wait_s=0.2)
+        assert not pub.publish_plan("uav1", {"n": 1}) and pub.matched == 0
+        pub.close()
+    finally:
+        alone.close()
+
+
+def test_wildcard_get_over_a_site_never_reaches_the_request_queryable():
+    port = free_port()
+    a = zenoh.open(session_config(listen=[f"tcp/127.0.0.1:{port}"]))
+    b = zenoh.open(session_config(listen=[], connect=[f"tcp/127.0.0.1:{port}"]))
+    try:
+        asked: list[str] = []
+        q = a.declare_queryable(request_key("yard"), lambda query: (asked.append(str(query.key_expr)),
+                                                                    query.reply_err(b'{"error": "x"}')))
+        pub = PlanPublisher(a, "yard", match_wait_s=0.05)
+        pub.publish_plan("uav1", {"n": 1})
+        assert wait_for_peers(b)
+        replies = list(b.get("uavplan/yard/**", timeout=3.0))
+        assert [str(r.ok.key_expr) for r in replies if r.ok is not None] == ["uavplan/yard/uav1/plan"]
+        assert all(r.err is None for r in replies) and asked == []
+        # the request key itself is still reachable
+        direct = list(b.get(request_key("yard"), timeout=3.0))
+        assert len(direct) == 1 and direct[0].err is not None and asked == [request_key("yard")]
+        q.undeclare()
+        pub.close()
+    finally:
+        b.close()
+        a.close()
+
+
 def test_plan_publishes_every_certified_plan(tmp_path):
     port = free_port()
     ground = zenoh.open(session_config(listen=[f"tcp/127.0.0.1:{port}"]))
@@ -83,6 +182,10 @@ def test_plan_publishes_every_certified_plan(tmp_path):
         path.unlink(missing_ok=True)
     assert proc.returncode == 0, proc.stderr
     assert done.wait(10.0)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    # every plan had a subscriber (ours, on uavplan/**): the count says so, and the console too
+    assert summary["published"] == 5 and summary["publication"]["sent"] == 5
+    assert "published 5 plans on uavplan/riverside/<vehicle>/plan, 5 to a matching subscriber" in proc.stderr
     sub.undeclare()
     ground.close()
     plans = {k: (p, e) for k, p, e in got if k.endswith("/plan")}
