@@ -151,7 +151,7 @@ class LiveView:
 def layout(vehicles: Sequence[str]) -> str:
     """The Foxglove layout of the live view (and of an archive) for ``vehicles``, built with the SDK's
     ``foxglove.layouts``: a 3D panel in frame ``map`` showing ``/scene``, each ``/<vehicle>/trajectory`` and the
-    vehicles' frames, beside the margins of each vehicle as a table. ``foxglove/uavplan-live.json`` is this
+    vehicles' frames, beside the margins of each vehicle as a table. ``io/layouts/uavplan-live.json`` is this
     layout for the bundled site's five vehicles."""
     import foxglove.layouts as fl
 

@@ -30,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     wat.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
                      help="serve a live Foxglove view (scene, trajectories, vehicle poses, margins) on "
                           "ws://127.0.0.1:PORT (default 8765, Foxglove's default; 0: a free port); layout: "
-                          "foxglove/uavplan-live.json")
+                          "io/layouts/uavplan-live.json")
     wat.add_argument("--mission", default=None, metavar="FILE",
                      help="mission file whose obstacles the live view shows (with --foxglove)")
     wat.set_defaults(run=run)

@@ -77,7 +77,7 @@ def test_the_shipped_layout_is_the_live_views_for_the_bundled_site():
 
     root = Path(__file__).resolve().parents[2]
     vehicles = [v["id"] for v in yaml.safe_load((root / "missions" / "site.yaml").read_text())["vehicles"]]
-    shipped = json.loads((root / "foxglove" / "uavplan-live.json").read_text())
+    shipped = json.loads((root / "io" / "layouts" / "uavplan-live.json").read_text())
     assert shipped == json.loads(layout(vehicles))
     three_d = shipped["content"]["items"][0]["content"]
     assert set(three_d["config"]["topics"]) == {"/scene"} | {f"/{v}/trajectory" for v in vehicles}
