@@ -6,6 +6,7 @@
     fleet     generated fleets among mesh obstacles: wall time by phase, scaling with vehicles and triangles
     cluster   local processes against a Dask LocalCluster, projected to more workers
     outputs   MCAP archive size and write time, Zenoh publish-to-receive latency
+    latency   Zenoh publish-to-receive of 100 plans on loopback: peer to peer, and through the default rendezvous
     aging     aging per mission, surrogate against exact f5, the cost of f5 in the swarm
     paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
@@ -19,7 +20,7 @@ from collections.abc import Callable
 from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
-               "outputs": "outputs", "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown"}
+               "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:
