@@ -20,7 +20,8 @@ from collections.abc import Callable
 from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
-               "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown"}
+               "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash",
+               "flown": "flown"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:
