@@ -232,7 +232,7 @@ def plots(contents: ArchiveContents, out: Path) -> list[Path]:
 
 
 def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = None, vehicle: str | None = None,
-           publish_conf: zenoh.Config | None = None, commit_state: str | None = None) -> int:
+           publish_conf: zenoh.Config | zenoh.Session | None = None, commit_state: str | None = None) -> int:
     """``commit_state``: record in the ledger of that state folder ('' for the default) — the flown figure of
     ``vehicle`` with a flight log, else the archived plans."""
     if not path.exists():
@@ -286,9 +286,10 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
         from uavplan.io.zenoh_io import PlanPublisher, wait_for_peers
 
         site = summ[-1][1]["site"] if summ else "default"
-        session = zenoh.open(publish_conf)
+        session = publish_conf if isinstance(publish_conf, zenoh.Session) else zenoh.open(publish_conf)
         try:
-            wait_for_peers(session, timeout_s=2.0)
+            if not isinstance(publish_conf, zenoh.Session):
+                wait_for_peers(session, timeout_s=2.0)
             pub = PlanPublisher(session, site)
             n = 0
             for vid in vehicles:
@@ -296,7 +297,8 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
                     pub.publish_plan(vid, contents.messages[f"/{vid}/plan"][0][1])
                     n += 1
             pub.close()
-            print(f"re-published {n} plans on uavplan/{site}/<vehicle>/plan")
+            print(f"re-published {n} plans on uavplan/{site}/<vehicle>/plan, {pub.matched} to a matching "
+                  f"subscriber")
         finally:
             session.close()
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import STATE_HELP, Parser, zenoh_config
+from .common import STATE_HELP, Parser, zenoh_session
 
 
 def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
@@ -19,7 +19,8 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     rep.add_argument("--vehicle", default=None, help="vehicle the flight log belongs to (default: the first)")
     rep.add_argument("--publish", action="store_true", help="re-publish the archived plans over Zenoh")
     rep.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
-                     help="with --publish: Zenoh endpoint to listen on (default tcp/127.0.0.1:0)")
+                     help="with --publish: Zenoh endpoint to listen on as a peer (default: a client of the "
+                          "loopback rendezvous, see serve --help)")
     rep.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
                      help="with --publish: Zenoh endpoint to connect to")
     rep.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
@@ -33,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..replay import replay
 
-    conf = zenoh_config(args.zenoh_config, listen=args.listen or ["tcp/127.0.0.1:0"], connect=args.connect or []) \
+    conf = zenoh_session(args.zenoh_config, host=False, listen=args.listen, connect=args.connect)[0] \
         if args.publish else None
     return replay(Path(args.file), plots_dir=Path(args.plots) if args.plots else None,
                   flight=Path(args.flight) if args.flight else None, vehicle=args.vehicle, publish_conf=conf,
