@@ -205,3 +205,27 @@ def test_plan_publishes_every_certified_plan(tmp_path):
         row = payload["objectives"]
         assert payload["aging"]["predicted_increment"] == row["aging_increment"]["damage"]
         assert payload["aging"]["serial"] == row["serial"] and payload["aging"]["f5"] == row["aging"]
+
+
+def test_a_serves_store_keeps_a_one_shot_publishers_plans_after_it_exits():
+    rv = f"tcp/127.0.0.1:{free_port()}"
+    host, _ = open_rendezvous(host=True, rendezvous=rv, router=None)  # as serve hosts it
+    try:
+        store = PlanPublisher(host, "yard", store=True)
+        one_shot, _ = open_rendezvous(host=False, rendezvous=rv, router=None)  # as plan joins it
+        pub = PlanPublisher(one_shot, "yard")
+        assert pub.publish_plan("uav1", {"n": 1})  # the store is a matching subscriber
+        pub.publish_fleet({"site": "yard"})
+        pub.close()
+        one_shot.close()  # the publisher and its cache are gone
+        late, _ = open_rendezvous(host=False, rendezvous=rv, router=None)
+        try:
+            assert _wait(lambda: len(list(late.get("uavplan/yard/**", timeout=1.0))) == 2)
+            replies = {str(r.ok.key_expr): json.loads(r.ok.payload.to_bytes())
+                       for r in late.get("uavplan/yard/**", timeout=2.0) if r.ok is not None}
+            assert replies == {"uavplan/yard/uav1/plan": {"n": 1}, "uavplan/yard/fleet": {"site": "yard"}}
+        finally:
+            late.close()
+        store.close()
+    finally:
+        host.close()
