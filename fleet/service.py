@@ -46,7 +46,6 @@ def serve(conf: zenoh.Config | zenoh.Session, site: str, *, base_dir: Path, work
 
     stop = stop_event()
     session = conf if isinstance(conf, zenoh.Session) else zenoh.open(conf)
-    token = session.liveliness().declare_token(f"uavplan/{site}/planner")
     publisher = PlanPublisher(session, site, store=True)
     lock = threading.Lock()
 
@@ -72,6 +71,7 @@ def serve(conf: zenoh.Config | zenoh.Session, site: str, *, base_dir: Path, work
                 Path(tmp).unlink(missing_ok=True)
 
     queryable = session.declare_queryable(request_key(site), on_request)
+    token = session.liveliness().declare_token(f"uavplan/{site}/planner")  # once requests are answered
     print(f"uavplan-fleet serve: planning requests on {request_key(site)}", file=sys.stderr, flush=True)
     if ready is not None:
         ready()

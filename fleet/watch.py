@@ -69,7 +69,7 @@ def watch(session: zenoh.Session, site: str | None, *, record: Path | None = Non
             received.append((time.time_ns(), key, data, str(sample.encoding), _ts_ns(sample)))
             if count is not None and len(received) >= count:
                 stop.set()
-        print(describe(key, data), flush=True)
+            print(describe(key, data), flush=True)  # under the lock: history and live samples come from two threads
         if on_plan is not None:
             on_plan(key, data)
 

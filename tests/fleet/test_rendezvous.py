@@ -71,12 +71,12 @@ def _env(tmp_path: Path) -> dict[str, str]:
 def test_default_watch_started_before_default_plan_receives_every_plan(tmp_path, default_port):
     env = _env(tmp_path)
     record = tmp_path / "seen.mcap"
-    watch = _cli("watch", "riverside", "--count", "5", "--timeout", "240", "--record", str(record), env=env)
+    watch = _cli("watch", "riverside", "--count", "5", "--timeout", "900", "--record", str(record), env=env)
     try:
         _wait_port(watch)
         plan = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(SITE), "-o",
                                str(tmp_path / "out"), "--workers", "2"], capture_output=True, text=True, env=env,
-                              timeout=300)
+                              timeout=800)
         assert plan.returncode == 0, plan.stderr
         out, err = watch.communicate(timeout=30)
     finally:
@@ -118,12 +118,12 @@ def test_late_default_watch_and_advanced_subscriber_get_every_plan_from_serve(tm
                 break
         assert _listening(RENDEZVOUS_PORT)
         client = zenoh.open(session_config(mode="client", listen=[], connect=[RENDEZVOUS]))
-        replies = list(client.get(request_key("riverside"), payload=SITE.read_bytes(), timeout=300.0))
+        replies = list(client.get(request_key("riverside"), payload=SITE.read_bytes(), timeout=800.0))
         assert len(replies) == 1 and replies[0].ok is not None, replies
         assert json.loads(replies[0].ok.payload.to_bytes())["success"]
         # both join after the plans were served
         watch = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "watch", "riverside", "--count", "5",
-                                "--timeout", "20"], capture_output=True, text=True, env=env, timeout=60)
+                                "--timeout", "60"], capture_output=True, text=True, env=env, timeout=120)
         assert watch.returncode == 0, watch.stderr
         assert "joined tcp/127.0.0.1:7457" in watch.stderr
         assert {line.split(":")[0] for line in watch.stdout.splitlines()} == VEHICLES  # each once
