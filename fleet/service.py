@@ -1,8 +1,10 @@
 """The long-running planner service (``uavplan-fleet serve``) over Zenoh, hardened for a network.
 
-A queryable on :func:`request_key` takes a mission (YAML or JSON text) as the query payload, plans it through
-the same pipeline as ``uavplan-fleet plan`` (:func:`uavplan.fleet.pipeline.plan_and_deliver`), publishes every
-certified plan, and replies with the summary (``application/json;uavplan.FleetSummary/1``) or a one-line JSON
+A queryable on :func:`uavplan.io.zenoh_io.request_key` (``uavplan/<site>/@planner/request``: the verbatim
+``@planner`` chunk keeps wildcard queries over the site's plans from reaching it) takes a mission (YAML or JSON
+text) as the query payload, plans it through the same pipeline as ``uavplan-fleet plan``
+(:func:`uavplan.fleet.pipeline.plan_and_deliver`), publishes every certified plan (and keeps the site's latest
+plans, its own and those of one-shot ``plan`` runs, for plain ``get``), and replies with the summary (``application/json;uavplan.FleetSummary/1``) or a one-line JSON
 error ``{"error": "...", "code": "..."}`` (encoding ``application/json``). Its liveliness token
 ``uavplan/<site>/planner`` exists while it runs.
 
@@ -53,17 +55,14 @@ import zenoh
 
 from uavplan.errors import UavplanError
 from uavplan.io.messages import FLEET_SCHEMA
-from uavplan.io.zenoh_io import PlanPublisher
+from uavplan.io.zenoh_io import PlanPublisher, request_key
+
+from .publish import Publication
 
 FLEET_SCHEMA_ENC = f"application/json;{FLEET_SCHEMA}"
 ERROR_ENC = zenoh.Encoding.APPLICATION_JSON
 REQUEST_LABEL = "<request>"
 """How messages name the mission of a request."""
-
-
-def request_key(site: str) -> str:
-    """The key expression of the service's request queryable (the one place it is spelled)."""
-    return f"uavplan/{site}/request"
 
 
 def planner_token_key(site: str) -> str:
@@ -150,13 +149,17 @@ class _Collector(PlanPublisher):
     the service to publish from its own session."""
 
     def __init__(self) -> None:  # no session: nothing is sent from the worker
-        self.sent: list[tuple[str, str, dict[str, Any]]] = []
+        self.records: list[tuple[str, str, dict[str, Any]]] = []
+        self.sent = self.matched = 0
+        self.via = "the planner service's session"
 
-    def publish_plan(self, vehicle: str, payload: dict[str, Any]) -> None:
-        self.sent.append(("plan", vehicle, payload))
+    def publish_plan(self, vehicle: str, payload: dict[str, Any]) -> bool:
+        self.records.append(("plan", vehicle, payload))
+        return False  # the service publishes it, and counts the matches in its reply
 
-    def publish_fleet(self, summary: dict[str, Any]) -> None:
-        self.sent.append(("fleet", "", summary))
+    def publish_fleet(self, summary: dict[str, Any]) -> bool:
+        self.records.append(("fleet", "", summary))
+        return False
 
     def close(self) -> None:
         pass
@@ -193,7 +196,7 @@ def _plan_request(raw: bytes, cfg: _WorkerConfig) -> tuple[bool, bytes, str, lis
         collector = _Collector()
         outcome = plan_and_deliver(mission, workers=cfg.workers, state=cfg.state, publisher=collector)
         body = json.dumps(outcome.to_json(), allow_nan=False).encode()
-        return True, body, "", collector.sent
+        return True, body, "", collector.records
     except RequestError as exc:
         return False, error_payload(exc.code, str(exc)), exc.code, []
     except MemoryError as exc:
@@ -330,7 +333,7 @@ class PlannerService:
                  state: str | None = None, stop: threading.Event | None = None) -> None:
         self.session, self.site, self.limits = session, site, limits
         self.key = request_key(site)
-        self.publisher = PlanPublisher(session, site)
+        self.publisher = PlanPublisher(session, site, store=True)
         self._publish_lock = threading.Lock()
         self._slots = threading.BoundedSemaphore(limits.jobs + limits.queue)
         self._jobs: queue.Queue[_Job | None] = queue.Queue()
@@ -434,12 +437,19 @@ class PlannerService:
                                                      f"while planning this request")
         ok, body, _code, sent = msg
         if ok:
+            plans = matched = 0
             with self._publish_lock:  # one publisher for every worker
                 for kind, vehicle, payload in sent:
                     if kind == "plan":
-                        self.publisher.publish_plan(vehicle, payload)
+                        matched += self.publisher.publish_plan(vehicle, payload)
+                        plans += 1
                     else:
                         self.publisher.publish_fleet(payload)
+            if plans:  # the reply counts what the service's own session reached
+                reply = json.loads(body)
+                reply["published"] = matched
+                reply["publication"] = Publication(plans, matched, self.publisher.via).to_json()
+                body = json.dumps(reply, allow_nan=False).encode()
             answer(job.query, self.key, body, ok=True, encoding=zenoh.Encoding(FLEET_SCHEMA_ENC))
         else:
             answer(job.query, self.key, body, ok=False, encoding=ERROR_ENC)
@@ -473,15 +483,16 @@ class PlannerService:
             self._token.undeclare()
 
 
-def serve(conf: zenoh.Config, site: str, *, base_dir: Path, workers: int = 1,
+def serve(conf: zenoh.Config | zenoh.Session, site: str, *, base_dir: Path, workers: int = 1,
           ready: Callable[[], None] | None = None, state: str | None = None, limits: Limits | None = None) -> int:
     """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0 after a requested
     stop). Every request is planned with the airframes' wear read from the aging ledger of ``state`` at that
-    moment (never written), with ``workers`` processes of its own."""
+    moment (never written), with ``workers`` processes of its own. ``conf`` is a Zenoh config, or an open
+    session that the service takes over (and closes)."""
     limits = limits or Limits()
     stop = stop_event()
     try:
-        session = zenoh.open(conf)
+        session = conf if isinstance(conf, zenoh.Session) else zenoh.open(conf)
     except zenoh.ZError as exc:
         raise UavplanError(f"cannot open the Zenoh session: {zenoh_error_text(exc)}; check --listen and "
                            f"--zenoh-config") from None

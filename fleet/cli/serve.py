@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from .common import STATE_HELP, Parser, fail, zenoh_config
+from uavplan.io.zenoh_io import RENDEZVOUS, ROUTER
 
-SERVICE_ENDPOINT = "tcp/127.0.0.1:7447"
-"""Where ``serve`` listens (and ``watch`` connects) by default."""
+from .common import STATE_HELP, Parser, fail, zenoh_session
+
+SERVICE_ENDPOINT = RENDEZVOUS
+"""Where ``serve`` and ``watch`` host (or join) the default rendezvous."""
+DEFAULT_HELP = (f"default: host the loopback rendezvous {RENDEZVOUS} (a Zenoh router, linked to a zenohd on "
+                f"{ROUTER} when one runs), or join it if another serve/watch hosts it")
 
 
 def _positive_int(text: str) -> int:
@@ -46,13 +51,13 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 
     d = Limits()
     srv = sub.add_parser("serve", help="a long-running planner service over Zenoh",
-                         description="Serve planning requests: a queryable uavplan/<site>/request takes a mission "
-                                     "(YAML or JSON) and replies with the summary or a one-line JSON error "
+                         description="Serve planning requests: a queryable uavplan/<site>/@planner/request takes a "
+                                     "mission (YAML or JSON) and replies with the summary or a one-line JSON error "
                                      "{\"error\": ..., \"code\": ...}; certified plans are published. Mesh paths "
                                      "are confined to --missions-dir. Stops on SIGINT/SIGTERM (exit 0).")
     srv.add_argument("--site", default="default", help="site name this service plans (default 'default')")
     srv.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
-                     help=f"Zenoh endpoint to listen on (default {SERVICE_ENDPOINT}; repeatable)")
+                     help=f"Zenoh endpoint to listen on as a peer (repeatable; {DEFAULT_HELP})")
     srv.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 config file, unchanged")
     srv.add_argument("--missions-dir", default=".",
                      help="folder that mesh paths in requests are relative to and confined to (must exist and be "
@@ -84,10 +89,12 @@ def run(args: argparse.Namespace) -> int:
     if problem is not None:
         return fail("serve", problem)
     try:
-        conf = zenoh_config(args.zenoh_config, listen=args.listen or [SERVICE_ENDPOINT])
-    except Exception as exc:  # noqa: BLE001 - zenoh reports a bad config file or endpoint as a ZError
-        what = f"--zenoh-config {args.zenoh_config}" if args.zenoh_config else "--listen"
-        return fail("serve", f"{what}: {zenoh_error_text(exc)}")
+        session, via = zenoh_session(args.zenoh_config, host=True, listen=args.listen)
+    except Exception as exc:  # noqa: BLE001 - zenoh reports a bad config file, endpoint or busy port as a ZError
+        what = (f"--zenoh-config {args.zenoh_config}" if args.zenoh_config
+                else f"--listen {' '.join(args.listen)}" if args.listen else f"the default rendezvous {RENDEZVOUS}")
+        return fail("serve", f"cannot open the Zenoh session ({what}): {zenoh_error_text(exc)}")
+    print(f"uavplan-fleet serve: {via}", file=sys.stderr, flush=True)
     limits = Limits(jobs=args.jobs, queue=args.queue, time_limit_s=args.time_limit, max_budget=args.max_budget,
                     max_request_bytes=args.max_request_bytes, max_memory_mb=args.max_memory_mb)
-    return serve(conf, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits)
+    return serve(session, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits)
