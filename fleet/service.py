@@ -4,8 +4,9 @@ A queryable on :func:`uavplan.io.zenoh_io.request_key` (``uavplan/<site>/@planne
 ``@planner`` chunk keeps wildcard queries over the site's plans from reaching it) takes a mission (YAML or JSON
 text) as the query payload, plans it through the same pipeline as ``uavplan-fleet plan``
 (:func:`uavplan.fleet.pipeline.plan_and_deliver`), publishes every certified plan (and keeps the site's latest
-plans, its own and those of one-shot ``plan`` runs, for plain ``get``), and replies with the summary (``application/json;uavplan.FleetSummary/1``) or a one-line JSON
-error ``{"error": "...", "code": "..."}`` (encoding ``application/json``). Its liveliness token
+plans, its own and those of one-shot ``plan`` runs, for plain ``get``), and replies with the summary
+(``application/json;uavplan.FleetSummary/1``) or a one-line JSON error ``{"error": "...", "code": "..."}``
+(encoding ``application/json``). Its liveliness token
 ``uavplan/<site>/planner`` exists while it runs.
 
 What a client cannot do (:class:`Limits`):
