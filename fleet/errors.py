@@ -5,7 +5,8 @@ UavplanError
 │   └── MissionFileError   a mission file (or a mesh it names) that cannot be read or does not follow the schema
 ├── LedgerError            the aging ledger cannot be read or written as asked
 ├── ReplayError            an archive or flight log that cannot be used as asked
-└── SimulationError        a run's output folder that cannot be simulated as asked
+├── SimulationError        a run's output folder that cannot be simulated as asked
+└── UsageError             a command-line option that cannot be used (a missing file, a malformed endpoint)
 """
 
 from __future__ import annotations
@@ -50,3 +51,7 @@ class ReplayError(UavplanError):
 
 class SimulationError(UavplanError):
     """A run's output folder (summary, archive, exports) that cannot be simulated as asked."""
+
+
+class UsageError(UavplanError):
+    """A command-line option that cannot be used as given (a missing file, a malformed endpoint)."""

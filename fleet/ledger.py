@@ -18,6 +18,7 @@ import csv
 import datetime as dt
 import os
 import sqlite3
+import urllib.parse
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -134,8 +135,10 @@ class Ledger:
         if not self.path.exists() and not create:
             return
         try:
-            if create:
-                self.directory.mkdir(parents=True, exist_ok=True)
+            if not create:
+                self._open_read_only()
+                return
+            self.directory.mkdir(parents=True, exist_ok=True)
             conn = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
             conn.execute("PRAGMA journal_mode=WAL")
             conn.execute("PRAGMA synchronous=FULL")
@@ -151,9 +154,36 @@ class Ledger:
                     raise LedgerError(f"ledger {self.path}: schema version {row[0]}, this uavplan reads "
                                       f"{SCHEMA_VERSION}")
         except sqlite3.DatabaseError as exc:
+            self.close()
             raise LedgerError(f"ledger {self.path}: cannot be opened as an SQLite ledger ({exc})") from None
         except OSError as exc:
+            self.close()
             raise LedgerError(f"ledger {self.path}: {exc.strerror or exc}") from None
+
+    def _open_read_only(self) -> None:
+        """Open for reading only (``mode=ro``: no table created, no write transaction, nothing written, so a
+        ledger that may be read but not written can be read). A ledger without tables reads as empty. Where
+        SQLite cannot keep its shared-memory file beside a WAL ledger (a read-only folder), it is read as an
+        unchanging file."""
+        uri = "file:" + urllib.parse.quote(str(self.path.absolute())) + "?mode=ro"
+        for suffix in ("", "&immutable=1"):
+            conn = sqlite3.connect(uri + suffix, uri=True, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+            try:
+                tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            except sqlite3.OperationalError:
+                conn.close()
+                if suffix or os.access(self.directory, os.W_OK):
+                    raise
+                continue
+            break
+        if not {"meta", "airframes", "records", "replacements"} <= tables:
+            conn.close()
+            return
+        row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        if row is not None and int(row[0]) != SCHEMA_VERSION:
+            conn.close()
+            raise LedgerError(f"ledger {self.path}: schema version {row[0]}, this uavplan reads {SCHEMA_VERSION}")
+        self._conn = conn
 
     def close(self) -> None:
         if self._conn is not None:

@@ -121,18 +121,38 @@ def load_mesh(src: MeshSource) -> MeshArrays:
         Unreadable file, no triangles, non-finite vertices, a mesh of zero size or only degenerate faces; the
         message names the obstacle, the file and, for a loaded mission, the obstacle's line.
     """
+    from .mission import limits
+
     def fail(what: str) -> MissionFileError:
         return _fail(src, what)
 
+    try:
+        nbytes = src.path.stat().st_size
+    except OSError:
+        nbytes = 0  # not there or unreadable: the reader says which
+    if nbytes > limits.MAX_MESH_FILE_BYTES:
+        raise fail(f"is {nbytes / 2**20:.1f} MiB, more than the limit of {limits.MAX_MESH_FILE_BYTES / 2**20:g} "
+                   f"MiB: decimate the model")
     v, f = _triangles(fail, src.path)
+    if len(f) > limits.MAX_TRIANGLES_PER_MESH:
+        raise fail(f"has {len(f)} triangles, more than the limit of {limits.MAX_TRIANGLES_PER_MESH} per mesh: "
+                   f"decimate the model (e.g. Blender's Decimate modifier)")
     with np.errstate(over="ignore", invalid="ignore"):
         v = (v * np.asarray(src.scale)) @ rpy_matrix(*src.rpy_rad).T + np.asarray(src.position_m)
     if not np.all(np.isfinite(v)):
         raise fail("has vertex coordinates that overflow once scaled and placed")
+    far = float(np.max(np.abs(v[np.unique(f)])))
+    if far > limits.MAX_COORDINATE_M:
+        raise fail(f"has vertices {far:.3g} m from the origin once scaled and placed, more than the limit of "
+                   f"{limits.MAX_COORDINATE_M:g} m: check its position_m and scale")
     used = v[np.unique(f)]
     size = float(np.max(np.ptp(used, axis=0)))
     if not size > 0:
         raise fail(f"is degenerate: all {len(f)} faces collapse to one point (zero size)")
+    lo, hi = used.min(axis=0), used.max(axis=0)
+    cells = limits.surrogate_cells(lo, hi)
+    if cells > limits.MAX_SURROGATE_CELLS:
+        raise fail(limits.surrogate_text(cells, (hi - lo).tolist()))
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     keep = area > _DEGENERATE_AREA_REL * size * size
     if not np.any(keep):

@@ -4,11 +4,13 @@
 1. :func:`run_mission`: build the site, pose every vehicle's problem (derated by its airframe's wear), plan and
    deconflict the fleet, certify it.
 2. :func:`plan_and_deliver`: that, then, only when the whole fleet is certified, the MAVLink exports and the MCAP
-   archive, the Zenoh publication and the ledger record, and ``summary.json`` last.
+   archive, the Zenoh publication and ``summary.json`` last, all staged beside the output folder and moved into
+   its place together (:class:`uavplan.io.atomic.StagedFolder`), then the ledger record.
 """
 
 from __future__ import annotations
 
+import json
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -19,7 +21,7 @@ from typing import Any
 from uavplan import MissionProblem, Weighting
 from uavplan.aging import WEAR_STEP, Damage, PhysicalAging, check_serviceable, derate, worn_preference
 from uavplan.errors import UavplanError
-from uavplan.io.atomic import finite, write_json
+from uavplan.io.atomic import StagedFolder, finite, write_json
 from uavplan.io.mavlink import Origin, export_vehicle
 from uavplan.io.zenoh_io import PlanPublisher
 
@@ -202,6 +204,22 @@ def export_flights(out_dir: Path, run: FleetRun, flights: FlightPlan) -> dict[st
     return exports
 
 
+RUN_FILES = (".tlog", ".plan", ".waypoints", ".mcap", ".json", ".png")
+"""Suffixes of the files a run's folder holds (summary, exports, archive; plots a replay may add)."""
+
+
+def is_run_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds an earlier uavplan run (its summary.json, with a run id, and only a run's files),
+    which a new run may replace as a whole."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+        names = [p for p in folder.iterdir() if not p.name.startswith(".")]
+    except (OSError, ValueError):
+        return False
+    return isinstance(summary, dict) and "run_id" in summary and all(
+        p.is_file() and p.suffix in RUN_FILES for p in names)
+
+
 def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int = 1, cluster: str | None = None,
                      progress: Progress | None = None, state: str | None = None, out_dir: Path | None = None,
                      publisher: PlanPublisher | None = None, commit: bool = False,
@@ -215,39 +233,54 @@ def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int 
     (:func:`uavplan.fleet.flown.flights_of`): a mission file whose as-flown certificate fails is not written
     (its setpoint stream is), and the summary, archive and payloads say which artefacts are certified."""
     start = mission_start(mission, start_at)
-    run = run_mission(mission, seed=seed, workers=workers, progress=progress, wear=read_wear(mission, state),
-                      cluster=cluster)
-    flights = None
-    if run.result.success:
-        t0 = time.perf_counter()
-        flights = flights_of(run, start)
-        run.result.timings_s["flown_certification"] = time.perf_counter() - t0
-        run.result.timings_s["total"] += run.result.timings_s["flown_certification"]
-    outcome = Outcome(run, FleetSummary.of(run, flights), Delivery(), flights)
-    d = outcome.delivery
-    if run.result.success and flights is not None:
+    # the output folder is checked and its staging folder made before any work: an unusable one fails at once
+    stage = StagedFolder(out_dir, replaceable=is_run_folder) if out_dir is not None else None
+    try:
+        run = run_mission(mission, seed=seed, workers=workers, progress=progress, wear=read_wear(mission, state),
+                          cluster=cluster)
+        flights = None
+        if run.result.success:
+            t0 = time.perf_counter()
+            flights = flights_of(run, start)
+            run.result.timings_s["flown_certification"] = time.perf_counter() - t0
+            run.result.timings_s["total"] += run.result.timings_s["flown_certification"]
+        outcome = Outcome(run, FleetSummary.of(run, flights), Delivery(), flights)
+        d = outcome.delivery
+        if run.result.success and flights is not None:
+            if stage is not None:
+                d.exports = export_flights(stage.path, run, flights)
+                d.archive = write_run_archive(stage.path / f"{mission.site.name}.mcap", run, outcome.summary,
+                                              committed=commit, flights=flights)
+            if publisher is not None:
+                d.published = publish_run(publisher, run, outcome.summary,
+                                          {"archive": d.archive.name} if d.archive is not None else None, flights)
+        elif commit:
+            d.notes.append("not every plan is certified: nothing recorded in the aging ledger")
+        if stage is not None:
+            write_json(stage.path / "summary.json", outcome.to_json())
+            stage.commit()  # every file of the run, summary.json included, in place at once
+            if d.archive is not None:
+                d.archive = stage.target / d.archive.name
+    except BaseException as exc:
+        if stage is None:
+            raise
+        stage.abort()
+        if isinstance(exc, OSError) and exc.filename is not None:  # name the file as the user asked for it
+            name = stage.outside(exc.filename)
+            if name != exc.filename:
+                raise OSError(exc.errno, exc.strerror, name) from exc
+        raise
+    if commit and run.result.success and flights is not None:
+        # last: the run counts as flown only once everything a flight needs is in place
+        with Ledger(state_dir(state)) as ledger:
+            try:
+                after = ledger.commit(ledger_records(run))
+            except UavplanError as exc:
+                hint = f"uavplan-fleet replay {d.archive} --commit" if d.archive else "uavplan-fleet plan --commit"
+                raise type(exc)(f"{exc}; the outputs are written but run {run.run_id} is not recorded: "
+                                f"record it with '{hint}'") from None
+        d.ledger = {"path": str(ledger.path), "run_id": run.run_id,
+                    "after": {k: finite(v.to_dict()) for k, v in after.items()}}
         if out_dir is not None:
-            d.exports = export_flights(out_dir, run, flights)
-            d.archive = write_run_archive(out_dir / f"{mission.site.name}.mcap", run, outcome.summary,
-                                          committed=commit, flights=flights)
-        if publisher is not None:
-            d.published = publish_run(publisher, run, outcome.summary,
-                                      {"archive": d.archive.name} if d.archive is not None else None, flights)
-        if commit:
-            with Ledger(state_dir(state)) as ledger:
-                try:
-                    after = ledger.commit(ledger_records(run))
-                except UavplanError as exc:
-                    if out_dir is not None:
-                        write_json(out_dir / "summary.json", outcome.to_json())
-                    hint = f"uavplan-fleet replay {d.archive} --commit" if d.archive else "uavplan-fleet plan --commit"
-                    raise type(exc)(f"{exc}; the outputs are written but run {run.run_id} is not recorded: "
-                                    f"record it with '{hint}'") from None
-            d.ledger = {"path": str(ledger.path), "run_id": run.run_id,
-                        "after": {k: finite(v.to_dict()) for k, v in after.items()}}
-    elif commit:
-        d.notes.append("not every plan is certified: nothing recorded in the aging ledger")
-    if out_dir is not None:
-        write_json(out_dir / "summary.json", outcome.to_json())
+            write_json(out_dir / "summary.json", outcome.to_json())
     return outcome
-

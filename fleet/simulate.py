@@ -382,9 +382,9 @@ def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "mission
         if progress:
             progress(f"{scenario}: flying {len(jobs)} vehicles on {workers} processes")
         if workers > 1:
-            from concurrent.futures import ProcessPoolExecutor
+            from .executors.local import worker_pool
 
-            with ProcessPoolExecutor(workers) as pool:
+            with worker_pool(workers) as pool:
                 results = list(pool.map(_fly, jobs))
         else:
             results = [_fly(j) for j in jobs]

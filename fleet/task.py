@@ -135,6 +135,9 @@ def init_worker(site: Site) -> None:
     """Store the site where :func:`plan_vehicle` finds it, with one BLAS thread (the workers use every core)."""
     global _SITE
     _SITE = site
+    from .executors.local import worker_signals
+
+    worker_signals()  # Ctrl-C reaches the whole process group: the parent stops the pool and says so in one line
     try:
         from threadpoolctl import threadpool_limits
 

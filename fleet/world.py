@@ -109,6 +109,12 @@ class MeshObstacle(Obstacle):
         origin = np.floor(lo / p) * p - pad * p  # centre of cell (0, 0, 0)
         nx, ny, nz = (int(n) for n in np.ceil((hi - origin) / p).astype(int) + pad + 1)
         shape = (nx, ny, nz)
+        from .mission import limits
+
+        if nx * ny * nz > limits.MAX_SURROGATE_CELLS:  # a mission file is refused earlier, at the default pitch
+            from uavplan.errors import MissionError
+
+            raise MissionError(f"obstacle {self.name!r} {limits.surrogate_text(nx * ny * nz, (hi - lo).tolist())}")
         if self.open_edges:
             occ = winding_occupancy(mesh.vertices, mesh.faces, origin, shape, p)
         else:
@@ -286,8 +292,8 @@ def build_meshes(items: list[tuple[str, Array, NDArray[np.int64]]], *, pitch_m: 
     """MeshObstacles for (name, vertices, faces) items; with workers > 1 the surrogate grids are built in
     parallel processes into the on-disk cache first, then loaded from it."""
     if workers > 1 and len(items) > 1:
-        import concurrent.futures as cf
+        from .executors.local import worker_pool
 
-        with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+        with worker_pool(workers) as pool:
             list(pool.map(_build_one, [(n, v, f, pitch_m, band_m) for n, v, f in items]))
     return [MeshObstacle(n, v, f, pitch_m=pitch_m, band_m=band_m) for n, v, f in items]

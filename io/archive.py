@@ -25,6 +25,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from uavplan import __version__
+from uavplan.errors import UavplanError
 
 from .atomic import atomic_write
 
@@ -112,6 +113,24 @@ class ArchiveContents:
     complete: bool = True
 
 
+def _codec_errors() -> tuple[type[Exception], ...]:
+    """Exceptions of the chunk decompressor (zstd: uavplan's archives use no other) on damaged bytes."""
+    try:
+        import zstandard
+    except ImportError:  # pragma: no cover - mcap's zstd support is a dependency
+        return ()
+    return (zstandard.ZstdError,)
+
+
+_CODEC_ERRORS = _codec_errors()
+_SUMMARY_ERRORS: tuple[type[Exception], ...] = (McapError, ValueError, EOFError, OSError, struct.error, *_CODEC_ERRORS)
+_SCAN_ERRORS: tuple[type[Exception], ...] = (McapError, ValueError, EOFError, struct.error, *_CODEC_ERRORS)
+
+
+class ArchiveError(UavplanError):
+    """An archive that cannot be read at all (not MCAP, or damaged from its start)."""
+
+
 def read_archive(path: Path) -> ArchiveContents:
     """Every channel's messages, metadata and attachments. An unfinished archive (writer killed) is read by a
     linear scan of its complete chunks, with an ArchiveWarning saying so."""
@@ -130,12 +149,16 @@ def read_archive(path: Path) -> ArchiveContents:
                 out.schemas[channel.topic] = schema.name if schema else ""
                 out.messages.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
             return out
-        except (McapError, ValueError, EOFError, OSError, struct.error):  # no usable summary: scan instead
+        except _SUMMARY_ERRORS:  # no usable summary: scan instead
             pass
     # linear scan of whatever is complete
     from mcap.records import Attachment, Channel, Message, Metadata, Schema
 
+    with open(path, "rb") as fh:
+        if fh.read(8) != b"\x89MCAP0\r\n":
+            raise ArchiveError(f"archive {path}: not an MCAP file (it does not start with the MCAP magic bytes)")
     out = ArchiveContents(complete=False)
+    damaged = False
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, int]] = {}
     with open(path, "rb") as fh:
@@ -153,11 +176,16 @@ def read_archive(path: Path) -> ArchiveContents:
                     out.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Attachment):
                     out.attachments[rec.name] = rec.data
-        except (McapError, ValueError, EOFError, struct.error):  # the torn end of the file: stop there
-            pass
+        except _SCAN_ERRORS as exc:
+            damaged = isinstance(exc, _CODEC_ERRORS)  # a chunk that does not decompress: flipped bytes
+            # the torn end of the file, or a damaged chunk: stop there
     n = sum(len(v) for v in out.messages.values())
-    warnings.warn(f"{path}: the archive was not finished (its writer stopped early); recovered {n} messages "
-                  f"from its complete chunks", ArchiveWarning, stacklevel=2)
+    if n == 0 and damaged:
+        raise ArchiveError(f"archive {path}: no readable message (not an MCAP file written by uavplan, or "
+                           f"damaged before its first chunk): plan again or use another copy")
+    why = "is damaged (a chunk does not decompress)" if damaged else "was not finished (its writer stopped early)"
+    warnings.warn(f"{path}: the archive {why}; recovered {n} messages from its complete chunks", ArchiveWarning,
+                  stacklevel=2)
     for v in out.messages.values():
         v.sort(key=lambda m: m[0])
     return out

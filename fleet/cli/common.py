@@ -4,6 +4,7 @@ Zenoh session every networked command opens."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
@@ -13,19 +14,18 @@ if TYPE_CHECKING:
 
     from ..mission import ZenohSpec
 
-EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
+from .boundary import EXIT_INFEASIBLE, EXIT_OK, EXIT_USAGE, PROG
+
+__all__ = ["EXIT_INFEASIBLE", "EXIT_OK", "EXIT_USAGE", "PROG", "Parser", "fail", "zenoh_config"]
 STATE_HELP = "folder of the aging ledger (default: $UAVPLAN_STATE_DIR, else the user's data folder)"
-PROG = "uavplan-fleet"
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse exits 2 on a usage error too; keep its one-line form."""
+    """argparse exits 2 on a usage error too; one line, pointing to ``--help`` for the usage."""
 
     def error(self, message: str) -> NoReturn:
-        self.print_usage(sys.stderr)
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        print(f"{self.prog}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
-
 
 
 def fail(command: str, text: str) -> int:
@@ -40,8 +40,27 @@ def zenoh_config(config_file: str | None, spec: ZenohSpec | None = None, *,
     (its endpoints, or the command's defaults), else a peer on the given endpoints without scouting."""
     from uavplan.io.zenoh_io import session_config
 
+    from ..errors import UsageError
+    from .boundary import zenoh_text
+
     if config_file:
-        return session_config(config_file=config_file)
-    if spec is not None:
-        return session_config(mode=spec.mode, listen=spec.listen or listen, connect=spec.connect or connect)
-    return session_config(listen=listen, connect=connect)
+        if not os.path.isfile(config_file):
+            raise UsageError(f"--zenoh-config {config_file}: no such file (give a Zenoh JSON5 configuration file)")
+        try:
+            return session_config(config_file=config_file)
+        except Exception as exc:
+            if type(exc).__module__.split(".")[0] != "zenoh":
+                raise
+            raise UsageError(f"--zenoh-config {config_file}: not a valid Zenoh configuration "
+                             f"({zenoh_text(exc)})") from None
+    try:
+        if spec is not None:
+            return session_config(mode=spec.mode, listen=spec.listen or listen, connect=spec.connect or connect)
+        return session_config(listen=listen, connect=connect)
+    except Exception as exc:
+        if type(exc).__module__.split(".")[0] != "zenoh":
+            raise
+        endpoints = ", ".join([*(spec.listen or listen if spec else listen), *(spec.connect or connect if spec
+                                                                              else connect)])
+        raise UsageError(f"Zenoh endpoints {endpoints}: {zenoh_text(exc)} (an endpoint looks like "
+                         f"tcp/127.0.0.1:7447)") from None

@@ -2,11 +2,40 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import pickle
-from collections.abc import Callable, Sequence
+import signal
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 from .base import Executor
+
+
+def worker_signals() -> None:
+    """In a worker process: Ctrl-C (sent to the whole process group) is the parent's to report, and SIGTERM
+    stops the worker (the parent's handler, inherited by fork, would unwind only the task)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def stop_pool(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a pool now, without waiting for its running tasks (interrupted or failed)."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+@contextmanager
+def worker_pool(workers: int) -> Iterator[cf.ProcessPoolExecutor]:
+    """A process pool whose workers leave Ctrl-C to this process, stopped at once when the block fails."""
+    pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=worker_signals)
+    try:
+        yield pool
+    except BaseException:
+        stop_pool(pool)
+        raise
+    pool.shutdown()
 
 
 class InlineExecutor(Executor):
@@ -39,8 +68,6 @@ class ProcessExecutor(Executor):
         self._pool: Any = None
 
     def _start(self, site: Any) -> None:
-        import concurrent.futures as cf
-
         self.close()
         self._pool = cf.ProcessPoolExecutor(max_workers=self.report.workers, initializer=self._initializer,
                                             initargs=(site,))
@@ -52,6 +79,13 @@ class ProcessExecutor(Executor):
         self.report.task_payload_bytes.extend(len(pickle.dumps(item, protocol=5)) for item in items)
         columns = [list(c) for c in zip(*items, strict=True)] if items else []
         return list(self._pool.map(fn, *columns, [None] * len(items)))
+
+    def __exit__(self, exc_type: object = None, *exc: object) -> None:
+        if exc_type is not None and self._pool is not None:
+            # interrupted or failed: do not wait for the running plans (minutes); stop the workers now
+            stop_pool(self._pool)
+            self._pool = None
+        self.close()
 
     def close(self) -> None:
         if self._pool is not None:

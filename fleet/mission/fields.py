@@ -28,8 +28,10 @@ AngleDeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-360, le=
 Name = Annotated[str, Field(strict=True, pattern=NAME_PATTERN, max_length=64)]
 Int = Annotated[int, Strict()]
 Bool = Annotated[bool, Strict()]
-Vec3 = tuple[Finite, Finite, Finite]
-Vec2 = tuple[Finite, Finite]
+Coordinate = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-1e5, le=1e5)]
+"""An ENU coordinate, m: finite and within 100 km of the site origin (``limits.MAX_COORDINATE_M``)."""
+Vec3 = tuple[Coordinate, Coordinate, Coordinate]
+Vec2 = tuple[Coordinate, Coordinate]
 SpeedMps = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=30)]
 """A speed limit, m/s: the core needs > 0; the format caps it at 30 m/s (no quadrotor of ours flies faster)."""
 Serial = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z0-9][A-Za-z0-9._/-]*$", max_length=128)]

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from ..errors import MissionFileError
 from ..meshes import MeshArrays, load_mesh, watertight_warning
+from . import limits
 from .adapter import mesh_source
 from .errortext import describe, show
 from .identity import mission_hash
@@ -43,6 +44,10 @@ def mesh_warnings(mission: Mission) -> list[str]:
 def _read(label: str) -> tuple[Path, bytes, str]:
     path = Path(label)
     try:
+        size = path.stat().st_size if path.is_file() else 0
+        if size > limits.MAX_FILE_BYTES:
+            raise MissionFileError(f"is {size / 2**20:.1f} MiB, more than the limit of "
+                                   f"{limits.MAX_FILE_BYTES / 2**20:g} MiB for a mission file", source=label)
         raw = path.read_bytes()
     except FileNotFoundError:
         raise MissionFileError(f"mission file not found (looked for {os.path.abspath(path)})",
@@ -83,6 +88,20 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
     if not isinstance(doc.data, dict):
         raise MissionFileError(f"the top level must be a mapping with the keys version, site, vehicles, got "
                                f"{show(doc.data)}", source=label, line=doc.line_of(())) from None
+    obstacles = doc.data.get("obstacles")
+    if isinstance(obstacles, list) and len(obstacles) > limits.MAX_OBSTACLES:
+        raise MissionFileError(f"has {len(obstacles)} obstacles, more than the limit of {limits.MAX_OBSTACLES}: "
+                               f"merge small ones into meshes", source=label, line=doc.line_of(("obstacles",)),
+                               path="obstacles")
+    planner = doc.data.get("planner")
+    if isinstance(planner, dict):
+        from uavplan.pso import DEFAULT_ITERATIONS
+
+        n, it = planner.get("particles", 48), planner.get("iterations", DEFAULT_ITERATIONS)
+        if isinstance(n, int) and isinstance(it, int) and n * it > limits.MAX_SWARM_EVALUATIONS:
+            raise MissionFileError(f"particles x iterations must be <= {limits.MAX_SWARM_EVALUATIONS} "
+                                   f"evaluations per vehicle, got {n} x {it} = {n * it}", source=label,
+                                   line=doc.line_of(("planner",)), path="planner")
     try:
         mission = Mission.model_validate(doc.data, context={"base_dir": file.parent, "source": label})
     except ValidationError as exc:
@@ -107,7 +126,12 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
     mission._document = doc
     for i, o in enumerate(mission.obstacles):
         o._where = (label, doc.line_of(("obstacles", i)), f"obstacles[{i}]")
-    mission_meshes(mission)  # read and check every mesh now, so that a loaded mission is a usable one
+    meshes = mission_meshes(mission)  # read and check every mesh now, so that a loaded mission is a usable one
+    triangles = sum(len(m[1]) for m in meshes.values())
+    if triangles > limits.MAX_TRIANGLES_PER_SITE:
+        raise MissionFileError(f"its meshes have {triangles} triangles together, more than the limit of "
+                               f"{limits.MAX_TRIANGLES_PER_SITE} per site: decimate the largest", source=label,
+                               line=doc.line_of(("obstacles",)), path="obstacles")
     mission._content_hash = mission_hash(mission, raw)
     return mission
 
