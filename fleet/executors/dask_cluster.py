@@ -22,6 +22,70 @@ from .base import Executor
 WORKER_POLL_S = 1.0  # how often a running batch notes the cluster's workers
 ALLOWED_FAILURES = 3  # worker deaths a task may witness before the scheduler gives it up (Dask's default)
 
+HANDSHAKE_MAX_BYTES = 1 << 16  # a scheduler's greeting is some 60 bytes
+
+
+def probe_scheduler(address: str, timeout_s: float) -> None:
+    """Check, within ``timeout_s``, that a Dask scheduler listens at ``tcp://HOST:PORT``: a scheduler greets
+    every connection with a handshake message (8-byte length, frame count and lengths, one msgpack map with
+    ``python`` and ``pickle-protocol``). Anything else (an HTTP server, a listener that never answers, a closed
+    port) raises ClusterError before Dask is trusted with the connection (it would read an HTTP reply's first
+    8 bytes as a length of exbibytes, or retry for minutes)."""
+    import socket
+    import struct
+    import time
+
+    scheme, _, rest = address.partition("://")
+    if scheme != "tcp":
+        return  # TLS: Dask's own handshake, under its own timeout
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    deadline = time.monotonic() + timeout_s
+
+    def left() -> float:
+        t = deadline - time.monotonic()
+        if t <= 0:
+            raise TimeoutError
+        return t
+
+    def read(sock: socket.socket, n: int) -> bytes:
+        out = b""
+        while len(out) < n:
+            sock.settimeout(left())
+            chunk = sock.recv(n - len(out))
+            if not chunk:
+                raise ConnectionResetError("closed the connection")
+            out += chunk
+        return out
+
+    where = f"cluster={address!r}"
+    try:
+        with socket.create_connection((host, int(port)), timeout=left()) as sock:
+            (n,) = struct.unpack("<Q", read(sock, 8))
+            if not 16 < n <= HANDSHAKE_MAX_BYTES:
+                raise ClusterError(f"{where}: not a Dask scheduler (its first message announces {n} bytes); "
+                                   f"give the address of `dask scheduler` (tcp://HOST:8786), or use local:N")
+            body = read(sock, n)
+    except TimeoutError:
+        raise ClusterError(f"{where}: no Dask scheduler answered within {timeout_s:g} s (a listener there sent "
+                           f"no Dask handshake); give the address of `dask scheduler`, or use local:N") from None
+    except OSError as exc:
+        raise ClusterError(f"{where}: no Dask scheduler there ({exc.strerror or exc}); start one with "
+                           f"`dask scheduler`, or use local:N") from None
+    try:
+        import msgpack  # type: ignore[import-untyped]
+
+        (frames,) = struct.unpack_from("<Q", body)
+        lengths = struct.unpack_from(f"<{frames}Q", body, 8) if 0 < frames <= 16 else ()
+        start = 8 + 8 * len(lengths)
+        info = msgpack.unpackb(body[start:start + lengths[-1]], raw=False) if lengths else None
+    except Exception:  # noqa: BLE001 - bytes from an unknown peer: anything but a handshake is refused
+        info = None
+    if not (isinstance(info, dict) and "pickle-protocol" in info and "python" in info):
+        raise ClusterError(f"{where}: not a Dask scheduler (its greeting is not a Dask handshake); give the "
+                           f"address of `dask scheduler` (tcp://HOST:8786), or use local:N")
+
+
 def _limit_threads() -> None:
     """One BLAS thread per task slot: the workers already use every core (done once per process)."""
     global _THREADS_LIMITED
@@ -101,8 +165,12 @@ class DaskExecutor(Executor):
             where = f"local:{local_workers}"
         else:
             assert address is not None
+            import time
+
+            t0 = time.monotonic()
+            probe_scheduler(address, connect_timeout_s)  # before Dask reads anything from the peer
             try:
-                self.client = Client(address, timeout=connect_timeout_s)
+                self.client = Client(address, timeout=max(connect_timeout_s - (time.monotonic() - t0), 1.0))
             except (OSError, TimeoutError) as exc:
                 raise ClusterError(f"cluster={address!r}: no Dask scheduler answered within "
                                    f"{connect_timeout_s:g} s ({type(exc).__name__}); start one with "

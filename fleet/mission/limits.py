@@ -47,7 +47,7 @@ def surrogate_cells(lo: Sequence[float], hi: Sequence[float], pitch_m: float = S
 def surrogate_text(cells: int, extent_m: Sequence[float]) -> str:
     """Why a mesh's surrogate grid is refused, with the fix for a model drawn in millimetres."""
     size = " x ".join(f"{e:.4g}" for e in extent_m)
-    hint = (" (a model drawn in millimetres needs 'scale: 0.001')" if max(extent_m) > 1000 else
-            " (split it into smaller obstacles)")
+    hint = (" (a model drawn in millimetres needs 'scale: 0.001'; else split it into smaller obstacles)"
+            if max(extent_m) >= 100 else " (split it into smaller obstacles)")
     return (f"is {size} m: its distance grid at {SURROGATE_PITCH_M:g} m would have {cells:.3g} cells, more than "
             f"the limit of {MAX_SURROGATE_CELLS:.3g}{hint}")
