@@ -127,6 +127,18 @@ _SUMMARY_ERRORS: tuple[type[Exception], ...] = (McapError, ValueError, EOFError,
 _SCAN_ERRORS: tuple[type[Exception], ...] = (McapError, ValueError, EOFError, struct.error, *_CODEC_ERRORS)
 
 
+def _ends_with_magic(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        if fh.tell() < 16:
+            return False
+        fh.seek(-8, 2)
+        return fh.read(8) == _MAGIC
+
+
+_MAGIC = b"\x89MCAP0\r\n"
+
+
 class ArchiveError(UavplanError):
     """An archive that cannot be read at all (not MCAP, or damaged from its start)."""
 
@@ -155,7 +167,7 @@ def read_archive(path: Path) -> ArchiveContents:
     from mcap.records import Attachment, Channel, Message, Metadata, Schema
 
     with open(path, "rb") as fh:
-        if fh.read(8) != b"\x89MCAP0\r\n":
+        if fh.read(8) != _MAGIC:
             raise ArchiveError(f"archive {path}: not an MCAP file (it does not start with the MCAP magic bytes)")
     out = ArchiveContents(complete=False)
     damaged = False
@@ -176,14 +188,15 @@ def read_archive(path: Path) -> ArchiveContents:
                     out.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Attachment):
                     out.attachments[rec.name] = rec.data
-        except _SCAN_ERRORS as exc:
-            damaged = isinstance(exc, _CODEC_ERRORS)  # a chunk that does not decompress: flipped bytes
-            # the torn end of the file, or a damaged chunk: stop there
+        except _SCAN_ERRORS as exc:  # the torn end of the file, or a damaged record: stop there
+            # a chunk that does not decompress, or a finished file (closing magic bytes) that cannot be read:
+            # damaged, not cut short
+            damaged = isinstance(exc, _CODEC_ERRORS) or _ends_with_magic(path)
     n = sum(len(v) for v in out.messages.values())
     if n == 0 and damaged:
         raise ArchiveError(f"archive {path}: no readable message (not an MCAP file written by uavplan, or "
                            f"damaged before its first chunk): plan again or use another copy")
-    why = "is damaged (a chunk does not decompress)" if damaged else "was not finished (its writer stopped early)"
+    why = "is damaged (a record cannot be read)" if damaged else "was not finished (its writer stopped early)"
     warnings.warn(f"{path}: the archive {why}; recovered {n} messages from its complete chunks", ArchiveWarning,
                   stacklevel=2)
     for v in out.messages.values():

@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-MAX_FILE_BYTES = 4 * 2**20
-"""A mission file's size, bytes (4 MiB: some 20,000 primitive obstacles written one per line)."""
-MAX_OBSTACLES = 5_000
-"""Obstacles (primitives and meshes) in one mission; counted before the schema is checked."""
+MAX_FILE_BYTES = 2**20
+"""A mission file's size, bytes (1 MiB, some 10,000 primitives one per line; its parse with line numbers takes
+some 15 s)."""
+MAX_OBSTACLES = 2_000
+"""Obstacles (primitives and meshes) in one mission; counted before the file is parsed with line numbers."""
 MAX_MESH_FILE_BYTES = 256 * 2**20
 """A mesh file's size, bytes (256 MiB: 500,000 triangles as ASCII STL), checked before it is read."""
 MAX_TRIANGLES_PER_MESH = 500_000

@@ -8,7 +8,9 @@ import os
 from pathlib import Path
 from typing import Any
 
+import yaml
 from pydantic import ValidationError
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
 from ..errors import MissionFileError
 from ..meshes import MeshArrays, load_mesh, watertight_warning
@@ -65,6 +67,26 @@ def _read(label: str) -> tuple[Path, bytes, str]:
     return path, raw, text
 
 
+def _count_obstacles(text: str, label: str) -> None:
+    """Refuse more than ``limits.MAX_OBSTACLES`` obstacles before the line-keeping parse (some 15 us per byte):
+    libyaml's composer counts them in a tenth of that time. A file it cannot compose is left to the full parse,
+    which names the problem."""
+    if len(text) < 64 * 1024:  # too small to hold that many obstacles
+        return
+    try:
+        root = yaml.compose(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return
+    if not isinstance(root, MappingNode):
+        return
+    for key, value in root.value:
+        if isinstance(key, ScalarNode) and key.value == "obstacles" and isinstance(value, SequenceNode) \
+                and len(value.value) > limits.MAX_OBSTACLES:
+            raise MissionFileError(f"{len(value.value)} obstacles, more than the limit of {limits.MAX_OBSTACLES}: "
+                                   f"merge small ones into meshes", source=label, line=key.start_mark.line + 1,
+                                   path="obstacles")
+
+
 def load_mission(path: str | os.PathLike[str]) -> Mission:
     """Read, parse and validate a mission file, meshes included.
 
@@ -81,6 +103,7 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
     """
     label = os.fspath(path)
     file, raw, text = _read(label)
+    _count_obstacles(text, label)
     try:
         doc = parse_yaml(text)
     except YamlProblem as exc:
@@ -88,11 +111,6 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
     if not isinstance(doc.data, dict):
         raise MissionFileError(f"the top level must be a mapping with the keys version, site, vehicles, got "
                                f"{show(doc.data)}", source=label, line=doc.line_of(())) from None
-    obstacles = doc.data.get("obstacles")
-    if isinstance(obstacles, list) and len(obstacles) > limits.MAX_OBSTACLES:
-        raise MissionFileError(f"has {len(obstacles)} obstacles, more than the limit of {limits.MAX_OBSTACLES}: "
-                               f"merge small ones into meshes", source=label, line=doc.line_of(("obstacles",)),
-                               path="obstacles")
     planner = doc.data.get("planner")
     if isinstance(planner, dict):
         from uavplan.pso import DEFAULT_ITERATIONS
