@@ -162,9 +162,12 @@ def plots(contents: ArchiveContents, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 7))
     scene = contents.messages.get("/scene", [])
     if scene:
+        from uavplan.io.foxglove import model_triangles
+
         for e in scene[-1][1]["entities"]:
-            for tri in e["triangles"]:
-                pts = np.array([[p["x"], p["y"]] for p in tri["points"]])
+            footprints = [np.array([[p["x"], p["y"]] for p in tri["points"]]) for tri in e["triangles"]]
+            footprints += [model_triangles(m).reshape(-1, 3)[:, :2] for m in e.get("models", [])]
+            for pts in footprints:
                 if len(pts):
                     from scipy.spatial import ConvexHull
 

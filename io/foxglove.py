@@ -7,6 +7,7 @@ schema is required, so unused arrays are ``[]``.
 
 from __future__ import annotations
 
+import base64
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import resources
@@ -19,6 +20,11 @@ from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 
 Array = NDArray[np.float64]
 FRAME = "map"
+MODEL_TRIANGLES = 20_000
+"""A mesh with more triangles goes to the scene as a ModelPrimitive holding a binary STL (50 bytes a triangle,
+base64 in JSON) instead of a triangle list (some 200 bytes a triangle as JSON points)."""
+STL_MEDIA_TYPE = "model/stl"
+_STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
 SCHEMAS = ("foxglove.PosesInFrame", "foxglove.FrameTransform", "foxglove.SceneUpdate", "foxglove.LocationFix")
 
 
@@ -66,14 +72,46 @@ def _points(p: Iterable[Sequence[float]]) -> list[dict[str, float]]:
     return [{"x": float(a), "y": float(b), "z": float(c)} for a, b, c in p]
 
 
+def stl_bytes(vertices: Array, faces: NDArray[np.int64], name: str = "") -> bytes:
+    """A binary STL of the triangles ``vertices[faces]`` (m, in the frame they are given in: ENU here)."""
+    tri = np.asarray(vertices, np.float64)[np.asarray(faces)]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    out = np.zeros(len(tri), _STL_TRIANGLE)
+    out["normal"] = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+    out["vertices"] = tri
+    header = f"uavplan {name}".encode()[:80].ljust(80, b" ")
+    return header + np.uint32(len(tri)).tobytes() + out.tobytes()
+
+
+def stl_triangles(data: bytes) -> Array:
+    """The triangles (n, 3, 3) of a binary STL written by :func:`stl_bytes`."""
+    (n,) = np.frombuffer(data, "<u4", 1, 80)
+    return np.frombuffer(data, _STL_TRIANGLE, int(n), 84)["vertices"].astype(np.float64)
+
+
+def model_triangles(model: dict[str, Any]) -> Array:
+    """The triangles (n, 3, 3) of a scene's ModelPrimitive as :func:`scene_update` writes them (an STL in the
+    scene's frame, identity pose and scale)."""
+    if model.get("media_type") != STL_MEDIA_TYPE or not model.get("data"):
+        return np.zeros((0, 3, 3))
+    return stl_triangles(base64.b64decode(model["data"]))
+
+
 def scene_update(obstacles: Sequence[Obstacle], paths: Mapping[str, Array], t_ns: int, *,
                  z_span_m: tuple[float, float] = (0.0, 10.0)) -> dict[str, Any]:
-    """foxglove.SceneUpdate of obstacles (triangle meshes as triangle lists, boxes, spheres, vertical cylinders
+    """foxglove.SceneUpdate of obstacles (triangle meshes as triangle lists, or above MODEL_TRIANGLES as a
+    ModelPrimitive with a binary STL, boxes, spheres, vertical cylinders
     clipped to ``z_span_m`` where unbounded) and planned paths (line strips, ENU positions (n, 3) by id)."""
     entities = []
     grey = color(0.6, 0.6, 0.65, 0.8)
     for o in obstacles:
-        if isinstance(o, TriangleMesh):
+        if isinstance(o, TriangleMesh) and len(o.faces) > MODEL_TRIANGLES:
+            data = base64.b64encode(stl_bytes(o.vertices, o.faces, o.name)).decode("ascii")
+            entities.append(_entity(o.name, t_ns, models=[{
+                "pose": pose((0, 0, 0)), "scale": {"x": 1.0, "y": 1.0, "z": 1.0}, "color": grey,
+                "override_color": True, "url": "", "media_type": STL_MEDIA_TYPE, "data": data}]))
+        elif isinstance(o, TriangleMesh):
             tri = np.asarray(o.vertices)[np.asarray(o.faces)].reshape(-1, 3)
             entities.append(_entity(o.name, t_ns, triangles=[{"pose": pose((0, 0, 0)), "points": _points(tri),
                                                                "color": grey, "colors": [], "indices": []}]))
