@@ -243,11 +243,12 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ArchiveWarning)
         contents = read_archive(path)
+    vehicles = _vehicles(contents)
+    if not vehicles:  # one line: what is missing, and why when the file is cut short or damaged
+        why = f" ({caught[0].message})" if caught else ""
+        raise ReplayError(f"archive {path}: no vehicle trajectory in it{why}")
     for w in caught:
         print(f"uavplan-fleet replay: warning: {w.message}", file=sys.stderr)
-    vehicles = _vehicles(contents)
-    if not vehicles:
-        raise ReplayError(f"archive {path}: no vehicle trajectory in it")
     summ = contents.messages.get("/fleet/summary")
     print(f"archive {path.name}: {len(vehicles)} vehicles" + ("" if contents.complete else " (unfinished file)"))
     print(f"{'vehicle':10s} {'length m':>9s} {'t_f s':>8s} {'energy':>8s} {'min clear. m':>12s} {'certified':>9s}")
