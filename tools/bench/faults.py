@@ -21,6 +21,7 @@ Prints the counts and the first examples of each failure; ``--json`` writes ever
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import random
@@ -63,7 +64,7 @@ class Case:
     deadline_s: float = 90.0
     signal_after_s: tuple[int, float] | None = None  # (signal, seconds after start) sent to the process group
     fsize: int | None = None  # RLIMIT_FSIZE, bytes
-    prepare: Callable[[Path], None] | None = None
+    prepare: Callable[[Path], object] | None = None
     result: dict[str, Any] = field(default_factory=dict)
 
 
@@ -125,7 +126,7 @@ def cases(rng: random.Random, n_mutations: int, n_signals: int) -> list[Case]:
         cmd = "plan" if i % 4 == 0 else "validate"
         argv = [cmd, "m.yaml"] + (["-o", "out", "--no-publish"] if cmd == "plan" else [])
         out.append(Case(f"mission {what}", argv, (0, 1, 2), out="out" if cmd == "plan" else None,
-                        prepare=lambda f, t=text: (tiny(f, text=t), None)[1]))
+                        prepare=functools.partial(tiny, text=text)))
     plan = ["plan", "m.yaml", "--no-publish"]
 
     def afile(f: Path) -> None:
@@ -160,8 +161,7 @@ def cases(rng: random.Random, n_mutations: int, n_signals: int) -> list[Case]:
     for k in range(6):
         garbage = "".join(rng.choice("{}[]:,\"' abc123\n") for _ in range(rng.randint(1, 60)))
         out.append(Case(f"zenoh config garbage {k}", ["plan", "m.yaml", "-o", "out", "--zenoh-config", "z.json5"],
-                        (0, 2), out="out", prepare=lambda f, g=garbage: (tiny(f), Path(f / "z.json5").write_text(g),
-                                                                           None)[2]))
+                        (0, 2), out="out", prepare=functools.partial(_with_file, name="z.json5", text=garbage)))
         endpoint = rng.choice(["tcp/", "udp/1.2.3.4", "tcp/127.0.0.1:99999", "x/y:1", "tcp/[::1", "", "tcp/a b:1"])
         out.append(Case(f"watch --connect {endpoint!r}", ["watch", "--connect", endpoint, "--timeout", "1"],
                         (0, 2)))
@@ -174,7 +174,7 @@ def cases(rng: random.Random, n_mutations: int, n_signals: int) -> list[Case]:
         cut = rng.random() < 0.5
         seed = rng.random()
         out.append(Case(f"replay archive {'cut' if cut else f'{flips} flips'}", ["replay", "a.mcap"], (0, 2),
-                        prepare=lambda f, fl=flips, c=cut, s=seed: _archive(f, fl, c, s)))
+                        prepare=functools.partial(_archive, flips=flips, cut=cut, seed=seed)))
     for k in range(n_signals):
         sig = rng.choice([signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
         after = rng.uniform(0.5, 4.0)
@@ -188,13 +188,18 @@ def cases(rng: random.Random, n_mutations: int, n_signals: int) -> list[Case]:
     return out
 
 
+def _with_file(folder: Path, *, name: str, text: str) -> None:
+    tiny(folder)
+    (folder / name).write_text(text)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
-def _archive(folder: Path, flips: int, cut: bool, seed: float) -> None:
+def _archive(folder: Path, *, flips: int, cut: bool, seed: float) -> None:
     tiny(folder)
     subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", "m.yaml", "-o", "run", "--no-publish"],
                    cwd=folder, env=_env(folder), capture_output=True, timeout=120)
@@ -252,9 +257,9 @@ def run_case(case: Case, base: Path) -> Case:
     hang = False
     try:
         if case.signal_after_s is not None:
-            sig, after = case.signal_after_s
+            sig, delay = case.signal_after_s
             try:
-                proc.wait(timeout=after)
+                proc.wait(timeout=delay)
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, sig)
         err = proc.communicate(timeout=case.deadline_s)[1]
