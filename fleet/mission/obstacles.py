@@ -11,7 +11,7 @@ from typing import Annotated, Self
 from pydantic import BaseModel, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from .errortext import FieldErrors, show
-from .fields import CONFIG, AngleDeg, Finite, Name, Positive, Scale, Vec2, Vec3
+from .fields import CONFIG, AngleDeg, Coordinate, Name, Positive, Scale, Vec2, Vec3
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb", ".gltf")
 
@@ -79,9 +79,9 @@ class CylinderSpec(BaseModel):
     """Axis position (east, north), m."""
     radius_m: Positive
     """Radius, m, > 0."""
-    z_min_m: Finite | None = None
+    z_min_m: Coordinate | None = None
     """Bottom (ENU up), m; null: unbounded below."""
-    z_max_m: Finite | None = None
+    z_max_m: Coordinate | None = None
     """Top (ENU up), m; above z_min_m; null: unbounded above."""
 
     @model_validator(mode="after")

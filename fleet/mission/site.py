@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field, model_validator
 from uavplan.aging import Environment
 
 from .errortext import FieldErrors
-from .fields import CONFIG, Finite, Name, Vec2, Vec3, fmt, ranged
+from .fields import CONFIG, Coordinate, Finite, Name, Vec2, Vec3, fmt, ranged
 from .yamlmap import Loc
 
 # ---- site -----------------------------------------------------------------------------------------------------
@@ -26,8 +26,8 @@ class OriginSpec(BaseModel):
     """Latitude, degrees north, in [-90, 90]."""
     longitude_deg: Finite = Field(ge=-180, le=180)
     """Longitude, degrees east, in [-180, 180]."""
-    altitude_amsl_m: Finite
-    """Altitude of the frame origin above mean sea level, m."""
+    altitude_amsl_m: Finite = Field(ge=-1000, le=10000)
+    """Altitude of the frame origin above mean sea level, m, in [-1000, 10000] (the Dead Sea to above Everest)."""
 
 
 class BoundsSpec(BaseModel):
@@ -69,9 +69,9 @@ class ExclusionSpec(BaseModel):
     """Zone name, unique among the zones: ^[a-z][a-z0-9_-]*$."""
     polygon_enu_m: tuple[Vec2, ...] = Field(min_length=3)
     """Polygon vertices (east, north), m; at least 3, not self-intersecting; closing vertex optional."""
-    z_min_m: Finite | None = None
+    z_min_m: Coordinate | None = None
     """Bottom of the zone (ENU up), m; null: unbounded below."""
-    z_max_m: Finite | None = None
+    z_max_m: Coordinate | None = None
     """Top of the zone (ENU up), m; above z_min_m; null: unbounded above."""
 
     @model_validator(mode="after")
@@ -98,9 +98,9 @@ class GeofenceSpec(BaseModel):
     model_config = CONFIG
     polygon_enu_m: tuple[Vec2, ...] = Field(min_length=3)
     """Polygon vertices (east, north), m; at least 3, not self-intersecting; closing vertex optional."""
-    floor_m: Finite | None = None
+    floor_m: Coordinate | None = None
     """Lowest allowed altitude (ENU up), m; null: no floor beyond site.bounds."""
-    ceiling_m: Finite | None = None
+    ceiling_m: Coordinate | None = None
     """Highest allowed altitude (ENU up), m; above floor_m; null: no ceiling beyond site.bounds."""
     exclusions: tuple[ExclusionSpec, ...] = ()
     """No-fly zones inside the fence; names unique."""

@@ -10,6 +10,7 @@
     paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
     flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
+    limits    peak memory and wall time of a plan at the mission limits, and the error just beyond each
     faults    a fuzz and fault run of uavplan-fleet: cases tried, clear errors, tracebacks, hangs, partial outputs
 """
 
@@ -21,7 +22,7 @@ from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
                "outputs": "outputs", "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown",
-               "faults": "faults"}
+               "faults": "faults", "limits": "limits"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:
