@@ -216,8 +216,12 @@ def is_run_folder(folder: Path) -> bool:
         names = [p for p in folder.iterdir() if not p.name.startswith(".")]
     except (OSError, ValueError):
         return False
-    return isinstance(summary, dict) and "run_id" in summary and all(
-        p.is_file() and p.suffix in RUN_FILES for p in names)
+    def ours(p: Path) -> bool:  # a run's file, or a folder of plots that replay --plots wrote into it
+        if p.is_dir():
+            return all(q.is_file() and q.suffix == ".png" for q in p.iterdir())
+        return p.is_file() and p.suffix in RUN_FILES
+
+    return isinstance(summary, dict) and "run_id" in summary and all(ours(p) for p in names)
 
 
 def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int = 1, cluster: str | None = None,

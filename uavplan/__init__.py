@@ -1,5 +1,6 @@
 """uavplan: multi-objective mission planning for electric quadrotors (decomposition PSO + SVR trajectories)."""
 
+from . import _startup  # noqa: F401 - first: Ctrl-C while the command starts is one line
 from .airframe import TABLE1, Airframe
 from .certify import Certificate, CheckResult, StateCheck, certify
 from .decomposition import WorstCaseDecomposition, subproblem_weights

@@ -124,8 +124,19 @@ def describe(exc: BaseException) -> tuple[str, int]:
             f"again with --debug for the traceback and report it"), EXIT_BUG
 
 
+_RECEIVED: list[int] = []
+"""Signals received while the command ran: an exception that a library made of the unwinding (an import cut
+short, a wrapped error) is still reported as the interruption it was."""
+
+
 def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    _RECEIVED.append(signum)
     raise Terminated()
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    _RECEIVED.append(signum)
+    raise KeyboardInterrupt()
 
 
 def _one_line_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
@@ -140,8 +151,11 @@ def install() -> None:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         signal.signal(signal.SIGTERM, _raise_terminated)
+        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # a background job keeps ignoring Ctrl-C
+            signal.signal(signal.SIGINT, _raise_interrupt)
     except ValueError:  # not the main thread (main() called from a test's thread): leave signals alone
         pass
+    _RECEIVED.clear()
     warnings.formatwarning = _one_line_warning
 
 
@@ -158,6 +172,8 @@ def guarded(run: Callable[[], int], *, debug: bool) -> int:
         raise
     except BaseException as exc:  # noqa: BLE001 - the boundary: every failure becomes one line
         line, code = describe(exc)
+        if _RECEIVED and code not in (EXIT_INTERRUPTED, EXIT_TERMINATED):  # the signal came first
+            line, code = describe(KeyboardInterrupt() if _RECEIVED[0] == signal.SIGINT else Terminated())
         if debug:
             traceback.print_exc()
         try:

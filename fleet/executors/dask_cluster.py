@@ -70,8 +70,8 @@ def probe_scheduler(address: str, timeout_s: float) -> None:
         raise ClusterError(f"{where}: no Dask scheduler answered within {timeout_s:g} s (a listener there sent "
                            f"no Dask handshake); give the address of `dask scheduler`, or use local:N") from None
     except OSError as exc:
-        raise ClusterError(f"{where}: no Dask scheduler there ({exc.strerror or exc}); start one with "
-                           f"`dask scheduler`, or use local:N") from None
+        raise ClusterError(f"{where}: no Dask scheduler answered within {timeout_s:g} s ({exc.strerror or exc}); "
+                           f"start one with `dask scheduler`, or use local:N") from None
     try:
         import msgpack  # type: ignore[import-untyped]
 

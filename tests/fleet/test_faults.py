@@ -61,7 +61,7 @@ def here(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
     monkeypatch.setenv("UAVPLAN_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("UAVPLAN_STATE_DIR", str(tmp_path / "state"))
     monkeypatch.delenv("UAVPLAN_DEBUG", raising=False)
-    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGXFSZ)}
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGXFSZ)}
     fmt = warnings.formatwarning
     yield tmp_path
     for s, h in saved.items():
