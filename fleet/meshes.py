@@ -102,6 +102,19 @@ def _triangles(fail: Callable[[str], MissionFileError], resolved_path: Path
     return np.concatenate(verts), np.concatenate(faces)
 
 
+def _binary_stl_triangles(path: Path, nbytes: int) -> int | None:
+    """The triangle count in a binary STL's header (when the file's size agrees with it), else None."""
+    if path.suffix.lower() != ".stl" or nbytes < 84:
+        return None
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(80)
+            n = int.from_bytes(fh.read(4), "little")
+    except OSError:
+        return None
+    return n if 84 + 50 * n == nbytes else None
+
+
 def load_mesh(src: MeshSource) -> MeshArrays:
     """Read a mesh obstacle's triangles and place them: scale, then rotate by rpy, then translate.
 
@@ -133,6 +146,10 @@ def load_mesh(src: MeshSource) -> MeshArrays:
     if nbytes > limits.MAX_MESH_FILE_BYTES:
         raise fail(f"is {nbytes / 2**20:.1f} MiB, more than the limit of {limits.MAX_MESH_FILE_BYTES / 2**20:g} "
                    f"MiB: decimate the model")
+    n = _binary_stl_triangles(src.path, nbytes)
+    if n is not None and n > limits.MAX_TRIANGLES_PER_MESH:  # from its header, before reading it
+        raise fail(f"has {n} triangles, more than the limit of {limits.MAX_TRIANGLES_PER_MESH} per mesh: "
+                   f"decimate the model (e.g. Blender's Decimate modifier)")
     v, f = _triangles(fail, src.path)
     if len(f) > limits.MAX_TRIANGLES_PER_MESH:
         raise fail(f"has {len(f)} triangles, more than the limit of {limits.MAX_TRIANGLES_PER_MESH} per mesh: "

@@ -28,33 +28,39 @@ BASE: dict[str, Any] = {
 }
 
 
-def sphere_stl(path: Path, triangles: int, radius_m: float = 12.0) -> int:
-    """A closed UV sphere of about ``triangles`` faces as binary STL; returns its face count."""
+def sphere_stl(path: Path, triangles: int, *, above: bool, radius_m: float = 12.0) -> int:
+    """A closed UV sphere as binary STL with the most faces <= ``triangles`` (``above``: the fewest faces >
+    ``triangles``); returns its face count."""
     import trimesh
 
-    n = int((triangles / 2) ** 0.5)
-    mesh = trimesh.creation.uv_sphere(radius=radius_m, count=[n, n])
-    while len(mesh.faces) < triangles:  # up to the count asked for
+    def faces(n: int) -> int:
+        return len(trimesh.creation.uv_sphere(radius=radius_m, count=[n, n]).faces)
+
+    n = max(3, int(32 * (triangles / faces(32)) ** 0.5))
+    while faces(n) > triangles:
+        n -= 1
+    while faces(n + 1) <= triangles:
         n += 1
-        mesh = trimesh.creation.uv_sphere(radius=radius_m, count=[n, n])
-    mesh.export(path)
-    return len(mesh.faces)
+    if above:
+        n += 1
+    trimesh.creation.uv_sphere(radius=radius_m, count=[n, n]).export(path)
+    return faces(n)
 
 
 def run(folder: Path, doc: dict[str, Any], name: str) -> dict[str, Any]:
     path = folder / f"{name}.json"
     path.write_text(json.dumps(doc))
     t0 = time.perf_counter()
-    with open(folder / f"{name}.err", "w+") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(path), "-o",
-                                 str(folder / f"out-{name}"), "--no-publish"], stdout=subprocess.DEVNULL,
-                                stderr=err, env={**os.environ, "UAVPLAN_CACHE": str(folder / "cache")})
-        _, status, usage = os.wait4(proc.pid, 0)  # this child's own peak RSS (KiB on Linux)
-        wall = time.perf_counter() - t0
-        err.seek(0)
-        stderr = err.read()
-    code = os.waitstatus_to_exitcode(status)
-    rss = usage.ru_maxrss
+    # GNU time reports the command's own peak RSS: Linux carries a process's high-water mark across exec, so
+    # this process (which built the meshes) must not be the command's direct parent
+    rss_file = folder / f"{name}.rss"
+    proc = subprocess.run(["/usr/bin/time", "-f", "%M", "-o", str(rss_file), sys.executable, "-m",
+                           "uavplan.fleet.cli", "plan", str(path), "-o", str(folder / f"out-{name}"), "--no-publish"],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          env={**os.environ, "UAVPLAN_CACHE": str(folder / "cache")})
+    wall = time.perf_counter() - t0
+    stderr, code = proc.stderr, proc.returncode
+    rss = int(rss_file.read_text().split()[-1])  # KiB
     lines = stderr.strip().splitlines()
     return {"case": name, "exit": code, "wall_s": round(wall, 1), "peak_rss_mib": round(rss / 1024),
             "stderr": lines[-1][:300] if lines else ""}
@@ -67,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=None, help="run only the cases whose name contains this")
     args = ap.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="uavplan-limits-"))
-    mesh_at = sphere_stl(folder / "at.stl", limits.MAX_TRIANGLES_PER_MESH - 2000)
-    beyond = sphere_stl(folder / "beyond.stl", limits.MAX_TRIANGLES_PER_MESH + 1)
+    mesh_at = sphere_stl(folder / "at.stl", limits.MAX_TRIANGLES_PER_MESH, above=False)
+    beyond = sphere_stl(folder / "beyond.stl", limits.MAX_TRIANGLES_PER_MESH, above=True)
     print(f"meshes: {mesh_at} and {beyond} triangles; limits: {limits.MAX_TRIANGLES_PER_MESH} per mesh, "
           f"{limits.MAX_TRIANGLES_PER_SITE} per site, {limits.MAX_OBSTACLES} obstacles")
 
