@@ -25,6 +25,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from uavplan import __version__
+from uavplan.errors import UavplanError
 
 from .atomic import atomic_write
 
@@ -114,6 +115,36 @@ class ArchiveContents:
     complete: bool = True
 
 
+def _codec_errors() -> tuple[type[Exception], ...]:
+    """Exceptions of the chunk decompressor (zstd: uavplan's archives use no other) on damaged bytes."""
+    try:
+        import zstandard
+    except ImportError:  # pragma: no cover - mcap's zstd support is a dependency
+        return ()
+    return (zstandard.ZstdError,)
+
+
+_CODEC_ERRORS = _codec_errors()
+_SUMMARY_ERRORS: tuple[type[Exception], ...] = (McapError, ValueError, EOFError, OSError, struct.error, *_CODEC_ERRORS)
+_SCAN_ERRORS: tuple[type[Exception], ...] = (McapError, ValueError, EOFError, struct.error, *_CODEC_ERRORS)
+
+
+def _ends_with_magic(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        if fh.tell() < 16:
+            return False
+        fh.seek(-8, 2)
+        return fh.read(8) == _MAGIC
+
+
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+class ArchiveError(UavplanError):
+    """An archive that cannot be read at all (not MCAP, or damaged from its start)."""
+
+
 def read_archive(path: Path) -> ArchiveContents:
     """Every channel's messages, metadata and attachments. An unfinished archive (writer killed) is read by a
     linear scan of its complete chunks, with an ArchiveWarning saying so."""
@@ -132,12 +163,16 @@ def read_archive(path: Path) -> ArchiveContents:
                 out.schemas[channel.topic] = schema.name if schema else ""
                 out.messages.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
             return out
-        except (McapError, ValueError, EOFError, OSError, struct.error):  # no usable summary: scan instead
+        except _SUMMARY_ERRORS:  # no usable summary: scan instead
             pass
     # linear scan of whatever is complete
     from mcap.records import Attachment, Channel, Message, Metadata, Schema
 
+    with open(path, "rb") as fh:
+        if fh.read(8) != _MAGIC:
+            raise ArchiveError(f"archive {path}: not an MCAP file (it does not start with the MCAP magic bytes)")
     out = ArchiveContents(complete=False)
+    damaged = False
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, int]] = {}
     with open(path, "rb") as fh:
@@ -155,11 +190,17 @@ def read_archive(path: Path) -> ArchiveContents:
                     out.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Attachment):
                     out.attachments[rec.name] = rec.data
-        except (McapError, ValueError, EOFError, struct.error):  # the torn end of the file: stop there
-            pass
+        except _SCAN_ERRORS as exc:  # the torn end of the file, or a damaged record: stop there
+            # a chunk that does not decompress, or a finished file (closing magic bytes) that cannot be read:
+            # damaged, not cut short
+            damaged = isinstance(exc, _CODEC_ERRORS) or _ends_with_magic(path)
     n = sum(len(v) for v in out.messages.values())
-    warnings.warn(f"{path}: the archive was not finished (its writer stopped early); recovered {n} messages "
-                  f"from its complete chunks", ArchiveWarning, stacklevel=2)
+    if n == 0 and damaged:
+        raise ArchiveError(f"archive {path}: no readable message (not an MCAP file written by uavplan, or "
+                           f"damaged before its first chunk): plan again or use another copy")
+    why = "is damaged (a record cannot be read)" if damaged else "was not finished (its writer stopped early)"
+    warnings.warn(f"{path}: the archive {why}; recovered {n} messages from its complete chunks", ArchiveWarning,
+                  stacklevel=2)
     for v in out.messages.values():
         v.sort(key=lambda m: m[0])
     return out

@@ -8,10 +8,13 @@ import os
 from pathlib import Path
 from typing import Any
 
+import yaml
 from pydantic import ValidationError
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
 from ..errors import MissionFileError
 from ..meshes import MeshArrays, load_mesh, watertight_warning
+from . import limits
 from .adapter import mesh_source
 from .errortext import describe, show
 from .identity import mission_hash
@@ -43,6 +46,10 @@ def mesh_warnings(mission: Mission) -> list[str]:
 def _read(label: str) -> tuple[Path, bytes, str]:
     path = Path(label)
     try:
+        size = path.stat().st_size if path.is_file() else 0
+        if size > limits.MAX_FILE_BYTES:
+            raise MissionFileError(f"is {size / 2**20:.1f} MiB, more than the limit of "
+                                   f"{limits.MAX_FILE_BYTES / 2**20:g} MiB for a mission file", source=label)
         raw = path.read_bytes()
     except FileNotFoundError:
         raise MissionFileError(f"mission file not found (looked for {os.path.abspath(path)})",
@@ -61,6 +68,26 @@ def _decode(raw: bytes, label: str) -> str:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise MissionFileError(f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at offset {exc.start} cannot be "
                                f"decoded", source=label, line=line) from None
+
+
+def _count_obstacles(text: str, label: str) -> None:
+    """Refuse more than ``limits.MAX_OBSTACLES`` obstacles before the line-keeping parse (some 15 us per byte):
+    libyaml's composer counts them in a tenth of that time. A file it cannot compose is left to the full parse,
+    which names the problem."""
+    if len(text) < 64 * 1024:  # too small to hold that many obstacles
+        return
+    try:
+        root = yaml.compose(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return
+    if not isinstance(root, MappingNode):
+        return
+    for key, value in root.value:
+        if isinstance(key, ScalarNode) and key.value == "obstacles" and isinstance(value, SequenceNode) \
+                and len(value.value) > limits.MAX_OBSTACLES:
+            raise MissionFileError(f"{len(value.value)} obstacles, more than the limit of {limits.MAX_OBSTACLES}: "
+                                   f"merge small ones into meshes", source=label, line=key.start_mark.line + 1,
+                                   path="obstacles")
 
 
 def load_mission(path: str | os.PathLike[str]) -> Mission:
@@ -96,6 +123,7 @@ def load_mission_bytes(raw: bytes, *, label: str, meshes_in: Path) -> Mission:
 
 
 def _load(label: str, raw: bytes, text: str, *, context: dict[str, Any], file: Path | None) -> Mission:
+    _count_obstacles(text, label)
     try:
         doc = parse_yaml(text)
     except YamlProblem as exc:
@@ -103,6 +131,15 @@ def _load(label: str, raw: bytes, text: str, *, context: dict[str, Any], file: P
     if not isinstance(doc.data, dict):
         raise MissionFileError(f"the top level must be a mapping with the keys version, site, vehicles, got "
                                f"{show(doc.data)}", source=label, line=doc.line_of(())) from None
+    planner = doc.data.get("planner")
+    if isinstance(planner, dict):
+        from uavplan.pso import DEFAULT_ITERATIONS
+
+        n, it = planner.get("particles", 48), planner.get("iterations", DEFAULT_ITERATIONS)
+        if isinstance(n, int) and isinstance(it, int) and n * it > limits.MAX_SWARM_EVALUATIONS:
+            raise MissionFileError(f"particles x iterations must be <= {limits.MAX_SWARM_EVALUATIONS} "
+                                   f"evaluations per vehicle, got {n} x {it} = {n * it}", source=label,
+                                   line=doc.line_of(("planner",)), path="planner")
     try:
         mission = Mission.model_validate(doc.data, context=context)
     except ValidationError as exc:
@@ -127,7 +164,12 @@ def _load(label: str, raw: bytes, text: str, *, context: dict[str, Any], file: P
     mission._document = doc
     for i, o in enumerate(mission.obstacles):
         o._where = (label, doc.line_of(("obstacles", i)), f"obstacles[{i}]")
-    mission_meshes(mission)  # read and check every mesh now, so that a loaded mission is a usable one
+    meshes = mission_meshes(mission)  # read and check every mesh now, so that a loaded mission is a usable one
+    triangles = sum(len(m[1]) for m in meshes.values())
+    if triangles > limits.MAX_TRIANGLES_PER_SITE:
+        raise MissionFileError(f"its meshes have {triangles} triangles together, more than the limit of "
+                               f"{limits.MAX_TRIANGLES_PER_SITE} per site: decimate the largest", source=label,
+                               line=doc.line_of(("obstacles",)), path="obstacles")
     mission._content_hash = mission_hash(mission, raw)
     return mission
 

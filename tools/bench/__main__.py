@@ -12,6 +12,8 @@
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
     flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
     serve     the planner service under 50 concurrent clients (good, malformed, oversized, escaping, slow), SIGTERM
+    limits    peak memory and wall time of a plan at the mission limits, and the error just beyond each
+    faults    a fuzz and fault run of uavplan-fleet: cases tried, clear errors, tracebacks, hangs, partial outputs
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
                "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash",
-               "flown": "flown", "serve": "serveload"}
+               "flown": "flown", "serve": "serveload", "faults": "faults", "limits": "limits"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:
