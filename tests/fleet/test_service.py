@@ -200,15 +200,16 @@ def test_a_request_over_the_budget_is_refused_before_planning(tmp_path):
     from uavplan.fleet.service import Limits, _plan_request, _WorkerConfig, request_budget
 
     good = (ROOT / "missions" / "paper.yaml").read_text()
-    raw = good.replace("particles: 48, iterations: 100", "particles: 100000, iterations: 100000").encode()
+    # within the mission file's own limit (particles x iterations <= 1,000,000), over the service's budget
+    raw = good.replace("particles: 48, iterations: 100", "particles: 1000, iterations: 1000").encode()
     cfg = _WorkerConfig("paper", str(ROOT / "missions"), 1, str(tmp_path / "state"), Limits().max_budget)
     t0 = time.monotonic()
     ok, body, code, sent = _plan_request(raw, cfg)
     assert time.monotonic() - t0 < 10  # the schema check and the product, no planning
     assert not ok and code == "over_budget" and sent == []
     msg = json.loads(body)["error"]
-    assert request_budget(100000, 100000, 8, 1) == 8 * 10**10
-    assert "100000 x 100000 x 8 x 1 = 80,000,000,000" in msg and f"<= {Limits().max_budget:,}" in msg, msg
+    assert request_budget(1000, 1000, 8, 1) == 8 * 10**6
+    assert "1000 x 1000 x 8 x 1 = 8,000,000" in msg and f"<= {Limits().max_budget:,}" in msg, msg
     # the bundled missions fit the default budget: 48 x 100 x 8 x 5 (site.yaml)
     assert request_budget(48, 100, 8, 5) == 192_000 <= Limits().max_budget
 

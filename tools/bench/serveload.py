@@ -102,12 +102,14 @@ def requests(outside: Path, *, max_request_bytes: int, slow_iterations: int) -> 
         "oversized": [
             Request("oversized", "bytes", good.encode() + b"#" * (max_request_bytes + 1) + b"\n",
                     frozenset({"too_large"})),
-            Request("oversized", "budget", _with_planner(good, particles=100000, iterations=100000,
-                                                         subproblems=8).encode(), frozenset({"over_budget"})),
+            Request("oversized", "budget", _with_planner(good, particles=1000, iterations=1000,
+                                                         subproblems=16).encode(), frozenset({"over_budget"})),
         ],
         "memory": [Request("memory", "grid-665MiB", _with_mesh(good, "meshes/water_tower.stl").replace(
             "position_m: [3.0, 6.5, 0.0]", "position_m: [200.0, 200.0, 0.0], scale: 10").replace(
-            "max_enu_m: [7.0, 7.0, 4.0]", "max_enu_m: [400.0, 400.0, 300.0]").encode(), frozenset({"over_memory"}))],
+            "max_enu_m: [7.0, 7.0, 4.0]", "max_enu_m: [400.0, 400.0, 300.0]").encode(),
+            # the mission file's surrogate-cell limit refuses it first (bad_request); else the memory limit
+            frozenset({"over_memory", "bad_request"}))],
         "escaping": [Request("escaping", f, _with_mesh(good, f).encode(), bad) for f in (
             str(outside / "secret.stl"), "../outside/secret.stl", "meshes/../../outside/secret.stl", "link.stl",
             "nothere.stl", "../outside/nothere.stl", "/etc/passwd.stl")],
