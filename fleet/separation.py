@@ -2,8 +2,10 @@
 
 Trajectories are time-aligned: every vehicle starts at t = 0 and hovers at its goal after its t_f. Two vehicles
 must keep their centres at least r_i + r_j + margin apart (their safety radii and the mission's separation
-margin). The check samples all plans on one grid (:meth:`uavplan.resolution.Resolution.separation_dt_s`), finds
-every conflicting pair exactly on that grid, and confirms the fleet-wide minimum with FCL's broad phase.
+margin). The check samples all plans on one grid (:meth:`uavplan.resolution.Resolution.separation_dt_s`) in
+chunks of bounded memory; a space-time broad phase (a vectorised uniform grid over each vehicle's swept box in
+short time windows, :func:`sampled_pairs`) hands the pairs that come near to the exact check, which finds every
+conflicting pair exactly on that grid; FCL certifies each near pair again at its closest sample.
 
 :func:`flown_separation` certifies what is flown (setpoint streams and waypoint missions under the autopilot
 model, :mod:`uavplan.flown`) on the mission clock, with each vehicle's spatial and timing allowances.
@@ -12,7 +14,7 @@ model, :mod:`uavplan.flown`) on the mission clock, with each vehicle's spatial a
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -46,10 +48,155 @@ class SeparationReport:
     conflicts: tuple[Conflict, ...]
 
 
+WINDOW_SAMPLES = 8  # samples per time window of the broad phase
+PAD_M = 2.0  # the broad phase finds, exactly, every pair that comes within its separation + PAD_M
+CHUNK_VALUES = 12_000_000  # positions held at once (V x samples x 3 floats: about 96 MB)
+
+
+@dataclass(frozen=True)
+class PairMinima:
+    """Every pair of vehicles (i < j, indices) whose margin (centre distance minus the separation it must keep,
+    m) falls to ``pad_m`` or below at some sample, with its exact smallest margin and the sample where it
+    occurs; pairs not listed stay more than ``pad_m`` above their separation at every sample."""
+
+    i: NDArray[np.intp]
+    j: NDArray[np.intp]
+    margin_m: NDArray[np.float64]
+    sample: NDArray[np.intp]
+    pad_m: float
+    candidates: int  # (pair, window) candidates the broad phase handed to the exact check
+
+
+def box_pairs(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Every pair (i < j) of axis-aligned boxes (n, 3) that overlap (touching counts): a uniform grid whose
+    cell is the largest extent of all but the largest 1 % of the boxes, each box filed under the cell of its
+    lower corner, so that two overlapping boxes of that size lie in the same or adjacent cells; the oversized
+    boxes are tested against every box. Vectorised; pairs in no particular order."""
+    n = lo.shape[0]
+    empty = np.zeros(0, np.intp)
+    if n < 2:
+        return empty, empty
+    ext = np.max(hi - lo, axis=1)
+    cell = float(np.quantile(ext, 0.99)) if n > 100 else float(ext.max())
+    cell = max(cell, 1e-9)
+    big = ext > cell
+    out_i, out_j = [], []
+    if big.any():  # oversized boxes against every box
+        bi = np.flatnonzero(big)
+        ov = np.all((lo[bi, None] <= hi[None]) & (lo[None] <= hi[bi, None]), axis=-1)  # (n_big, n)
+        a, b = np.nonzero(ov)
+        a = bi[a]
+        keep = (a != b) & ~(big[b] & (b < a))  # each big-big pair once, no self pairs
+        out_i.append(np.minimum(a[keep], b[keep]))
+        out_j.append(np.maximum(a[keep], b[keep]))
+    small = np.flatnonzero(~big)
+    if small.size > 1:
+        c = np.floor((lo[small] - lo[small].min(axis=0)) / cell).astype(np.int64)
+        dims = c.max(axis=0) + 3
+        key = (c[:, 0] + 1) * dims[1] * dims[2] + (c[:, 1] + 1) * dims[2] + (c[:, 2] + 1)
+        order = np.argsort(key, kind="stable")
+        skey = key[order]
+        ukey, start, count = np.unique(skey, return_index=True, return_counts=True)
+        group = np.repeat(np.arange(ukey.size), count)
+        pos_in = np.arange(skey.size) - start[group]
+        offsets = [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+                   if (dx, dy, dz) > (0, 0, 0)]  # the half of the 26 neighbours: each cell pair once
+        for dx, dy, dz in [(0, 0, 0), *offsets]:
+            if (dx, dy, dz) == (0, 0, 0):
+                nb = count[group] - pos_in - 1  # later members of the same cell
+                first = np.arange(skey.size) + 1
+            else:
+                target = ukey + dx * dims[1] * dims[2] + dy * dims[2] + dz
+                k = np.minimum(np.searchsorted(ukey, target), ukey.size - 1)
+                hit = ukey[k] == target
+                nb = np.where(hit, count[k], 0)[group]
+                first = start[k][group]
+            total = int(nb.sum())
+            if total == 0:
+                continue
+            a = np.repeat(np.arange(skey.size), nb)
+            inner = np.arange(total) - np.repeat(np.cumsum(nb) - nb, nb)
+            b = np.repeat(first, nb) + inner
+            ga, gb = small[order[a]], small[order[b]]
+            ov = np.all((lo[ga] <= hi[gb]) & (lo[gb] <= hi[ga]), axis=-1)
+            out_i.append(np.minimum(ga[ov], gb[ov]))
+            out_j.append(np.maximum(ga[ov], gb[ov]))
+    if not out_i:
+        return empty, empty
+    return np.concatenate(out_i).astype(np.intp), np.concatenate(out_j).astype(np.intp)
+
+
+def _merge(acc: tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.intp]], key: NDArray[np.int64],
+           m: NDArray[np.float64], k: NDArray[np.intp]) -> tuple[NDArray[np.int64], NDArray[np.float64],
+                                                              NDArray[np.intp]]:
+    """Per pair key, the smallest margin and its (earliest) sample."""
+    key, m, k = np.concatenate([acc[0], key]), np.concatenate([acc[1], m]), np.concatenate([acc[2], k])
+    o = np.lexsort((k, m, key))
+    key, m, k = key[o], m[o], k[o]
+    first = np.ones(key.size, bool)
+    first[1:] = key[1:] != key[:-1]
+    return key[first], m[first], k[first]
+
+
+def sampled_pairs(chunks: Iterable[NDArray[np.floating]], half_m: ArrayLike, *, pad_m: float = PAD_M,
+                  window: int = WINDOW_SAMPLES) -> PairMinima:
+    """The space-time broad phase and the exact check of its candidates, over positions sampled on one time grid.
+
+    ``chunks`` yields consecutive (V, n_k, 3) blocks of the V vehicles' positions (m, one frame) on the grid;
+    pair (i, j) must keep its centres ``half_m[i] + half_m[j]`` apart. Each block is cut into windows of
+    ``window`` samples; in each window every vehicle's swept box, grown by half_m + pad_m / 2, goes through
+    :func:`box_pairs`, and each candidate pair's centre distance is computed exactly at every sample of the
+    window. A pair that comes within its separation + pad_m at some sample has overlapping grown boxes in that
+    window, so every such pair is found with its exact smallest margin."""
+    half = np.asarray(half_m, dtype=np.float64)
+    grow = (half + 0.5 * pad_m)[:, None]
+    nv = half.size
+    acc: tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.intp]] = (
+        np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.intp))
+    k0, candidates = 0, 0
+    for block in chunks:
+        n_k = block.shape[1]
+        keys, ms, ks = [], [], []
+        for w0 in range(0, n_k, window):
+            win = block[:, w0:w0 + window]
+            lo = win.min(axis=1) - grow
+            hi = win.max(axis=1) + grow
+            i, j = box_pairs(lo, hi)
+            if i.size == 0:
+                continue
+            candidates += i.size
+            need = half[i] + half[j]
+            for c0 in range(0, i.size, 200_000):  # bounded temporaries
+                ci, cj = i[c0:c0 + 200_000], j[c0:c0 + 200_000]
+                d = np.linalg.norm((win[ci] - win[cj]).astype(np.float64), axis=-1) - need[c0:c0 + 200_000, None]
+                arg = np.argmin(d, axis=1)
+                m = d[np.arange(ci.size), arg]
+                close = m <= pad_m
+                keys.append(ci[close].astype(np.int64) * nv + cj[close])
+                ms.append(m[close])
+                ks.append(k0 + w0 + arg[close])
+        if keys:
+            acc = _merge(acc, np.concatenate(keys), np.concatenate(ms), np.concatenate(ks))
+        k0 += n_k
+    key, m, k = acc
+    return PairMinima((key // nv).astype(np.intp), (key % nv).astype(np.intp), m, k.astype(np.intp), pad_m,
+                      candidates)
+
+
+def _fcl_margin(p: NDArray[np.float64], q: NDArray[np.float64], ra: float, rb: float) -> float:
+    """FCL's distance between spheres of radii ra and rb at p and q (negative on contact)."""
+    a = fcl.CollisionObject(fcl.Sphere(ra), fcl.Transform(p))
+    b = fcl.CollisionObject(fcl.Sphere(rb), fcl.Transform(q))
+    return float(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult()))
+
+
 def separation(plans: Sequence[Plan], margin_m: float, resolution: Resolution, *, with_fcl: bool = True
                ) -> SeparationReport:
-    """Time-aligned separation of the fleet, certified with FCL spheres of radius r_i + margin / 2 at every
-    sample (``with_fcl``; without, the exact pairwise figures alone, for the checks between waves)."""
+    """Time-aligned separation of the fleet on the grid of ``resolution``: the space-time broad phase
+    (:func:`sampled_pairs`) finds every pair within its separation + PAD_M with its exact smallest margin; with
+    ``with_fcl`` each of those pairs is certified again by FCL (spheres of radius r + margin / 2 at the pair's
+    closest sample). If no pair comes that close, the pad grows until one does (the fleet-wide minimum is
+    always exact)."""
     if len(plans) < 2:
         return SeparationReport(math.inf, None, ())
     horizon = max(t.t_f for _, t, _ in plans)
@@ -57,42 +204,35 @@ def separation(plans: Sequence[Plan], margin_m: float, resolution: Resolution, *
                for _, t, _ in plans)
     dt = resolution.separation_dt_s(min(r for _, _, r in plans), vmax)
     ts = np.linspace(0.0, horizon, int(math.ceil(horizon / dt)) + 1)
-    pos = np.stack([t.positions(ts) for _, t, _ in plans])  # (V, T, 3)
-    radii = np.array([r for _, _, r in plans]) + 0.5 * margin_m
-    conflicts = []
-    best, best_pair = math.inf, None
-    lo, hi = pos.min(axis=1), pos.max(axis=1)  # swept boxes: pairs whose boxes stay apart cannot meet
-    for i in range(len(plans)):
-        for j in range(i + 1, len(plans)):
-            gap = float(np.max(np.maximum(lo[j] - hi[i], lo[i] - hi[j])))
-            if gap > radii[i] + radii[j] and gap - radii[i] - radii[j] > best:
-                continue
-            d = np.linalg.norm(pos[i] - pos[j], axis=-1) - radii[i] - radii[j]
-            m = float(d.min())
-            if m < best:
-                best, best_pair = m, (plans[i][0], plans[j][0])
-            if m < 0:
-                conflicts.append(Conflict(i, j, m))
+    half = np.array([r for _, _, r in plans]) + 0.5 * margin_m
+    per = max(1, CHUNK_VALUES // (3 * len(plans)))
+    per = max(WINDOW_SAMPLES, per - per % WINDOW_SAMPLES)
+
+    def chunks() -> Iterable[NDArray[np.float64]]:
+        for c0 in range(0, ts.size, per):
+            yield np.stack([t.positions(ts[c0:c0 + per]) for _, t, _ in plans])
+
+    pad = PAD_M
+    found = sampled_pairs(chunks(), half, pad_m=pad)
+    while found.i.size == 0:  # nobody near: grow the pad until the closest pair shows up
+        pad *= 8.0
+        found = sampled_pairs(chunks(), half, pad_m=pad)
+    o = np.lexsort((found.j, found.i, found.margin_m))
+    best = float(found.margin_m[o[0]])
+    b_i, b_j = int(found.i[o[0]]), int(found.j[o[0]])
+    neg = np.flatnonzero(found.margin_m < 0)
+    neg = neg[np.lexsort((found.j[neg], found.i[neg]))]
+    conflicts = tuple(Conflict(int(found.i[c]), int(found.j[c]), float(found.margin_m[c])) for c in neg)
     if not with_fcl:
-        return SeparationReport(best, best_pair, tuple(conflicts))
-    objs = [fcl.CollisionObject(fcl.Sphere(float(r)), fcl.Transform()) for r in radii]
-    manager = fcl.DynamicAABBTreeCollisionManager()
-    manager.registerObjects(objs)
-    manager.setup()
+        return SeparationReport(best, (plans[b_i][0], plans[b_j][0]), conflicts)
     fcl_min = math.inf
-    # certification: FCL's broad phase gives the fleet-wide minimum at every instant
-    for k in range(ts.size):
-        for o, p in zip(objs, pos[:, k], strict=True):
-            o.setTranslation(p)
-        manager.update()
-        data = fcl.DistanceData()
-        manager.distance(data, fcl.defaultDistanceCallback)
-        d = float(data.result.min_distance)
-        if d < fcl_min:
-            fcl_min = d
+    for a, b, k in zip(found.i, found.j, found.sample, strict=True):  # the certificate of every near pair
+        t = ts[k:k + 1]
+        fcl_min = min(fcl_min, _fcl_margin(plans[a][1].positions(t)[0], plans[b][1].positions(t)[0],
+                                           float(half[a]), float(half[b])))
     # FCL reports -1 on contact: then trust the exact sphere arithmetic for the depth
     overall = best if fcl_min < 0 or abs(fcl_min - best) < 1e-6 else min(best, fcl_min)
-    return SeparationReport(overall, best_pair, tuple(conflicts))
+    return SeparationReport(overall, (plans[b_i][0], plans[b_j][0]), conflicts)
 
 
 class Motion(Protocol):

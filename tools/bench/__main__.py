@@ -9,6 +9,7 @@
     aging     aging per mission, surrogate against exact f5, the cost of f5 in the swarm
     paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
+    separation  the separation certificate on 10,000 drone-show trajectories (broad phase), time and memory
     flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
 """
 
@@ -19,7 +20,8 @@ from collections.abc import Callable
 from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
-               "outputs": "outputs", "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown"}
+               "outputs": "outputs", "aging": "aging", "paper": "paper", "hash": "planhash", "flown": "flown",
+               "separation": "separation"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:

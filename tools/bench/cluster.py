@@ -39,49 +39,23 @@ from typing import Any
 
 import numpy as np
 
-from uavplan import DecompositionPSO, MissionProblem, PlannerSettings
+from uavplan import DecompositionPSO
 from uavplan.fleet.deconflict import FleetResult, plan_fleet
 from uavplan.fleet.executors import DaskExecutor, Executor, ProcessExecutor
 from uavplan.fleet.separation import SeparationReport
-from uavplan.fleet.site import FLEET_RESOLUTION, Site, build_site
+from uavplan.fleet.site import Site, build_site
 from uavplan.fleet.task import VehicleTask, init_worker, plan_vehicle
 
-from .fleet import HALF, generate_site
-
-SPACING_M = 2.0  # between any two starts (and any two goals): room for 500 vehicles on the square's edges
+from .fleet import FleetTooLarge, generate_site, generate_vehicles
 
 
 def generate_fleet(seed: int, n: int, site: Site, algo: DecompositionPSO, iterations: int) -> list[VehicleTask]:
-    """The fleet benchmark's crossing routes between opposite edges of the square, with altitudes drawn from
-    3-30 m (the fleet benchmark: 4-12 m, which holds about 280 vehicles at its 3 m spacing) so that 500 fit."""
-    rng = np.random.default_rng(seed + 1000)
-    specs: list[VehicleTask] = []
-    starts: list[np.ndarray] = []
-    goals: list[np.ndarray] = []
-    i = 0
-    while len(specs) < n:
-        if i > 200 * n:
-            raise SystemExit(f"bench_cluster: could not place {n} vehicles {SPACING_M} m apart on the edges")
-        side = i % 4
-        i += 1
-        u, w = rng.uniform(-HALF + 5, HALF - 5, 2)
-        z0, z1 = rng.uniform(3, 30, 2)
-        pts = [((-HALF, u), (HALF, w)), ((HALF, u), (-HALF, w)), ((u, -HALF), (w, HALF)), ((u, HALF), (w, -HALF))]
-        (sx, sy), (gx, gy) = pts[side]
-        start, goal = np.array([sx, sy, z0]), np.array([gx, gy, z1])
-        if starts and (np.min(np.linalg.norm(np.asarray(starts) - start, axis=1)) < SPACING_M
-                       or np.min(np.linalg.norm(np.asarray(goals) - goal, axis=1)) < SPACING_M):
-            continue
-        try:
-            prob = MissionProblem(start=(*start, 0.0), goal=(*goal, 0.0), world=site.world, name=f"uav{len(specs)}",
-                                  checks=site.checks)
-        except Exception:  # noqa: BLE001 - an endpoint inside an obstacle: draw again
-            continue
-        starts.append(start)
-        goals.append(goal)
-        specs.append(VehicleTask(f"uav{len(specs)}", len(specs), 0, prob,  # samples: the core's route rule
-                                 PlannerSettings(n_waypoints=4, resolution=FLEET_RESOLUTION), algo, iterations, seed))
-    return specs
+    """The fleet benchmark's crossing routes between opposite edges of the square (:func:`generate_vehicles`:
+    endpoint slots 2 m apart at 3-30 m, up to 3,136 vehicles), with this benchmark's swarm and iterations."""
+    try:
+        return generate_vehicles(seed, n, site, algorithm=algo, iterations=iterations)
+    except FleetTooLarge as e:
+        raise SystemExit(f"bench_cluster: {e}") from None
 
 
 def _noop(i: int, site: Any) -> int:

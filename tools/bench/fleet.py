@@ -4,7 +4,8 @@
     python -m tools.bench fleet --scaling       # the growth table: 1/10/50 vehicles, 1k/10k/100k triangles
 
 Sites are seeded: buildings (boxes refined to the triangle budget) and trees (icospheres) on a 120 m square,
-vehicles on crossing routes between opposite edges. Times are wall-clock medians with the split by phase.
+vehicles on crossing routes between opposite edges, in one common time window, of any size up to the edges'
+3,136 endpoint slots (:func:`generate_vehicles`). Times are wall-clock medians with the split by phase.
 """
 
 from __future__ import annotations
@@ -65,29 +66,71 @@ def generate_site(seed: int, n_meshes: int, tri_per_mesh: int, pitch_m: float, w
     return World.of(meshes, (-HALF - 5, -HALF - 5, 0.0), (HALF + 5, HALF + 5, 35.0))
 
 
-def generate_vehicles(seed: int, n: int, site: Site) -> list[VehicleTask]:
+SPACING_M = 2.0  # least distance between any two starts (and any two goals)
+ALTITUDE_M = (3.0, 30.0)  # the layers of starts and goals (m above ground)
+
+
+class FleetTooLarge(ValueError):
+    """The generated site cannot hold the fleet asked for at the spacing asked for."""
+
+
+def edge_slots(spacing_m: float = SPACING_M, altitude_m: tuple[float, float] = ALTITUDE_M) -> np.ndarray:
+    """(n, 2) positions (u along an edge, z) of the endpoint slots on one edge of the square, ``spacing_m``
+    apart along the edge and in altitude: u in [-HALF + 5, HALF - 5], z in ``altitude_m`` (m)."""
+    u = np.arange(-HALF + 5, HALF - 5 + 1e-9, spacing_m)
+    z = np.arange(altitude_m[0], altitude_m[1] + 1e-9, spacing_m)
+    uu, zz = np.meshgrid(u, z, indexing="ij")
+    return np.column_stack([uu.ravel(), zz.ravel()])
+
+
+def _on_edge(side: int, u: float) -> tuple[float, float]:
+    """(x, y) of the point at ``u`` along edge ``side`` (0: west x = -HALF, 1: east, 2: south y = -HALF, 3: north)."""
+    return ((-HALF, u), (HALF, u), (u, -HALF), (u, HALF))[side]
+
+
+def generate_vehicles(seed: int, n: int, site: Site, *, algorithm: DecompositionPSO | None = None,
+                      iterations: int = 100, spacing_m: float = SPACING_M,
+                      altitude_m: tuple[float, float] = ALTITUDE_M) -> list[VehicleTask]:
+    """``n`` vehicles on crossing routes between opposite edges of the generated site's square, all in one
+    common time window (every plan starts at t = 0): vehicle i starts on edge i % 4 (west, east, south, north)
+    and ends on the opposite one, both endpoints drawn at random from a lattice of slots ``spacing_m`` apart
+    (:func:`edge_slots`), so that no two starts (and no two goals) are closer than ``spacing_m``.
+
+    Every slot is drawn at most once (an endpoint inside an obstacle retires its slot), so the generator ends
+    after at most as many draws as there are slots; a fleet the site cannot hold raises :class:`FleetTooLarge`
+    with the capacity, before any draw if ``n`` exceeds the slots of the four edges.
+    """
+    slots = edge_slots(spacing_m, altitude_m)
+    capacity = 4 * len(slots)
+    if n > capacity:
+        raise FleetTooLarge(f"generate_vehicles: {n} vehicles do not fit: the four edges hold {capacity} starts "
+                            f"{spacing_m} m apart at {altitude_m[0]}-{altitude_m[1]} m; ask for at most {capacity} "
+                            f"or a smaller spacing")
     rng = np.random.default_rng(seed + 1000)
+    # free slots per edge, in a seeded random order: starts and goals are drawn separately
+    free_start = [list(rng.permutation(len(slots))) for _ in range(4)]
+    free_goal = [list(rng.permutation(len(slots))) for _ in range(4)]
+    opposite = (1, 0, 3, 2)
+    algo = algorithm if algorithm is not None else DecompositionPSO()
     specs: list[VehicleTask] = []
-    algo = DecompositionPSO()
     i = 0
     while len(specs) < n:
-        side = i % 4
-        u, w = rng.uniform(-HALF + 5, HALF - 5, 2)
-        z0, z1 = rng.uniform(4, 12, 2)
-        pts = [((-HALF, u), (HALF, w)), ((HALF, u), (-HALF, w)), ((u, -HALF), (w, HALF)), ((u, HALF), (w, -HALF))]
-        (sx, sy), (gx, gy) = pts[side]
+        open_sides = [s for s in range(4) if free_start[s] and free_goal[opposite[s]]]
+        if not open_sides:
+            raise FleetTooLarge(f"generate_vehicles: placed {len(specs)} of {n} vehicles; every free edge slot "
+                                f"({spacing_m} m apart) is taken or inside an obstacle")
+        side = i % 4 if (i % 4) in open_sides else open_sides[i % len(open_sides)]
         i += 1
-        start, goal = (sx, sy, z0, 0.0), (gx, gy, z1, 0.0)
-        if any(np.linalg.norm(np.subtract(start[:3], s.problem.start[:3])) < 3 or
-               np.linalg.norm(np.subtract(goal[:3], s.problem.goal[:3])) < 3 for s in specs):
-            continue
+        (us, zs), (ug, zg) = slots[free_start[side].pop()], slots[free_goal[opposite[side]].pop()]
+        start = (*_on_edge(side, float(us)), float(zs), 0.0)
+        goal = (*_on_edge(opposite[side], float(ug)), float(zg), 0.0)
+        vid = f"uav{len(specs)}"
         try:
-            prob = MissionProblem(start=start, goal=goal, world=site.world, name=f"uav{len(specs)}",
-                                  checks=site.checks)
-        except Exception:  # noqa: BLE001 - an endpoint inside an obstacle: draw again
+            prob = MissionProblem(start=start, goal=goal, world=site.world, name=vid, checks=site.checks)
+        except Exception:  # noqa: BLE001 - an endpoint inside an obstacle: both slots are retired, draw again
             continue
-        specs.append(VehicleTask(f"uav{len(specs)}", len(specs), 0, prob,  # samples: the core's route rule
-                                 PlannerSettings(n_waypoints=4, resolution=FLEET_RESOLUTION), algo, 100, seed))
+        specs.append(VehicleTask(vid, len(specs), 0, prob,  # samples: the core's route rule
+                                 PlannerSettings(n_waypoints=4, resolution=FLEET_RESOLUTION), algo, iterations, seed))
     return specs
 
 
@@ -147,7 +190,11 @@ def main(argv: list[str] | None = None) -> int:
     print("vehicles | triangles/site | runs | median wall s | surrogate | planning | deconfl. | certif. | "
           "certified | conflicts | min sep m")
     for nv, nm, tri in configs:
-        runs = [one_run(s, nv, nm, tri, args.workers, args.pitch) for s in range(args.runs)]
+        try:
+            runs = [one_run(s, nv, nm, tri, args.workers, args.pitch) for s in range(args.runs)]
+        except FleetTooLarge as e:
+            print(f"bench fleet: {e}", file=sys.stderr)
+            return 2
         med = {k: statistics.median(r[k] for r in runs) for k in ("wall_s", "surrogate_build_s", "planning",
                                                                  "deconfliction", "certification")}
         print(f"{nv:8d} | {runs[0]['triangles']:14,d} | {len(runs):4d} | {med['wall_s']:13.2f} | "

@@ -1,0 +1,117 @@
+"""The space-time broad phase of the separation certificate against the exact check of every pair."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uavplan.fleet.separation import box_pairs, sampled_pairs, separation
+from uavplan.fleet.site import FLEET_RESOLUTION
+
+
+def _all_overlaps(lo, hi):
+    n = lo.shape[0]
+    return {(i, j) for i in range(n) for j in range(i + 1, n)
+            if np.all(lo[i] <= hi[j]) and np.all(lo[j] <= hi[i])}
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_box_pairs_are_every_overlapping_pair(seed):
+    """Boxes of mixed sizes (2 % of them ten times larger, tested against all) against the O(n^2) overlap test."""
+    rng = np.random.default_rng(seed)
+    n = 400
+    lo = rng.uniform(-30, 30, (n, 3))
+    size = rng.uniform(0.1, 3.0, (n, 3))
+    size[rng.random(n) < 0.02] *= 10.0
+    i, j = box_pairs(lo, lo + size)
+    got = list(zip(i.tolist(), j.tolist(), strict=True))
+    assert len(got) == len(set(got))  # each pair once
+    assert set(got) == _all_overlaps(lo, lo + size)
+
+
+def _walks(rng, n, steps, span):
+    """Random walks (n, steps, 3) in a box of ``span`` m, 0.3 m per step at most per axis."""
+    p0 = rng.uniform(0, span, (n, 1, 3))
+    return p0 + np.cumsum(rng.uniform(-0.3, 0.3, (n, steps, 3)), axis=1)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("chunk", [7, 50, 1000])
+def test_sampled_pairs_equal_the_exact_pairwise_check(seed, chunk):
+    """Every pair within its separation + pad, its exact smallest margin and sample, whatever the chunking."""
+    rng = np.random.default_rng(seed)
+    n, steps, pad = 60, 90, 1.0
+    pos = _walks(rng, n, steps, 25.0)
+    half = rng.uniform(0.3, 0.8, n)
+    found = sampled_pairs((pos[:, c:c + chunk] for c in range(0, steps, chunk)), half, pad_m=pad, window=5)
+    got = {(int(a), int(b)): (float(m), int(k))
+           for a, b, m, k in zip(found.i, found.j, found.margin_m, found.sample, strict=True)}
+    want = {}
+    for a in range(n):
+        for b in range(a + 1, n):
+            d = np.sqrt(((pos[a] - pos[b]) ** 2).sum(axis=1)) - half[a] - half[b]
+            if d.min() <= pad:
+                want[(a, b)] = (float(d.min()), int(np.argmin(d)))
+    assert any(m < 0 for m, _ in want.values())  # the fleets do conflict
+    assert got.keys() == want.keys()
+    for key, (m, k) in want.items():
+        assert got[key][0] == pytest.approx(m, abs=1e-12) and got[key][1] == k
+
+
+class Line:
+    """Constant velocity from p0 to p1 over [0, t_f] s, hovering at p1 after (a Trajectory's interface)."""
+
+    def __init__(self, p0, p1, t_f):
+        self.p0, self.p1, self.t_f = np.asarray(p0, float), np.asarray(p1, float), float(t_f)
+
+    def positions(self, t):
+        u = np.clip(np.asarray(t, float) / self.t_f, 0.0, 1.0)[:, None]
+        return self.p0 + u * (self.p1 - self.p0)
+
+    def derivatives(self, t):
+        t = np.asarray(t, float)
+        v = np.where((t <= self.t_f)[:, None], (self.p1 - self.p0) / self.t_f, 0.0)
+        return np.stack([self.positions(t), v])
+
+
+def _exact_pairwise(plans, margin, ts):
+    pos = np.stack([tr.positions(ts) for _, tr, _ in plans])
+    best, pair, conflicts = math.inf, None, []
+    for a in range(len(plans)):
+        for b in range(a + 1, len(plans)):
+            m = float(np.min(np.linalg.norm(pos[a] - pos[b], axis=-1))) - plans[a][2] - plans[b][2] - margin
+            if m < best:
+                best, pair = m, (plans[a][0], plans[b][0])
+            if m < 0:
+                conflicts.append((a, b, m))
+    return best, pair, conflicts
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_separation_equals_the_exact_pairwise_check_on_random_fleets(seed):
+    rng = np.random.default_rng(seed)
+    n = 80
+    plans = [(f"v{k}", Line(rng.uniform(-12, 12, 3), rng.uniform(-12, 12, 3), rng.uniform(10, 30)), 0.3)
+             for k in range(n)]
+    rep = separation(plans, 0.5, FLEET_RESOLUTION)
+    # the certificate's grid, from its documented rule: dt from the smallest radius and the fastest vehicle
+    vmax = max(float(np.linalg.norm(t.p1 - t.p0)) / t.t_f for _, t, _ in plans)
+    horizon = max(t.t_f for _, t, _ in plans)
+    dt = FLEET_RESOLUTION.separation_dt_s(0.3, vmax)
+    ts = np.linspace(0.0, horizon, int(math.ceil(horizon / dt)) + 1)
+    best, pair, conflicts = _exact_pairwise(plans, 0.5, ts)
+    assert conflicts  # crossing lines at random: some pairs conflict
+    assert [(c.i, c.j) for c in rep.conflicts] == [(a, b) for a, b, _ in conflicts]
+    np.testing.assert_allclose([c.shortfall_m for c in rep.conflicts], [m for _, _, m in conflicts], atol=1e-9)
+    assert rep.closest == pair and rep.min_margin_m == pytest.approx(best, abs=1e-9)
+
+
+def test_far_apart_fleet_reports_its_exact_minimum():
+    """No pair within the pad: the pad grows until the closest pair is found, its margin exact."""
+    plans = [("a", Line((0, 0, 5), (10, 0, 5), 10.0), 0.3), ("b", Line((0, 50, 5), (10, 50, 5), 10.0), 0.3),
+             ("c", Line((0, 130, 5), (10, 130, 5), 10.0), 0.3)]
+    rep = separation(plans, 0.5, FLEET_RESOLUTION)
+    assert rep.conflicts == () and rep.closest == ("a", "b")
+    assert rep.min_margin_m == pytest.approx(50.0 - 1.1, abs=1e-9)
