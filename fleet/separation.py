@@ -49,7 +49,7 @@ class SeparationReport:
 
 
 WINDOW_SAMPLES = 8  # samples per time window of the broad phase
-PAD_M = 2.0  # the broad phase finds, exactly, every pair that comes within its separation + PAD_M
+PAD_M = 0.5  # the broad phase finds, exactly, every pair that comes within its separation + PAD_M
 CHUNK_VALUES = 12_000_000  # positions held at once (V x samples x 3 floats: about 96 MB)
 
 
@@ -71,13 +71,15 @@ def box_pairs(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[NDArray
     """Every pair (i < j) of axis-aligned boxes (n, 3) that overlap (touching counts): a uniform grid whose
     cell is the largest extent of all but the largest 1 % of the boxes, each box filed under the cell of its
     lower corner, so that two overlapping boxes of that size lie in the same or adjacent cells; the oversized
-    boxes are tested against every box. Vectorised; pairs in no particular order."""
+    boxes are tested against every box. Cells are numbered z fastest, so the three cells of a column (x, y)
+    with z - 1, z, z + 1 are one range of the sorted numbers: 5 range queries per box cover the half of its
+    neighbourhood that pairs every two boxes once. Vectorised; pairs in no particular order."""
     n = lo.shape[0]
     empty = np.zeros(0, np.intp)
     if n < 2:
         return empty, empty
     ext = np.max(hi - lo, axis=1)
-    cell = float(np.quantile(ext, 0.99)) if n > 100 else float(ext.max())
+    cell = float(np.partition(ext, n - 1 - n // 100)[n - 1 - n // 100]) if n > 100 else float(ext.max())
     cell = max(cell, 1e-9)
     big = ext > cell
     out_i, out_j = [], []
@@ -91,36 +93,28 @@ def box_pairs(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> tuple[NDArray
         out_j.append(np.maximum(a[keep], b[keep]))
     small = np.flatnonzero(~big)
     if small.size > 1:
-        c = np.floor((lo[small] - lo[small].min(axis=0)) / cell).astype(np.int64)
-        dims = c.max(axis=0) + 3
-        key = (c[:, 0] + 1) * dims[1] * dims[2] + (c[:, 1] + 1) * dims[2] + (c[:, 2] + 1)
+        c = np.floor((lo[small] - lo[small].min(axis=0)) / cell).astype(np.int64) + 1
+        dz = int(c[:, 2].max()) + 2
+        dy = (int(c[:, 1].max()) + 2) * dz
+        key = c[:, 0] * dy + c[:, 1] * dz + c[:, 2]
         order = np.argsort(key, kind="stable")
         skey = key[order]
-        ukey, start, count = np.unique(skey, return_index=True, return_counts=True)
-        group = np.repeat(np.arange(ukey.size), count)
-        pos_in = np.arange(skey.size) - start[group]
-        offsets = [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-                   if (dx, dy, dz) > (0, 0, 0)]  # the half of the 26 neighbours: each cell pair once
-        for dx, dy, dz in [(0, 0, 0), *offsets]:
-            if (dx, dy, dz) == (0, 0, 0):
-                nb = count[group] - pos_in - 1  # later members of the same cell
-                first = np.arange(skey.size) + 1
-            else:
-                target = ukey + dx * dims[1] * dims[2] + dy * dims[2] + dz
-                k = np.minimum(np.searchsorted(ukey, target), ukey.size - 1)
-                hit = ukey[k] == target
-                nb = np.where(hit, count[k], 0)[group]
-                first = start[k][group]
+        slo, shi = lo[small[order]], hi[small[order]]
+        idx = np.arange(skey.size)
+        for ox, oy in ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1)):
+            base = skey + ox * dy + oy * dz
+            end = np.searchsorted(skey, base + 1, side="right")
+            first = idx + 1 if (ox, oy) == (0, 0) else np.searchsorted(skey, base - 1, side="left")
+            nb = np.maximum(end - first, 0)
             total = int(nb.sum())
             if total == 0:
                 continue
-            a = np.repeat(np.arange(skey.size), nb)
-            inner = np.arange(total) - np.repeat(np.cumsum(nb) - nb, nb)
-            b = np.repeat(first, nb) + inner
-            ga, gb = small[order[a]], small[order[b]]
-            ov = np.all((lo[ga] <= hi[gb]) & (lo[gb] <= hi[ga]), axis=-1)
-            out_i.append(np.minimum(ga[ov], gb[ov]))
-            out_j.append(np.maximum(ga[ov], gb[ov]))
+            a = np.repeat(idx, nb)
+            b = np.repeat(first - np.cumsum(nb) + nb, nb) + np.arange(total)
+            ov = np.all((slo[a] <= shi[b]) & (slo[b] <= shi[a]), axis=-1)
+            ga, gb = small[order[a[ov]]], small[order[b[ov]]]
+            out_i.append(np.minimum(ga, gb))
+            out_j.append(np.maximum(ga, gb))
     if not out_i:
         return empty, empty
     return np.concatenate(out_i).astype(np.intp), np.concatenate(out_j).astype(np.intp)

@@ -6,6 +6,8 @@ import pickle
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from uavplan.errors import ClusterError
+
 from .base import Executor
 
 
@@ -24,8 +26,17 @@ class InlineExecutor(Executor):
         return [fn(*item, self._site) for item in items]
 
 
+REBUILDS = 3  # pools rebuilt within one batch after lost workers before the run gives up
+
+
 class ProcessExecutor(Executor):
     """A pool of local worker processes (``--workers N``), each given the site once when it starts.
+
+    A worker process that dies (killed, out of memory) breaks Python's pool and every task still outstanding in
+    it; the pool is then rebuilt and those tasks are submitted again, so the batch completes with the results
+    it would have had (a task's result depends only on its inputs). The lost worker (pid and exit code) and
+    the tasks re-run go to the report (``workers_lost``, ``tasks_rerun``); after REBUILDS losses in one batch
+    the run stops with :class:`uavplan.errors.ClusterError`.
 
     Parameters
     ----------
@@ -37,21 +48,75 @@ class ProcessExecutor(Executor):
         super().__init__(f"{workers} local processes", workers)
         self._initializer = initializer
         self._pool: Any = None
+        self._site: Any = None
 
     def _start(self, site: Any) -> None:
+        self.close()
+        self._site = site
+        self._open()
+
+    def _open(self) -> None:
         import concurrent.futures as cf
 
-        self.close()
         self._pool = cf.ProcessPoolExecutor(max_workers=self.report.workers, initializer=self._initializer,
-                                            initargs=(site,))
+                                            initargs=(self._site,))
+
+    def worker_pids(self) -> list[int]:
+        """Process ids of the pool's current workers (those started so far)."""
+        procs = getattr(self._pool, "_processes", None) or {}
+        return sorted(int(pid) for pid in procs)
+
+    @staticmethod
+    def _dead_workers(procs: dict[int, Any]) -> list[str]:
+        """The workers of ``procs`` (pid -> Process, taken before the pool broke) that died on their own: the
+        pool terminates the others (SIGTERM) once one is lost."""
+        import signal
+
+        dead = [(pid, p.exitcode) for pid, p in sorted(procs.items()) if p.exitcode is not None]
+        own = [(pid, c) for pid, c in dead if c != -signal.SIGTERM] or dead
+        return [f"local pid {pid} (exit code {c})" for pid, c in own] or ["a local worker process (pid unknown)"]
 
     def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
              context: str) -> list[Any]:
+        from concurrent.futures.process import BrokenProcessPool
+
         if self._pool is None:
             raise RuntimeError("ProcessExecutor.map before start")
         self.report.task_payload_bytes.extend(len(pickle.dumps(item, protocol=5)) for item in items)
-        columns = [list(c) for c in zip(*items, strict=True)] if items else []
-        return list(self._pool.map(fn, *columns, [None] * len(items)))
+        results: dict[int, Any] = {}
+        for rebuild in range(REBUILDS + 1):
+            futures: dict[int, Any] = {}
+            procs: dict[int, Any] = {}
+            try:
+                for k in range(len(items)):
+                    if k not in results:
+                        futures[k] = self._pool.submit(fn, *items[k], None)
+                procs = dict(getattr(self._pool, "_processes", None) or {})  # to name a lost one afterwards
+                for k, fut in futures.items():
+                    results[k] = fut.result()
+                break
+            except BrokenProcessPool:
+                for k, fut in futures.items():  # keep what finished before the loss
+                    if k not in results and fut.done() and not fut.cancelled() and fut.exception() is None:
+                        results[k] = fut.result()
+                self._pool.shutdown(wait=True, cancel_futures=True)  # the broken pool's processes are reaped
+                for proc in procs.values():
+                    proc.join(timeout=5.0)
+                lost = self._dead_workers(procs)
+                rerun = [labels[k] for k in range(len(items)) if k not in results]
+                where = f" during {context}" if context else ""
+                for w in lost:
+                    self.report.workers_lost.append(w)
+                    self.report.tasks_rerun[w] = rerun if w == lost[0] else []
+                self.report.notes.append(f"{lost[0]} lost{where}; the pool was restarted and {len(rerun)} "
+                                         f"outstanding vehicle plan{'s' if len(rerun) != 1 else ''} re-run")
+                if rebuild == REBUILDS:
+                    self._pool = None
+                    raise ClusterError(f"local workers were lost {REBUILDS + 1} times{where}; the vehicle plans "
+                                       f"{', '.join(rerun[:5])}{' ...' if len(rerun) > 5 else ''} did not complete"
+                                       ) from None
+                self._open()
+        return [results[k] for k in range(len(items))]
 
     def close(self) -> None:
         if self._pool is not None:

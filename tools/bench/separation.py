@@ -84,10 +84,16 @@ class Show:
         return np.ascontiguousarray((p + wobble).transpose(1, 0, 2))
 
 
+GENERATION_S = [0.0]  # time spent generating positions inside the measured calls (s), subtracted
+
+
 def chunks(show: Show, ts: NDArray[np.float64], per: int, rows: NDArray[np.intp] | slice = slice(None)
            ) -> Iterator[NDArray[np.float64]]:
     for c0 in range(0, ts.size, per):
-        yield show.positions(ts[c0:c0 + per], rows)
+        t0 = time.perf_counter()
+        block = show.positions(ts[c0:c0 + per], rows)
+        GENERATION_S[0] += time.perf_counter() - t0
+        yield block
 
 
 def exact_pairwise(show: Show, ts: NDArray[np.float64], rows: NDArray[np.intp], pad_m: float
@@ -122,12 +128,15 @@ def main(argv: list[str] | None = None) -> int:
     sys.stdout.flush()
     tracemalloc.start()
     t0 = time.perf_counter()
+    GENERATION_S[0] = 0.0
     found = sampled_pairs(chunks(show, ts, args.chunk), half)
     wall = time.perf_counter() - t0
+    gen = GENERATION_S[0]
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"broad phase + exact check: {wall:.1f} s (positions generated inside: chunks of {args.chunk} samples), "
+    print(f"broad phase + exact check: {wall - gen:.1f} s (+ {gen:.1f} s generating the positions, chunks of "
+          f"{args.chunk} samples), "
           f"traced peak {peak / 1e6:.0f} MB, max RSS {rss:.0f} MB; {found.candidates:,} (pair, window) candidates; "
           f"{found.i.size:,} pairs within 0.8 + {PAD_M} m, {int(np.sum(found.margin_m < 0)):,} closer than 0.8 m, "
           f"smallest margin {found.margin_m.min() if found.i.size else math.inf:.3f} m")
@@ -135,8 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.subset:
         rows = np.arange(min(args.subset, args.vehicles))
         t0 = time.perf_counter()
+        GENERATION_S[0] = 0.0
         sub = sampled_pairs(chunks(show, ts, args.chunk, rows), half[rows])
-        t_sub = time.perf_counter() - t0
+        t_sub = time.perf_counter() - t0 - GENERATION_S[0]
         t0 = time.perf_counter()
         exact = exact_pairwise(show, ts, rows, PAD_M)
         t_exact = time.perf_counter() - t0
