@@ -29,6 +29,7 @@ from .executors import open_executor, parse_executor
 from .flown import FlightPlan, flights_of
 from .ledger import Ledger, Record, state_dir
 from .mission import Mission, adapter
+from .partial import partial_run
 from .publish import publish_run
 from .site import Site, site_of
 from .summary import FleetSummary
@@ -142,6 +143,7 @@ class Delivery:
     published: int | None = None
     ledger: dict[str, Any] | None = None
     notes: list[str] = field(default_factory=list)
+    partial: dict[str, Any] | None = None  # --allow-partial: {"flying": [ids], "grounded": {id: why}}
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -153,6 +155,8 @@ class Delivery:
             out["published"] = self.published
         if self.ledger is not None:
             out["ledger"] = self.ledger
+        if self.partial is not None:
+            out["partial"] = self.partial
         return out
 
 
@@ -205,7 +209,7 @@ def export_flights(out_dir: Path, run: FleetRun, flights: FlightPlan) -> dict[st
 def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int = 1, cluster: str | None = None,
                      progress: Progress | None = None, state: str | None = None, out_dir: Path | None = None,
                      publisher: PlanPublisher | None = None, commit: bool = False,
-                     start_at: datetime | None = None) -> Outcome:
+                     start_at: datetime | None = None, allow_partial: bool = False) -> Outcome:
     """Plan ``mission`` with its airframes' wear from the ledger of ``state`` and deliver a certified fleet:
     exports and archive to ``out_dir`` (if given), plans over ``publisher`` (if given), the ledger record
     (``commit``, last: the run counts as flown only once everything a flight needs is written), and
@@ -213,30 +217,38 @@ def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int 
 
     The mission clock starts at ``start_at`` (:func:`mission_start`). The exports are certified as flown
     (:func:`uavplan.fleet.flown.flights_of`): a mission file whose as-flown certificate fails is not written
-    (its setpoint stream is), and the summary, archive and payloads say which artefacts are certified."""
+    (its setpoint stream is), and the summary, archive and payloads say which artefacts are certified.
+
+    ``allow_partial``: a fleet not certified as a whole delivers its certified vehicles that are separated from
+    each other (:func:`uavplan.fleet.partial.partial_run`); the summary's ``partial`` names those that fly and
+    those left on the ground with why, and the run still fails."""
     start = mission_start(mission, start_at)
     run = run_mission(mission, seed=seed, workers=workers, progress=progress, wear=read_wear(mission, state),
                       cluster=cluster)
-    flights = None
-    if run.result.success:
+    flights, deliver, partial = None, run, None
+    if allow_partial and not run.result.success:  # the certified, mutually separated vehicles fly
+        sub, grounded = partial_run(run)
+        partial = {"flying": [t.id for t in sub.tasks] if sub is not None else [], "grounded": grounded}
+        deliver = sub if sub is not None else run
+    if deliver.result.success:
         t0 = time.perf_counter()
-        flights = flights_of(run, start)
+        flights = flights_of(deliver, start)
         run.result.timings_s["flown_certification"] = time.perf_counter() - t0
         run.result.timings_s["total"] += run.result.timings_s["flown_certification"]
-    outcome = Outcome(run, FleetSummary.of(run, flights), Delivery(), flights)
+    outcome = Outcome(run, FleetSummary.of(run, flights), Delivery(partial=partial), flights)
     d = outcome.delivery
-    if run.result.success and flights is not None:
+    if deliver.result.success and flights is not None:
         if out_dir is not None:
-            d.exports = export_flights(out_dir, run, flights)
-            d.archive = write_run_archive(out_dir / f"{mission.site.name}.mcap", run, outcome.summary,
+            d.exports = export_flights(out_dir, deliver, flights)
+            d.archive = write_run_archive(out_dir / f"{mission.site.name}.mcap", deliver, outcome.summary,
                                           committed=commit, flights=flights)
         if publisher is not None:
-            d.published = publish_run(publisher, run, outcome.summary,
+            d.published = publish_run(publisher, deliver, outcome.summary,
                                       {"archive": d.archive.name} if d.archive is not None else None, flights)
         if commit:
             with Ledger(state_dir(state)) as ledger:
                 try:
-                    after = ledger.commit(ledger_records(run))
+                    after = ledger.commit(ledger_records(deliver))
                 except UavplanError as exc:
                     if out_dir is not None:
                         write_json(out_dir / "summary.json", outcome.to_json())

@@ -39,6 +39,9 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument("--commit", action="store_true",
                    help="record the certified plans as flown in the aging ledger (planning alone ages nothing)")
     p.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+    p.add_argument("--allow-partial", action="store_true",
+                   help="if the fleet is not certified as a whole, still export, archive and publish the certified "
+                        "vehicles that are separated from each other; name those left on the ground; exit 1")
     p.add_argument("--start-at", default=None, metavar="TIME",
                    help="mission start (t = 0 of every plan; the mission files wait for it and the setpoint "
                         "streams are stamped on it): ISO 8601 with a time zone in whole seconds, e.g. "
@@ -137,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
             _publisher(args, mission) as pub:
         outcome = plan_and_deliver(mission, seed=args.seed, workers=args.workers, cluster=args.cluster,
                                    progress=progress, state=args.state, out_dir=out_dir,
-                                   publisher=pub, commit=args.commit, start_at=start_at)
+                                   publisher=pub, commit=args.commit, start_at=start_at,
+                                   allow_partial=args.allow_partial)
     summary, delivery = outcome.summary, outcome.delivery
     print_summary(summary)
     for note in [*(summary.execution or {}).get("notes", []), *delivery.notes]:  # e.g. a lost worker
@@ -155,6 +159,12 @@ def run(args: argparse.Namespace) -> int:
     if delivery.ledger is not None:
         print(f"recorded run {summary.run_id} for {len(delivery.ledger['after'])} airframes in "
               f"{delivery.ledger['path']}")
+    if delivery.partial is not None:
+        part = delivery.partial
+        print(f"uavplan-fleet: partial fleet: {len(part['flying'])} of {len(summary.vehicles)} vehicles delivered; "
+              f"{len(part['grounded'])} left on the ground", file=sys.stderr)
+        for vid, why in part["grounded"].items():
+            print(f"uavplan-fleet: vehicle {vid!r} stays on the ground: {why}", file=sys.stderr)
     if not summary.success:
         for v in summary.uncertified:
             print(f"uavplan-fleet: vehicle {v.id!r} not certified: {v.message}", file=sys.stderr)
