@@ -13,8 +13,11 @@ Deconfliction (plan, then repair by priority, in waves):
    then file order) is replanned in the next wave, with the higher-ranked vehicles' plans of the previous
    wave as moving obstacles. The vehicles of one wave plan in parallel, and a conflict among them (two
    vehicles replanned in the same wave) is found by the next wave's check and repaired there. Waves repeat
-   up to ``max_rounds``; if conflicts remain, a last pass replans the remaining vehicles one by one in rank
-   order against every higher-ranked plan (classic prioritised planning, sequential).
+   up to ``max_rounds``; if conflicts remain, a last pass replans the remaining vehicles in rank order against
+   every higher-ranked plan within reach (prioritised planning), in waves of vehicles out of each other's
+   reach (:meth:`Deconfliction.independent_waves`): each wave's inputs are fixed before it starts, so the
+   plans stay the same whatever the executor or worker count, and the pass takes as many waves as the longest
+   chain of vehicles within reach of each other, not one per vehicle.
 4. The fleet is certified as a whole at the end: FCL separation over every pair and instant. A fleet is
    reported successful only if that certificate holds, whatever the waves did; otherwise the remaining
    conflicts are named.
@@ -131,19 +134,17 @@ class Deconfliction:
             self._boxes[vid] = hit
         return hit[1][:n_win], hit[2][:n_win]
 
-    def avoid(self, vid: str) -> list[Avoid]:
-        """Higher-ranked plans this vehicle must avoid: those that come within reach of its current plan at
+    def near(self, vid: str, others: Sequence[str]) -> np.ndarray:
+        """For each of ``others`` (which have plans), whether it comes within reach of ``vid``'s current plan at
         about the same time. Time is cut into REACH_WINDOW_S windows; the other vehicle counts if in some
         window its swept box comes within separation + CORRIDOR_M of this vehicle's box over that window and
-        max(REACH_SLACK_S, 0.25 t_f) either side (a replan may stray in space and time). A replan that strays
-        further is caught by the next round's check, and the fleet is certified as a whole at the end."""
-        others = [o for o in sorted(self.rank, key=self.rank.__getitem__)
-                  if self.rank[o] < self.rank[vid] and self.plans[o].trajectory is not None]
-        trajs = {o: t for o in others if (t := self.plans[o].trajectory) is not None}
+        max(REACH_SLACK_S, 0.25 t_f) either side (a replan may stray in space and time). Vectorised over
+        ``others`` and the windows."""
         mine = self.plans[vid].trajectory
         if mine is None or not others:
-            return [(o, trajs[o], self.separation_of(vid, o)) for o in others]
-        horizon = max([mine.t_f] + [t.t_f for t in trajs.values()])
+            return np.ones(len(others), bool)
+        trajs = [t for o in others if (t := self.plans[o].trajectory) is not None]
+        horizon = max([mine.t_f] + [t.t_f for t in trajs])
         slack = max(REACH_SLACK_S, 0.25 * mine.t_f)
         k = int(math.ceil(slack / REACH_WINDOW_S))
         n_win = int(math.ceil((horizon + slack) / REACH_WINDOW_S)) + 1
@@ -157,8 +158,41 @@ class Deconfliction:
         sep = np.array([self.separation_of(vid, o) for o in others])
         reach = (sep + CORRIDOR_M)[:, None, None]
         apart = (olo_a > grown_hi[None] + reach) | (grown_lo[None] > ohi_a + reach)  # per axis
-        near = ~np.all(np.any(apart, axis=-1), axis=-1)  # some window where no axis separates them
-        return [(o, trajs[o], float(d)) for o, d, n in zip(others, sep, near, strict=True) if n]
+        out: np.ndarray = ~np.all(np.any(apart, axis=-1), axis=-1)  # some window where no axis separates them
+        return out
+
+    def avoid(self, vid: str) -> list[Avoid]:
+        """Higher-ranked plans this vehicle must avoid: those that come within reach of its current plan at
+        about the same time (:meth:`near`). A replan that strays further is caught by the next round's check,
+        and the fleet is certified as a whole at the end."""
+        others = [o for o in sorted(self.rank, key=self.rank.__getitem__)
+                  if self.rank[o] < self.rank[vid] and self.plans[o].trajectory is not None]
+        near = self.near(vid, others)
+        return [(o, t, self.separation_of(vid, o)) for o, n in zip(others, near, strict=True) if n
+                and (t := self.plans[o].trajectory) is not None]
+
+    def independent_waves(self, losers: Sequence[str]) -> list[list[str]]:
+        """The last pass's vehicles in waves of independent ones: in rank order, a vehicle goes one wave after
+        the latest higher-ranked vehicle of the pass within its reach (:meth:`near`, either way), so that every
+        vehicle plans after the higher-ranked ones it may meet (prioritised planning) and no two vehicles of a
+        wave are within reach of each other (an independent set of the reach graph). Depends only on the
+        current plans: the waves are the same whatever the executor."""
+        ranked = sorted(losers, key=self.rank.__getitem__)
+        wave_of: dict[str, int] = {}
+        for n, v in enumerate(ranked):
+            higher = [u for u in ranked[:n] if self.plans[u].trajectory is not None]
+            if self.plans[v].trajectory is None:
+                wave_of[v] = max((wave_of[u] for u in ranked[:n]), default=-1) + 1  # unknown reach: after all
+                continue
+            near = self.near(v, higher) if higher else np.zeros(0, bool)
+            back = np.array([bool(self.near(u, [v])[0]) for u in higher], bool) if higher else near
+            hits = [wave_of[u] for u, a, b in zip(higher, near, back, strict=True) if a or b]
+            hits += [wave_of[u] for u in ranked[:n] if self.plans[u].trajectory is None]
+            wave_of[v] = max(hits, default=-1) + 1
+        waves: list[list[str]] = [[] for _ in range(max(wave_of.values(), default=-1) + 1)]
+        for v in ranked:
+            waves[wave_of[v]].append(v)
+        return waves
 
     # ---- the run ----------------------------------------------------------------------------------------------
     def run(self, site_name: str, t_start: float | None = None) -> FleetResult:
@@ -186,9 +220,9 @@ class Deconfliction:
                                 f"{-c.shortfall_m:.2f} m too close")
             if round_ <= self.max_rounds:
                 self.wave([(self.by_id[v], self.avoid(v)) for v in losers], round_)
-            else:  # last resort: strictly sequential prioritised planning of what still conflicts
-                for v in losers:
-                    self.wave([(self.by_id[v], self.avoid(v))], round_)
+            else:  # last resort: prioritised planning of what still conflicts, in waves of independent vehicles
+                for group in self.independent_waves(losers):
+                    self.wave([(self.by_id[v], self.avoid(v)) for v in group], round_)
             resolved += len(conflicts)
         timings["deconfliction"] = time.perf_counter() - t0
         t0 = time.perf_counter()
