@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import resource
 import sys
 import time
@@ -127,16 +128,16 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.vehicles * ts.size * 3 * 8 / 1e9:.2f} GB as float64 if held at once); separation 0.8 m")
     sys.stdout.flush()
     tracemalloc.start()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     GENERATION_S[0] = 0.0
     found = sampled_pairs(chunks(show, ts, args.chunk), half)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     gen = GENERATION_S[0]
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"broad phase + exact check: {wall - gen:.1f} s (+ {gen:.1f} s generating the positions, chunks of "
-          f"{args.chunk} samples), "
+    print(f"broad phase + exact check: {wall - gen:.1f} s wall (+ {gen:.1f} s generating the positions, chunks "
+          f"of {args.chunk} samples; {cpu:.1f} s CPU for both, load average {os.getloadavg()[0]:.1f}), "
           f"traced peak {peak / 1e6:.0f} MB, max RSS {rss:.0f} MB; {found.candidates:,} (pair, window) candidates; "
           f"{found.i.size:,} pairs within 0.8 + {PAD_M} m, {int(np.sum(found.margin_m < 0)):,} closer than 0.8 m, "
           f"smallest margin {found.margin_m.min() if found.i.size else math.inf:.3f} m")
@@ -147,12 +148,13 @@ def main(argv: list[str] | None = None) -> int:
         GENERATION_S[0] = 0.0
         sub = sampled_pairs(chunks(show, ts, args.chunk, rows), half[rows])
         t_sub = time.perf_counter() - t0 - GENERATION_S[0]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         exact = exact_pairwise(show, ts, rows, PAD_M)
-        t_exact = time.perf_counter() - t0
+        t_exact, c_exact = time.perf_counter() - t0, time.process_time() - c0
         got = {(int(a), int(b)): float(m) for a, b, m in zip(sub.i, sub.j, sub.margin_m, strict=True)}
         same = got.keys() == exact.keys() and all(abs(got[k] - exact[k]) < 1e-9 for k in exact)
-        print(f"subset of {rows.size}: broad phase {t_sub:.1f} s, exact pairwise {t_exact:.1f} s; "
+        print(f"subset of {rows.size}: broad phase {t_sub:.1f} s, exact pairwise {t_exact:.1f} s "
+              f"({c_exact:.1f} s CPU); "
               f"{len(exact):,} pairs within 0.8 + {PAD_M} m, {sum(m < 0 for m in exact.values()):,} conflicts; "
               f"results {'EQUAL' if same else 'DIFFER'}")
         if not same:
