@@ -10,6 +10,7 @@
     aging     aging per mission, surrogate against exact f5, the cost of f5 in the swarm
     paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
+    separation  the separation certificate on 10,000 drone-show trajectories (broad phase), time and memory
     flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
     serve     the planner service under 50 concurrent clients (good, malformed, oversized, escaping, slow), SIGTERM
     limits    peak memory and wall time of a plan at the mission limits, and the error just beyond each
@@ -24,7 +25,8 @@ from importlib import import_module
 
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
                "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash",
-               "flown": "flown", "serve": "serveload", "faults": "faults", "limits": "limits"}
+               "flown": "flown", "serve": "serveload", "faults": "faults", "limits": "limits",
+               "separation": "separation"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:
