@@ -37,6 +37,7 @@ EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 EXIT_BUG = 70  # sysexits.h EX_SOFTWARE
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # 141: stdout closed by its reader, as a shell tool reports it
 DEBUG_ENV = "UAVPLAN_DEBUG"
 
 
@@ -171,6 +172,9 @@ def guarded(run: Callable[[], int], *, debug: bool) -> int:
     except SystemExit:
         raise
     except BaseException as exc:  # noqa: BLE001 - the boundary: every failure becomes one line
+        if isinstance(exc, BrokenPipeError) and not debug:  # a reader that stopped reading (| head): quiet
+            _silence_stdout()
+            return EXIT_BROKEN_PIPE
         line, code = describe(exc)
         if _RECEIVED and code not in (EXIT_INTERRUPTED, EXIT_TERMINATED):  # the signal came first
             line, code = describe(KeyboardInterrupt() if _RECEIVED[0] == signal.SIGINT else Terminated())
@@ -180,8 +184,6 @@ def guarded(run: Callable[[], int], *, debug: bool) -> int:
             print(line, file=sys.stderr, flush=True)
         except (OSError, ValueError):  # stderr closed: the exit code still says it
             pass
-        if isinstance(exc, BrokenPipeError):  # a reader that stopped reading (| head): quiet, as cat is
-            _silence_stdout()
         return code
 
 
