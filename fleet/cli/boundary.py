@@ -11,6 +11,7 @@ Exit codes (also in the README):
 70   an unexpected error inside uavplan (a bug): one line naming it; ``--debug`` prints the traceback
 130  interrupted (Ctrl-C, SIGINT)
 143  terminated (SIGTERM)
+141  stdout closed by its reader (output piped into ``head``): stops quietly
 ==== =========================================================================================================
 
 No traceback is printed unless ``--debug`` is given (or ``UAVPLAN_DEBUG=1`` is set).
