@@ -18,6 +18,7 @@ import csv
 import datetime as dt
 import os
 import sqlite3
+import time
 import urllib.parse
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -124,6 +125,20 @@ def _now() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="microseconds")
 
 
+def _wal(conn: sqlite3.Connection) -> None:
+    """Switch ``conn`` to write-ahead logging. SQLite may answer "database is locked" at once, without waiting
+    for its busy timeout, while another process is creating the same ledger: retry until BUSY_TIMEOUT_S."""
+    deadline = time.monotonic() + BUSY_TIMEOUT_S
+    while True:
+        try:
+            conn.execute("PRAGMA journal_mode=WAL")
+            return
+        except sqlite3.OperationalError as exc:
+            if "locked" not in str(exc) or time.monotonic() >= deadline:
+                raise
+            time.sleep(0.01)
+
+
 class Ledger:
     """The ledger file in ``directory``. ``create=False`` opens an existing ledger only (reads then see an empty
     ledger when there is none, without creating anything)."""
@@ -140,7 +155,7 @@ class Ledger:
                 return
             self.directory.mkdir(parents=True, exist_ok=True)
             conn = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
-            conn.execute("PRAGMA journal_mode=WAL")
+            _wal(conn)
             conn.execute("PRAGMA synchronous=FULL")
             conn.execute("PRAGMA foreign_keys=ON")
             self._conn = conn
