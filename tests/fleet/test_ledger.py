@@ -19,7 +19,6 @@ from uavplan.fleet.ledger import Ledger, Record
 from uavplan.io.archive import read_archive
 
 ROOT = Path(__file__).resolve().parents[2]
-SITE = ROOT / "missions" / "site.yaml"
 PAPER = ROOT / "missions" / "paper.yaml"
 
 
@@ -48,13 +47,14 @@ def record(run_id: str, serial: str, value: float, vehicle: str = "uav1", source
 
 
 # ---- accumulation ----------------------------------------------------------------------------------------------------
-def test_three_committed_runs_of_the_site_give_three_increments(tmp_path, capsys):
+def test_three_committed_runs_give_three_increments(tmp_path, capsys):
     state = tmp_path / "state"
+    mission = fast_paper(tmp_path)  # the accumulation, not the planning, is under test (the site: 40 s more)
     increments = []
     for k in range(3):
         out = tmp_path / f"out{k}"
-        assert main(["plan", str(SITE), "-o", str(out), "--no-publish", "--commit", "--state", str(state),
-                     "--workers", "2"]) == 0, capsys.readouterr().err
+        assert main(["plan", str(mission), "-o", str(out), "--no-publish", "--commit", "--state", str(state)]) == 0, \
+            capsys.readouterr().err
         increments.append(json.loads((out / "summary.json").read_text()))
     runs = {d["run_id"] for d in increments}
     assert len(runs) == 3  # every planning run has its own id

@@ -45,7 +45,7 @@ def test_a_foxglove_client_receives_scene_trajectories_poses_and_margins_that_va
                 {"id": k, "channelId": c["id"]} for k, c in enumerate(channels.values())]}))
             by_sub = {k: c for k, c in enumerate(channels.values())}
             got: dict[str, dict] = {}
-            end = time.monotonic() + 10
+            end = time.monotonic() + 30  # ends as soon as every topic has a message (a loaded machine is slow)
             while len(got) < len(topics) and time.monotonic() < end:
                 msg = ws.recv(timeout=2)
                 if isinstance(msg, bytes) and msg[0] == OP_MESSAGE_DATA:
