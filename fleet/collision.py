@@ -1,5 +1,5 @@
 """Exact clearance with FCL (python-fcl) on the original geometry: the collision backend the fleet plugs into
-the certificate (:class:`FCLClearance`, a :class:`uavplan.certify.StateCheck`)."""
+the certificate (:class:`FCLClearance`, a :class:`uavplan.checks.StateCheck`)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,9 @@ import fcl
 import numpy as np
 from numpy.typing import NDArray
 
-from uavplan.certify import CLEARANCE, CheckResult, StateCheck
+from uavplan.checks import CLEARANCE, CheckResult, StateCheck
 from uavplan.errors import MissionError
 from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder, World
-from uavplan.problem import MissionProblem
 from uavplan.resolution import Resolution
 
 from .world import MeshObstacle
@@ -104,6 +103,7 @@ class FCLClearance(StateCheck):
     def __init__(self, fcl_world: FCLWorld) -> None:
         self.fcl_world = fcl_world
 
-    def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
-        keep = resolution.thin(positions_m, resolution.clearance_step_m(problem.safety_radius_m))
-        return self.fcl_world.clearance(positions_m[keep], problem.safety_radius_m)
+    def check(self, positions_m: Array, world: World, safety_radius_m: float, resolution: Resolution
+              ) -> CheckResult:
+        keep = resolution.thin(positions_m, resolution.clearance_step_m(safety_radius_m))
+        return self.fcl_world.clearance(positions_m[keep], safety_radius_m)

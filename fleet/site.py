@@ -7,7 +7,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from uavplan.certify import StateCheck
+from uavplan.checks import StateCheck
 from uavplan.obstacles import World
 from uavplan.resolution import Resolution
 

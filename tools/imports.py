@@ -1,6 +1,6 @@
 """The import graph of uavplan's three wings (core ``uavplan``, ``uavplan.io``, ``uavplan.fleet``), read from the
-source tree: every runtime import, function-local ones included (imports only for the type checker, under
-``if TYPE_CHECKING:``, are not edges).
+source tree: every import, function-local ones and those only for the type checker (under ``if TYPE_CHECKING:``)
+included: a cycle that only the type checker sees is still two modules that cannot be understood apart.
 
     python -m tools.imports            # edges between wings, module counts, and any import cycle
 
@@ -36,26 +36,23 @@ def modules(wings: dict[str, Path] = WINGS) -> dict[str, Path]:
     return out
 
 
-def _runtime_imports(tree: ast.Module) -> Iterator[ast.Import | ast.ImportFrom]:
-    """Import statements outside ``if TYPE_CHECKING:`` blocks."""
+def _imports(tree: ast.Module) -> Iterator[ast.Import | ast.ImportFrom]:
+    """Every import statement of a module, at any depth (``if TYPE_CHECKING:`` blocks included)."""
     stack: list[ast.AST] = [tree]
     while stack:
         node = stack.pop()
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            stack.extend(node.orelse)
-            continue
         if isinstance(node, ast.Import | ast.ImportFrom):
             yield node
         stack.extend(ast.iter_child_nodes(node))
 
 
 def import_graph(wings: dict[str, Path] = WINGS) -> dict[str, set[str]]:
-    """module -> the first-party modules it imports at run time."""
+    """module -> the first-party modules it imports (at run time or for the type checker)."""
     mods = modules(wings)
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for name, path in mods.items():
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        for node in _runtime_imports(ast.parse(path.read_text(), str(path))):
+        for node in _imports(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             else:

@@ -1,108 +1,34 @@
-"""Dense check of one trajectory against the mission's hard constraints (the exported figures).
+"""Dense check of one trajectory against every constraint of its mission (the exported figures).
 
-The certificate samples the trajectory at one :class:`uavplan.resolution.Resolution` and judges speed, rotor
-torques, flight volume, boundary states, separation from moving obstacles and the energy budget itself. Checks of
-position against the world are pluggable (OMPL's state-validity-checker idea): a :class:`StateCheck` sees the
-sampled positions and returns a :class:`CheckResult`, and the certificate holds only when every check does. The
-default clearance check is the world's own signed distance (:class:`WorldClearance`); the fleet plugs in exact
-clearance on the original triangles (FCL) and its geofence, and the planner never knows which backend it uses.
+The certificate samples the trajectory at one :class:`uavplan.resolution.Resolution` into a
+:class:`uavplan.problem.DenseTrace` and asks each constraint of the problem (:func:`uavplan.constraints.constraints_of`:
+obstacles, speed, rotor torque, flight volume, the ends, separation, energy budget, geofence, and the problem's
+own) for its verdict; it holds when every verdict does. Checks of position against the world go through the
+problem's pluggable backends (:mod:`uavplan.checks`; OMPL's state-validity-checker idea): the fleet plugs in exact
+clearance on the original triangles (FCL), and the planner never knows which backend it uses.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .aging import AgingAssessment
 from .angles import wrap_angle
+from .checks import CLEARANCE, GEOFENCE, CheckResult, StateCheck, WorldClearance, WorldGeofence
+from .constraints import constraints_of
 from .flatness import vehicle_state
+from .problem import DenseTrace, MissionProblem
 from .resolution import Resolution
 from .trajectory import Trajectory
 
-if TYPE_CHECKING:
-    from .problem import MissionProblem
-
 Array = NDArray[np.float64]
-CLEARANCE = "clearance"
-"""Name of the check that gives the certificate's ``min_clearance_m`` (exactly one per certificate)."""
-GEOFENCE = "geofence"
-"""Name of the check of the world's geofence (the safety sphere inside it)."""
-
-
-@dataclass(frozen=True)
-class CheckResult:
-    """What one state check found over a trajectory's samples.
-
-    margin_m: smallest margin over the samples, m (>= 0 passes; -inf for a sample inside a solid).
-    binding: what the margin is measured to (an obstacle's name, the fence part), or None.
-    reason: one line saying what failed, or None when the check holds.
-    """
-
-    name: str
-    ok: bool
-    margin_m: float
-    binding: str | None = None
-    reason: str | None = None
-    n_samples: int = 0
-    inside: str | None = None
-    """For clearance: an obstacle a sample lies inside, if any."""
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-
-class StateCheck(ABC):
-    """A check of the positions a trajectory passes through, against the vehicle's safety radius."""
-
-    name: str
-
-    @abstractmethod
-    def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
-        """Judge positions (N, 3) m (ENU), consecutive samples no further apart than
-        ``resolution.clearance_step_m(problem.safety_radius_m)``."""
-
-
-class WorldClearance(StateCheck):
-    """Clearance by the world's own signed distance (exact for primitives, conservative for mesh surrogates)."""
-
-    name = CLEARANCE
-
-    def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
-        world, r = problem.world, problem.safety_radius_m
-        if not world.obstacles:
-            return CheckResult(self.name, True, np.inf, n_samples=positions_m.shape[0])
-        best, name = np.inf, world.obstacles[0].name
-        for i0 in range(0, positions_m.shape[0], 20000):  # (chunk, n_obstacles) at a time
-            d = world.signed_distances(positions_m[i0:i0 + 20000])
-            j = int(np.argmin(d.min(axis=0)))
-            if float(d[:, j].min()) < best:
-                best, name = float(d[:, j].min()), world.obstacles[j].name
-        margin = best - r
-        reason = None if margin >= 0 else f"clearance {margin:.4f} m below the safety radius {r} m"
-        return CheckResult(self.name, margin >= 0, margin, name, reason, positions_m.shape[0])
-
-
-class WorldGeofence(StateCheck):
-    """The world's geofence (:class:`uavplan.geofence.Geofence`: polygon, floor, ceiling, exclusion zones) keeps
-    the safety sphere in: margin = smallest distance of a sample to a fence boundary minus the safety radius, by
-    the fence's exact distances (polygon edges and prism faces)."""
-
-    name = GEOFENCE
-
-    def check(self, positions_m: Array, problem: MissionProblem, resolution: Resolution) -> CheckResult:
-        fence, r = problem.world.geofence, problem.safety_radius_m
-        if fence is None:
-            return CheckResult(self.name, True, np.inf, n_samples=positions_m.shape[0])
-        part, d = fence.binding(positions_m)
-        margin = d - r
-        reason = None if margin >= 0 else (f"geofence clearance {margin:.4f} m below the safety radius {r} m "
-                                           f"({fence.describe(part)})")
-        return CheckResult(self.name, margin >= 0, margin, part, reason, positions_m.shape[0])
+__all__ = ["CLEARANCE", "GEOFENCE", "Certificate", "CheckResult", "StateCheck", "WorldClearance", "WorldGeofence",
+           "certify", "state_checks"]
 
 
 @dataclass(frozen=True)
@@ -112,7 +38,7 @@ class Certificate:
     min_clearance_m: the clearance check's smallest obstacle distance minus the safety radius (>= 0 required).
     max_speed_mps: per-axis max |v|; rotor torques min/max in N m; boundary errors at t0 and tf.
     max_sample_spacing_m: largest distance between consecutive samples.
-    checks: every state check's result (clearance first).
+    checks: every active constraint's verdict (clearance first), by the constraint's name.
     """
 
     ok: bool
@@ -154,8 +80,9 @@ class Certificate:
 
 
 def state_checks(problem: MissionProblem) -> tuple[StateCheck, ...]:
-    """The problem's injected checks, with the world's own clearance when none of them checks clearance, and the
-    world's geofence when it has one and no injected check judges it."""
+    """The position backends the problem's certificate uses: its injected checks, with the world's own clearance
+    when none of them checks clearance, and the world's geofence when it has one and no injected check judges
+    it."""
     checks = tuple(problem.checks)
     if not any(c.name == CLEARANCE for c in checks):
         checks = (WorldClearance(), *checks)
@@ -167,11 +94,12 @@ def state_checks(problem: MissionProblem) -> tuple[StateCheck, ...]:
 def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution | None = None,
             rest_to_rest: bool | None = None, position_tol_m: float = 1e-3, velocity_tol_mps: float = 1e-3,
             yaw_tol_rad: float = 1e-3, checks: Sequence[StateCheck] | None = None, chunk: int = 20000) -> Certificate:
-    """Sample ``traj`` every ``resolution.dt_s`` (finer if needed for the clearance step) and check every limit.
+    """Sample ``traj`` every ``resolution.dt_s`` (finer if needed for the clearance step) and ask every constraint
+    of the problem for its verdict.
 
     resolution: default ``Resolution()`` (1 ms, 5 cm, a quarter of the safety radius).
     rest_to_rest: require zero velocity and acceleration at both ends (default: the time law's own claim).
-    checks: the state checks (default :func:`state_checks` of the problem).
+    checks: the position backends (default :func:`state_checks` of the problem).
     """
     res = Resolution() if resolution is None else resolution
     checks = state_checks(problem) if checks is None else tuple(checks)
@@ -180,10 +108,10 @@ def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution
     rest = traj.time_law.rest_to_rest if rest_to_rest is None else rest_to_rest
     n = int(np.ceil(traj.t_f / res.dt_s)) + 1
     t = np.linspace(0.0, traj.t_f, n)
-    vmax, tmin, tmax, bex, spacing, sep = np.zeros(3), np.inf, -np.inf, 0.0, 0.0, np.inf
-    energy, p_last = 0.0, None
+    spacing, energy, p_last = 0.0, 0.0, None
     thrusts: list[Array] = []
     positions: list[Array] = []
+    velocities: list[Array] = []
     for i0 in range(0, n, chunk):
         tt = t[i0:i0 + chunk]
         flat = traj.flat_outputs(tt)
@@ -191,61 +119,39 @@ def certify(traj: Trajectory, problem: MissionProblem, *, resolution: Resolution
         pos = flat.pos if not positions else np.vstack([positions[-1][-1:], flat.pos])
         spacing = max(spacing, float(np.max(np.linalg.norm(np.diff(pos, axis=0), axis=1), initial=0.0)))
         positions.append(flat.pos)
-        vmax = np.maximum(vmax, np.abs(flat.vel).max(axis=0))
+        velocities.append(flat.vel)
         power = st.rotor_power_w.sum(axis=-1)
         pw = power if p_last is None else np.concatenate([[p_last], power])
         energy += float(np.sum(0.5 * (pw[1:] + pw[:-1])) * (t[1] - t[0])) if pw.size > 1 else 0.0
         p_last = float(power[-1])
-        thrusts.append(st.rotor_thrusts_n.T)
-        tmin = min(tmin, float(st.rotor_torques_nm.min()))
-        tmax = max(tmax, float(st.rotor_torques_nm.max()))
-        bex = max(bex, float(problem.world.bounds_excess(flat.pos).max()))
-        for mo in problem.moving_obstacles:
-            d = np.linalg.norm(flat.pos - mo.positions(tt), axis=-1) - mo.separation_m
-            sep = min(sep, float(d.min()))
+        thrusts.append(st.rotor_thrusts_n)
     if spacing > step:  # too coarse for the speed flown: resample finer
         finer = Resolution(res.dt_s * step / spacing / 1.01, res.max_spacing_m, res.radius_fraction)
         return certify(traj, problem, resolution=finer, rest_to_rest=rest_to_rest, position_tol_m=position_tol_m,
                        velocity_tol_mps=velocity_tol_mps, yaw_tol_rad=yaw_tol_rad, checks=checks, chunk=chunk)
-    all_pos = np.concatenate(positions)
-    results = tuple(c.check(all_pos, problem, res) for c in checks)
-    clear = next(r for r in results if r.name == CLEARANCE) if any(r.name == CLEARANCE for r in results) else None
-    ends = traj.derivatives([0.0, traj.t_f])
-    pos_err = max(float(np.linalg.norm(ends[0, 0, :3] - problem.start[:3])),
-                  float(np.linalg.norm(ends[0, 1, :3] - problem.goal[:3])))
-    vel_err = float(np.max(np.linalg.norm(ends[1, :, :3], axis=-1))) if rest else 0.0
-    acc_err = float(np.max(np.linalg.norm(ends[2, :, :3], axis=-1))) if rest else 0.0
+    all_thrusts = np.concatenate(thrusts)
+    trace = DenseTrace(problem, traj, res, t, np.concatenate(positions), np.concatenate(velocities),
+                       all_thrusts * af.torque_ratio_m, energy, traj.derivatives([0.0, traj.t_f]), rest,
+                       position_tol_m, velocity_tol_mps, yaw_tol_rad, checks, chunk)
+    results = tuple(c.check(trace) for c in constraints_of(problem) if c.active(problem))
+    by_name = {r.name: r for r in results}
+    ends = trace.ends
     target = problem.route_unwrapped
-    yaw_err = max(abs(float(wrap_angle(ends[0, 0, 3] - target[0, 3]))), abs(float(ends[0, 1, 3] - target[-1, 3])))
-    for mo in problem.moving_obstacles:  # the others' approach to this vehicle hovering at its goal
-        after = float(mo.suffix_min_distance(problem.goal[:3], [traj.t_f])[0]) - mo.separation_m
-        sep = min(sep, after)
-    reasons = []
-    if sep < 0:
-        reasons.append(f"separation from another vehicle {sep:.4f} m short of the required distance")
-    if problem.energy_budget_j is not None and energy > problem.energy_budget_j:
-        reasons.append(f"shaft energy {energy:.1f} J above the budget {problem.energy_budget_j:g} J")
-    reasons.extend(r.reason or f"{r.name} check failed" for r in results if not r.ok)
-    for ax, v, lim in zip("xyz", vmax, problem.v_max_mps, strict=True):
-        if v > lim:
-            reasons.append(f"speed along {ax} {v:.4f} m/s above the limit {lim} m/s")
-    if tmin < 0 or tmax > af.tau_max_nm:
-        reasons.append(f"rotor torque range [{tmin:.5f}, {tmax:.5f}] N m outside [0, {af.tau_max_nm}] N m")
-    if bex > 0:
-        reasons.append(f"leaves the flight volume by {bex:.4f} m")
-    if pos_err >= position_tol_m:
-        reasons.append(f"boundary position error {pos_err:.2e} m (>= {position_tol_m} m)")
-    if yaw_err >= yaw_tol_rad:
-        reasons.append(f"boundary yaw error {yaw_err:.2e} rad (>= {yaw_tol_rad} rad)")
-    if vel_err >= velocity_tol_mps:
-        reasons.append(f"boundary velocity {vel_err:.2e} m/s (>= {velocity_tol_mps} m/s)")
+    clear, sep = by_name.get(CLEARANCE), by_name.get("separation")
     return Certificate(
-        ok=not reasons, n_samples=n, dt_s=float(t[1] - t[0]), max_sample_spacing_m=spacing,
+        ok=all(r.ok for r in results), n_samples=n, dt_s=float(t[1] - t[0]), max_sample_spacing_m=spacing,
         min_clearance_m=np.inf if clear is None else clear.margin_m,
-        max_speed_mps=tuple(float(v) for v in vmax),  # type: ignore[arg-type]
-        min_rotor_torque_nm=tmin, max_rotor_torque_nm=tmax, max_bounds_excess_m=bex,
-        boundary_position_error_m=pos_err, boundary_velocity_error_mps=vel_err,
-        boundary_acceleration_error_mps2=acc_err, reasons=tuple(reasons), min_separation_margin_m=sep,
-        shaft_energy_j=energy, aging=problem.aging.assess(np.concatenate(thrusts, axis=1), t, af), checks=results,
-        boundary_yaw_error_rad=yaw_err,
+        max_speed_mps=tuple(float(v) for v in np.abs(trace.velocities_mps).max(axis=0)),  # type: ignore[arg-type]
+        min_rotor_torque_nm=float(trace.rotor_torques_nm.min()),
+        max_rotor_torque_nm=float(trace.rotor_torques_nm.max()),
+        max_bounds_excess_m=float(problem.world.bounds_excess(trace.positions_m).max()),
+        boundary_position_error_m=max(float(np.linalg.norm(ends[0, 0, :3] - problem.start[:3])),
+                                      float(np.linalg.norm(ends[0, 1, :3] - problem.goal[:3]))),
+        boundary_velocity_error_mps=float(np.max(np.linalg.norm(ends[1, :, :3], axis=-1))) if rest else 0.0,
+        boundary_acceleration_error_mps2=float(np.max(np.linalg.norm(ends[2, :, :3], axis=-1))) if rest else 0.0,
+        reasons=tuple(r.reason or f"{r.name} check failed" for r in results if not r.ok),
+        min_separation_margin_m=np.inf if sep is None else sep.margin_m, shaft_energy_j=energy,
+        aging=problem.aging.assess(np.ascontiguousarray(all_thrusts.T), t, af), checks=results,
+        boundary_yaw_error_rad=max(abs(float(wrap_angle(ends[0, 0, 3] - target[0, 3]))),
+                                   abs(float(ends[0, 1, 3] - target[-1, 3]))),
     )

@@ -1,6 +1,6 @@
 """The mission as flown: how a multirotor autopilot (PX4 Mission mode, ArduPilot Auto) flies a waypoint mission,
 as a documented kinematic model, and the certificate of that flight against the vehicle's limits and the site's
-state checks (the same :class:`uavplan.certify.StateCheck` plugs as the plan's certificate, one resolution).
+state checks (the same :class:`uavplan.checks.StateCheck` plugs as the plan's certificate, one resolution).
 
 The model (:class:`AutopilotModel`, name ``uavplan-autopilot/1``), in the site's ENU frame:
 
@@ -27,14 +27,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import Interval, check_params
-from .certify import CLEARANCE, CheckResult, StateCheck, state_checks
+from .certify import state_checks
+from .checks import CLEARANCE, CheckResult, StateCheck
 from .resolution import Resolution
 
 if TYPE_CHECKING:
@@ -388,8 +389,8 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
     checks = state_checks(problem) if checks is None else tuple(checks)
 
     def run(points: Array, allowance: float) -> tuple[CheckResult, ...]:
-        inflated = replace(problem, safety_radius_m=round(problem.safety_radius_m + allowance, 9))
-        return tuple(c.check(points, inflated, res) for c in checks)
+        radius = round(problem.safety_radius_m + allowance, 9)
+        return tuple(c.check(points, problem.world, radius, res) for c in checks)
 
     # the whole flight within the tracking allowance; around each turn, within its corner cut as well
     base = path.tracking_allowance_m

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
 from .flatness import state_components
-from .problem import MissionProblem
+from .problem import OBJECTIVES, MissionProblem, SwarmSamples
 from .trajectory import (
     AdaptiveLaws,
     AdaptiveTimeLaw,
@@ -31,25 +32,54 @@ from .trajectory import (
 )
 
 Array = NDArray[np.float64]
-MOVER_DT_S = 0.02
 RAMP_SAMPLES = 16
 """Dynamics samples in each ramp of an adaptive law (ends included)."""
 PLATEAU_SAMPLES = 32
 """Dynamics samples between the ramps of an adaptive law."""
 TABLE_GRID = 65
 """Points of the path-parameter grid on which the adaptive laws' paths are tabulated (and their warps fitted)."""
-VIOLATIONS = ("obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
-              "energy_budget", "geofence")
+__all__ = ["OBJECTIVE_EVALUATIONS", "VIOLATIONS", "AdaptiveSamples", "DecisionSpace", "Evaluation", "Evaluator"]
+
+
+def _length(s: SwarmSamples) -> Array:
+    vel = s.derivatives[1]
+    return np.sum(np.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2) * s.dt, axis=-1)
+
+
+def _harshness(s: SwarmSamples) -> Array:
+    jerk = s.derivatives[3]
+    return np.sum(np.sqrt(jerk[0] ** 2 + jerk[1] ** 2 + jerk[2] ** 2 + jerk[3] ** 2) * s.dt, axis=-1)
+
+
+def _time(s: SwarmSamples) -> Array:
+    return s.t_f
+
+
+def _energy(s: SwarmSamples) -> Array:
+    r = np.asarray(s.problem.torque_weights)
+    return np.sum(np.tensordot(r, s.rotor_torques_nm ** 2, axes=1) * s.dt, axis=-1)
+
+
+def _aging(s: SwarmSamples) -> Array:
+    af = s.problem.airframe
+    return s.problem.aging.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
+
+
+OBJECTIVE_EVALUATIONS = {"length": _length, "harshness": _harshness, "time": _time, "energy": _energy,
+                         "aging": _aging}
+"""How the swarm evaluates each objective of :data:`uavplan.problem.OBJECTIVES` on B candidates' samples (B,)."""
 
 
 @dataclass(frozen=True)
 class Evaluation:
     """Figures of B candidates.
 
-    objectives : (B, 5) f1 length m, f2 harshness, f3 t_f s, f4 energy N^2 m^2 s, f5 aging (life fraction).
-    relaxed : (B, 5) the same with z1 = f1 (1 + beta <v_t>).
+    objectives : (B, n_objectives) in the order of ``OBJECTIVES``: f1 length m, f2 harshness, f3 t_f s, f4 energy
+        N^2 m^2 s, f5 aging (life fraction).
+    relaxed : the same with z1 = f1 (1 + beta <v_t>).
     violation : (B,) <v_t> (eq. 17); exactly 0 for a candidate that meets every sampled constraint.
-    parts : (B, 10) the mean violations in the order of ``VIOLATIONS``.
+    parts : (B, n_columns) the mean violations in the order of the evaluator's ``columns`` (the built-in
+        :data:`uavplan.constraints.VIOLATIONS`, then the problem's own constraints' columns).
     body_torque_integral : (B,) integral of |M|^2 dt over the three body torques (N^2 m^2 s).
     shaft_energy_j : (B,) integral of the four rotors' shaft power (J).
     min_clearance_m : (B,) smallest sampled obstacle distance minus the safety radius.
@@ -218,25 +248,20 @@ class Evaluator:
         else:
             self.law = time_law.derivatives(self.tau)
             self._weights = np.stack([path.weights(self.law[0], k) for k in range(5)])  # (5, M, n_knots)
-        # samples closer than this keep the chord between two of them clear (see planner.swarm_sampling)
-        r, m = problem.safety_radius_m, clearance_margin_m
-        self._ds_max_m = 2.0 * np.sqrt(2.0 * r * m + m * m)
-        af = problem.airframe
         self._v_lim = np.asarray(problem.v_max_mps) * (1.0 - limit_margin)
-        self._tau_hi = af.tau_max_nm * (1.0 - limit_margin)
-        self._tau_lo = af.tau_max_nm * limit_margin
-        self._r = np.asarray(problem.torque_weights)
-        self._omega = problem.weighting.omega.as_array()
-        self._scales = problem.world.scales_m + problem.safety_radius_m
+        self.constraints = constraints_of(problem)
+        """Every constraint of the problem, in the order of the penalty columns."""
+        self.columns = columns_of(self.constraints)
+        """The penalty columns (names of ``Evaluation.parts``' columns and of omega's weights)."""
+        self._omega = problem.weighting.omega.as_array(self.columns)
+        self._penalties = []  # (first column, constraint, what it prepared) of the active constraints
+        first = 0
+        for c in self.constraints:
+            if c.active(problem):
+                self._penalties.append((first, c, c.prepare(problem, clearance_margin_m, limit_margin)))
+            first += len(c.columns)
         self.evaluations = 0
         self.eval_time_s = 0.0
-        # other vehicles' plans, tabulated once: positions every MOVER_DT_S (linear interpolation in
-        # between errs by at most |a| dt^2 / 8 < 1e-3 m for |a| < 20 m/s^2) and their closest approach to
-        # this vehicle's goal from each instant on
-        goal = np.asarray(problem.goal[:3])
-        self._movers = []
-        for mo in problem.moving_obstacles:
-            self._movers.append((mo.separation_m, *mo.tabulate(goal, MOVER_DT_S)))
 
     @property
     def t_f_floor_s(self) -> float:
@@ -340,65 +365,20 @@ class Evaluator:
             pos = (d[0, 0], d[0, 1], d[0, 2])
             tau_pos = self.tau[None, :]
         prob, af = self.problem, self.problem.airframe
-        vel, acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[1:])
+        acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[2:])
         st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
         b = t_f.size
         self.evaluations += b
-
-        speed = np.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
-        length = np.sum(speed * dt, axis=-1)
-        jerk4 = np.sqrt(jerk[0] ** 2 + jerk[1] ** 2 + jerk[2] ** 2 + d[3, 3] ** 2)
-        harsh = np.sum(jerk4 * dt, axis=-1)
         k = af.torque_ratio_m
         tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
-        energy = np.sum(np.tensordot(self._r, tau**2, axes=1) * dt, axis=-1)
-        thrusts = tau / k
-        aging = prob.aging.objective(thrusts, dt, af)
-        objectives = np.stack((length, harsh, t_f, energy, aging), axis=-1)
-
-        parts = np.zeros((b, len(VIOLATIONS)))
-        if prob.world.obstacles:
-            need = prob.safety_radius_m + self.clearance_margin_m
-            min_sd = np.full(b, np.inf)
-            for o, scale in zip(prob.world.obstacles, self._scales, strict=True):
-                pen, o_min = o.penetration_xyz(*pos, need)
-                parts[:, 0] += pen.mean(axis=-1) / scale
-                np.minimum(min_sd, o_min, out=min_sd)
-            # a candidate whose samples lie further apart than the sampling rule assumed (a fast adaptive law,
-            # a detour longer than the rule's route) needs the larger clearance that keeps its chords clear
-            step = np.sqrt(np.diff(pos[0]) ** 2 + np.diff(pos[1]) ** 2 + np.diff(pos[2]) ** 2).max(axis=-1)
-            wide = step > self._ds_max_m
-            if np.any(wide):
-                r = prob.safety_radius_m
-                need_b = r + np.maximum(self.clearance_margin_m, np.sqrt(r * r + 0.25 * step * step) - r)
-                parts[:, 0] += np.where(wide, np.maximum(need_b - min_sd, 0.0), 0.0) / float(np.min(self._scales))
-            min_clear = min_sd - prob.safety_radius_m
-        else:
-            min_clear = np.full(b, np.inf)
-        for i in range(3):
-            parts[:, 1 + i] = np.maximum(np.abs(vel[i]) * (1.0 / self._v_lim[i]) - 1.0, 0.0).mean(axis=-1)
-        tv = np.maximum(tau * (1.0 / self._tau_hi) - 1.0, 0.0) + np.maximum(
-            (self._tau_lo - tau) * (1.0 / af.tau_max_nm), 0.0)
-        parts[:, 4] = tv.sum(axis=0).mean(axis=-1)
-        if prob.world.bounded:
-            parts[:, 5] = prob.world.bounds_excess_xyz(*pos).mean(axis=-1)
-        if prob.world.geofence is not None:  # the safety sphere inside the fence, as for an obstacle (eq. 11)
-            need = prob.safety_radius_m + self.clearance_margin_m
-            fence_d = prob.world.geofence.signed_distance_xyz(*pos)
-            parts[:, 9] = np.maximum(need - fence_d, 0.0).mean(axis=-1) / (prob.safety_radius_m + 1.0)
-        # the ends as the trajectory must reach them: yaw continuous from the start (a goal yaw of pi and of -pi is
-        # one heading, reached by the leg's turn), so the error is a distance on the circle, not of raw angles
-        start, goal = self.space.route[0], self.space.route[-1]
-        bnd = np.abs(d[0, :, :, 0].T - start).sum(-1) + np.abs(d[0, :, :, -1].T - goal).sum(-1)
-
-        parts[:, 6] = np.where(bnd > 1e-9, bnd, 0.0)  # round-off of an exact interpolation is not a violation
-        if prob.moving_obstacles:
-            parts[:, 7] = self._separation(pos, t_f, tau_pos)
-        speeds = np.sqrt(np.maximum(thrusts, 0.0) / af.thrust_coef_ns2)
+        speeds = np.sqrt(np.maximum(tau / k, 0.0) / af.thrust_coef_ns2)
         shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
-        if prob.energy_budget_j is not None:
-            budget = prob.energy_budget_j * (1.0 - self.limit_margin)
-            parts[:, 8] = np.maximum(shaft_energy / budget - 1.0, 0.0)
+        samples = SwarmSamples(prob, pos, tau_pos, t_f, d, dt, tau, shaft_energy, self.space.route,
+                               self.clearance_margin_m, self.limit_margin)
+        objectives = np.stack([OBJECTIVE_EVALUATIONS[name](samples) for name in OBJECTIVES], axis=-1)
+        parts = np.zeros((b, len(self.columns)))
+        for first, constraint, prepared in self._penalties:
+            parts[:, first:first + len(constraint.columns)] = constraint.penalty(samples, prepared)
         violation = parts @ self._omega
         relaxed = objectives.copy()
         relaxed[:, 0] *= 1.0 + prob.weighting.beta * violation
@@ -410,28 +390,8 @@ class Evaluator:
             parts=parts,
             body_torque_integral=np.sum(m_sq * dt, axis=-1),
             shaft_energy_j=shaft_energy,
-            min_clearance_m=min_clear,
+            min_clearance_m=samples.figures.get("min_clearance_m", np.full(b, np.inf)),
         )
-
-    def _separation(self, pos: tuple[Array, Array, Array], t_f: Array, tau: Array) -> Array:
-        """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of
-        the others' closest approach to this vehicle's goal after its own t_f (it hovers there)."""
-        t = t_f[:, None] * tau  # (B, M) absolute times of the position samples
-        total = np.zeros(t_f.size)
-        for sep, tg, pg, suffix in self._movers:
-            need = sep + self.clearance_margin_m + 1e-3  # + the tabulation's interpolation error
-            f = np.clip(t / MOVER_DT_S, 0.0, tg.size - 1.0)
-            i0 = np.minimum(f.astype(np.intp), tg.size - 2) if tg.size > 1 else np.zeros(f.shape, np.intp)
-            w = f - i0 if tg.size > 1 else np.zeros(f.shape)
-            i1 = np.minimum(i0 + 1, tg.size - 1)
-            d2 = 0.0
-            for k in range(3):
-                q = pg[i0, k] * (1.0 - w) + pg[i1, k] * w
-                d2 = d2 + (pos[k] - q) ** 2
-            total += np.maximum(need - np.sqrt(d2), 0.0).mean(axis=-1) / sep
-            after = suffix[np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, tg.size - 1)]
-            total += np.maximum(need - after, 0.0) / sep
-        return total
 
     def trajectory(self, x: ArrayLike) -> Trajectory:
         return self.trajectories(np.atleast_2d(np.asarray(x, float))[:1])[0]

@@ -21,7 +21,7 @@ from .certify import Certificate, certify
 from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weights
 from .errors import InfeasibleError, ParameterError
 from .front import NondominatedArchive
-from .objectives import VIOLATIONS, Evaluator
+from .objectives import Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
 from .pso import DecompositionPSO, History, MaxIterations, SwarmOutcome, Termination
 from .resolution import Resolution
@@ -216,7 +216,7 @@ def _solutions(evaluator: Evaluator, x: Array, weights: Array | None = None) -> 
         x=x[i].copy(),
         objectives={k: float(ev.objectives[i, j]) for j, k in enumerate(OBJECTIVES)},
         violation=float(ev.violation[i]),
-        violation_parts={k: float(ev.parts[i, j]) for j, k in enumerate(VIOLATIONS)},
+        violation_parts={k: float(ev.parts[i, j]) for j, k in enumerate(evaluator.columns)},
         body_torque_integral=float(ev.body_torque_integral[i]),
         shaft_energy_j=float(ev.shaft_energy_j[i]),
         trajectory=trajectories[i],
@@ -451,7 +451,8 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
 
         worst = min(pareto, key=lambda s: s.violation)
         parts = ", ".join(f"{k} {v:.3g}" for k, v in worst.violation_parts.items() if v > 0)
-        result.message += f": {binding(problem, evaluator, worst)} (least-violating candidate: {parts})"
+        clause = binding(problem, evaluator, worst.trajectory, worst.violation_parts, worst.shaft_energy_j)
+        result.message += f": {clause} (least-violating candidate: {parts})"
     result.wall_time_s = time.perf_counter() - t0
     result.timings_s = {"setup": t1 - t0, "seeding": t2 - t1, "swarm": t3 - t2, "swarm_evaluation": swarm_eval,
                         "selection_certification": t4 - t3}

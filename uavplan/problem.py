@@ -1,8 +1,12 @@
-"""A single-vehicle mission: where from, where to, through what, with which limits and preferences."""
+"""A single-vehicle mission: where from, where to, through what, with which limits and preferences; and the two
+lists every figure of a plan follows from, its objectives (:data:`OBJECTIVE_SPECS`) and the :class:`Constraint`
+interface its limits are written in (the built-in constraints are in :mod:`uavplan.constraints`)."""
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -13,52 +17,121 @@ from ._validation import Interval, check_params
 from .aging import AgingModel, PhysicalAging
 from .airframe import TABLE1, Airframe
 from .angles import YAW_TURNS, turn_angle, wrap_angle  # noqa: F401 - wrap_angle is part of this module's API
-from .certify import CLEARANCE, StateCheck, WorldClearance
+from .checks import CLEARANCE, CheckResult, StateCheck, WorldClearance
 from .errors import MissionError, ParameterError
 from .obstacles import World
 from .resolution import Resolution
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
-OBJECTIVES = ("length", "harshness", "time", "energy", "aging")
-"""Objective order everywhere: f1 length (m), f2 harshness (integral of |F'''|), f3 t_f (s),
-f4 energy (integral of tau^T R tau, N^2 m^2 s), f5 aging (life fraction)."""
 
 
 @dataclass(frozen=True)
+class Objective:
+    """One objective of the decomposition: its name, the key its figure has in every report (summary, payload,
+    archive), unit, console label and format."""
+
+    name: str
+    key: str
+    unit: str
+    doc: str
+    digits: int = 2
+    """Decimals on the console (0: scientific notation)."""
+    surrogate: bool = False
+    """The swarm's figure is a surrogate: reports carry the certificate's exact one (and the surrogate beside it
+    as ``<key>_surrogate``)."""
+
+    @property
+    def label(self) -> str:
+        """Console column heading: the key with its unit spelled out (``length m``)."""
+        return self.key.removesuffix(f"_{self.unit}").replace("_", " ") + (f" {self.unit}" if self.unit else "")
+
+
+OBJECTIVE_SPECS = (
+    Objective("length", "length_m", "m", "f1, path length (integral of |v| dt)"),
+    Objective("harshness", "harshness", "", "f2, integral of |F'\'\'| over (x, y, z, yaw)"),
+    Objective("time", "t_f_s", "s", "f3, flight time t_f"),
+    Objective("energy", "energy", "", "f4, integral of tau^T R tau over the rotor drag torques, N^2 m^2 s", 4),
+    Objective("aging", "aging", "", "f5, aging: life fraction (arm fatigue, bearings, battery, exposure)", 0,
+              surrogate=True),
+)
+"""Every objective, in the order of every array of objectives: adding one is one entry here and its evaluation
+(:data:`uavplan.objectives.OBJECTIVE_EVALUATIONS`); the mission schema, summaries, payloads and console follow."""
+OBJECTIVES = tuple(o.name for o in OBJECTIVE_SPECS)
+"""Objective order everywhere: f1 length (m), f2 harshness (integral of |F'\'\'|), f3 t_f (s),
+f4 energy (integral of tau^T R tau, N^2 m^2 s), f5 aging (life fraction)."""
+
+
+class _EveryColumn(Mapping[str, Interval]):
+    """The same range for every key: the declared constraint of a weight whatever column it names."""
+
+    def __init__(self, interval: Interval) -> None:
+        self.interval = interval
+
+    def __getitem__(self, key: str) -> Interval:
+        return self.interval
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(())
+
+    def __len__(self) -> int:
+        return 0
+
+
 class ViolationWeights:
-    """omega of eq. 17 (extended): weights of the mean violations in <v_t>."""
+    """omega of eq. 17 (extended): the weight of each mean violation (a constraint's penalty column, by name) in
+    <v_t>; 1 for every column not named. ``ViolationWeights(obstacle=2.0)``."""
 
-    obstacle: float = 1.0
-    velocity_x: float = 1.0
-    velocity_y: float = 1.0
-    velocity_z: float = 1.0
-    torque: float = 1.0
-    bounds: float = 1.0
-    boundary: float = 1.0
-    separation: float = 1.0
-    energy_budget: float = 1.0
-    geofence: float = 1.0
+    _range: ClassVar[Interval] = Interval(float, 0.0, None, closed="left")
+    _constraints: ClassVar[Mapping[str, Interval]] = _EveryColumn(_range)
+    """No fixed fields: the weight of every column, whichever constraint it belongs to, takes :attr:`_range`."""
 
-    _constraints: ClassVar[dict[str, Interval]] = {k: Interval(float, 0.0, None, closed="left") for k in (
-        "obstacle", "velocity_x", "velocity_y", "velocity_z", "torque", "bounds", "boundary", "separation",
-        "energy_budget", "geofence")}
+    def __init__(self, weights: Mapping[str, float] | None = None, /, **named: float) -> None:
+        given = {**(weights or {}), **named}
+        check_params("ViolationWeights", given, {k: self._range for k in given})
+        self._weights = {k: float(v) for k, v in given.items()}
 
-    def __post_init__(self) -> None:
-        check_params("ViolationWeights", vars(self), self._constraints)
+    @classmethod
+    def range_of(cls, column: str) -> Interval:
+        """The range every weight takes (a mission schema's field reads it)."""
+        return cls._range
 
-    def as_array(self) -> Array:
-        return np.array([self.obstacle, self.velocity_x, self.velocity_y, self.velocity_z, self.torque,
-                         self.bounds, self.boundary, self.separation, self.energy_budget, self.geofence])
+    def weight(self, column: str) -> float:
+        return self._weights.get(column, 1.0)
+
+    def named(self) -> dict[str, float]:
+        """The weights given explicitly."""
+        return dict(self._weights)
+
+    def as_array(self, columns: tuple[str, ...]) -> Array:
+        """The weights of ``columns``, in that order; raises if a weight names a column none of them is."""
+        unknown = sorted(set(self._weights) - set(columns))
+        if unknown:
+            raise ParameterError(f"omega weights {unknown} name no constraint of this problem; its penalty columns "
+                                 f"are {list(columns)}")
+        return np.array([self.weight(c) for c in columns])
+
+    def _effective(self) -> dict[str, float]:
+        return {k: v for k, v in self._weights.items() if v != 1.0}
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every column has the same weight (a weight of 1 given explicitly is the default)."""
+        return isinstance(other, ViolationWeights) and self._effective() == other._effective()
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self._effective().items())))
+
+    def __repr__(self) -> str:
+        return f"ViolationWeights({', '.join(f'{k}={v!r}' for k, v in self._weights.items())})"
 
 
 @dataclass(frozen=True)
 class Weighting:
-    """A vehicle's preference: lambda over the five objectives (normalised to sum 1), the policy
+    """A vehicle's preference: lambda over the objectives (normalised to sum 1), the policy
     coefficient alpha of eq. 19, the relaxation multiplier beta (z1 = f1 (1 + beta <v_t>)) and omega."""
 
     preference: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2)
-    """lambda: five non-negative weights in OBJECTIVES order, stored normalised to sum 1."""
+    """lambda: one non-negative weight per objective in OBJECTIVES order, stored normalised to sum 1."""
     alpha: float = 0.5
     beta: float = 100.0
     omega: ViolationWeights = field(default_factory=ViolationWeights)
@@ -68,12 +141,13 @@ class Weighting:
 
     def __post_init__(self) -> None:
         lam = np.asarray(self.preference, float)
+        n = len(OBJECTIVES)
         with np.errstate(over="ignore"):
-            total = float(lam.sum()) if lam.shape == (5,) else float("nan")
-        if lam.shape != (5,) or np.any(~np.isfinite(lam)) or np.any(lam < 0) or not (0 < total < np.inf):
+            total = float(lam.sum()) if lam.shape == (n,) else float("nan")
+        if lam.shape != (n,) or np.any(~np.isfinite(lam)) or np.any(lam < 0) or not (0 < total < np.inf):
             raise ParameterError(
-                f"The 'preference' parameter of Weighting must be 5 non-negative numbers with a positive sum "
-                f"(length, harshness, time, energy, aging). Got {self.preference!r} instead."
+                f"The 'preference' parameter of Weighting must be {n} non-negative numbers with a positive sum "
+                f"({', '.join(OBJECTIVES)}). Got {self.preference!r} instead."
             )
         object.__setattr__(self, "preference", tuple(float(x) for x in lam / lam.sum()))
         check_params("Weighting", {"alpha": self.alpha, "beta": self.beta}, self._constraints)
@@ -83,7 +157,7 @@ class Weighting:
         """A weighting with ``share`` on one objective and the rest spread evenly."""
         if objective not in OBJECTIVES:
             raise ParameterError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
-        lam = np.full(5, (1.0 - share) / 4.0)
+        lam = np.full(len(OBJECTIVES), (1.0 - share) / float(len(OBJECTIVES) - 1))
         lam[OBJECTIVES.index(objective)] = share
         return cls(preference=tuple(float(x) for x in lam), **kw)
 
@@ -172,9 +246,12 @@ class MissionProblem:
     one of YAW_TURNS; empty: the shorter way on every leg. Headings are angles on the circle: a goal yaw of pi
     and of -pi is the same goal."""
     checks: tuple[StateCheck, ...] = ()
-    """State checks the certificate applies to the sampled positions (e.g. exact clearance on the original
-    geometry, a geofence); without a clearance check the world's own signed distance is used. Injected by the
-    caller: the planner never knows the collision backend."""
+    """Backends of the position checks, by name (:data:`uavplan.checks.CLEARANCE`, ``GEOFENCE``): e.g. exact
+    clearance on the original geometry; without one the world's own signed distance (and geofence) is used.
+    Injected by the caller: the planner never knows the collision backend."""
+    constraints: tuple[Constraint, ...] = ()
+    """Constraints beyond the built-in ones (:data:`uavplan.constraints.BUILTIN`): each penalised in the swarm,
+    checked by the certificate and named when it makes the mission infeasible."""
 
     _constraints: ClassVar[dict[str, Interval]] = {
         "safety_radius_m": Interval(float, 0.0, None, closed="left"),
@@ -184,7 +261,7 @@ class MissionProblem:
 
     @property
     def clearance_check(self) -> StateCheck:
-        """The check that measures clearance to the static obstacles (:data:`uavplan.certify.CLEARANCE`)."""
+        """The check that measures clearance to the static obstacles (:data:`uavplan.checks.CLEARANCE`)."""
         return next((c for c in self.checks if c.name == CLEARANCE), None) or WorldClearance()
 
     def __post_init__(self) -> None:
@@ -232,7 +309,7 @@ class MissionProblem:
                         f"safety radius {self.safety_radius_m} m of the geofence's {fence.describe(part)} (clearance "
                         f"{d_f - self.safety_radius_m:.2f} m): the safety sphere must stay inside the fence"
                     )
-            clear = self.clearance_check.check(p[None, :], self, Resolution())
+            clear = self.clearance_check.check(p[None, :], self.world, self.safety_radius_m, Resolution())
             if not clear.ok:
                 where = f"{label} {tuple(round(float(x), 3) for x in pose[:3])}"
                 depth = "" if not math.isfinite(clear.margin_m) else (
@@ -310,3 +387,123 @@ class MissionProblem:
         lo = np.where(np.isfinite(wlo), np.maximum(lo, wlo), lo)
         hi = np.where(np.isfinite(whi), np.minimum(hi, whi), hi)
         return lo, hi
+
+
+# ---- the constraint interface -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SwarmSamples:
+    """B candidates of ``problem`` as the swarm samples them: what a constraint's penalty reads.
+
+    positions: (x, y, z), each (B, Mp) m, on the position grid (clearance, flight volume, separation);
+    positions_tau: (B, Mp) or (1, Mp), their normalised times (t / t_f);
+    derivatives: (5, 4, B, Md) time derivatives 0..4 of (x, y, z, yaw) on each candidate's dynamics grid;
+    dt: (B, Md) quadrature weights of that grid, s; t_f: (B,) s;
+    rotor_torques_nm: (4, B, Md); shaft_energy_j: (B,);
+    route: (K + 2, 4) start, via points, goal with yaw continuous (:attr:`MissionProblem.route_unwrapped`);
+    clearance_margin_m, limit_margin: how much the sampled limits are tightened (so the dense check passes);
+    figures: per-candidate figures a constraint reports besides its penalty, by name (B,).
+    """
+
+    problem: MissionProblem
+    positions: tuple[Array, Array, Array]
+    positions_tau: Array
+    t_f: Array
+    derivatives: Array
+    dt: Array
+    rotor_torques_nm: Array
+    shaft_energy_j: Array
+    route: Array
+    clearance_margin_m: float
+    limit_margin: float
+    figures: dict[str, Array] = field(default_factory=dict)
+
+    @property
+    def size(self) -> int:
+        return int(self.t_f.size)
+
+
+@dataclass(frozen=True)
+class DenseTrace:
+    """One trajectory sampled for the certificate: what a constraint's dense check reads.
+
+    t_s: (N,) s, every ``resolution.dt_s`` or finer (consecutive positions no further apart than the clearance
+    step); positions_m, velocities_mps: (N, 3); rotor_torques_nm: (N, 4); shaft_energy_j: trapezoid integral of
+    the rotors' shaft power; ends: (3, 2, 4) position, velocity, acceleration of (x, y, z, yaw) at t = 0 and t_f;
+    checks: the position backends (:attr:`MissionProblem.checks`); chunk: samples per block for a check that
+    evaluates other trajectories at these times (bounded memory, and the same blocks as the certificate's own).
+    """
+
+    problem: MissionProblem
+    trajectory: Trajectory
+    resolution: Resolution
+    t_s: Array
+    positions_m: Array
+    velocities_mps: Array
+    rotor_torques_nm: Array
+    shaft_energy_j: float
+    ends: Array
+    rest_to_rest: bool
+    position_tol_m: float
+    velocity_tol_mps: float
+    yaw_tol_rad: float
+    checks: tuple[StateCheck, ...]
+    chunk: int
+
+
+@dataclass(frozen=True)
+class Infeasibility:
+    """What the diagnosis of an infeasible mission tells a constraint: the least-violating candidate's
+    trajectory, its mean violation per penalty column, and the column asked about."""
+
+    problem: MissionProblem
+    trajectory: Trajectory
+    parts: dict[str, float]
+    column: str
+    shaft_energy_j: float
+    """The candidate's rotor shaft energy on the swarm's grid, J."""
+    turn_time_floor_s: float
+    """The shortest t_f at which the route's yaw turns fit the rotor torques at hover thrust (0: no turn)."""
+
+    @property
+    def t_max_s(self) -> float:
+        return float(self.problem.t_max_s or math.inf)
+
+
+class Constraint(ABC):
+    """A hard constraint of a mission: a batched penalty for the swarm (one or more mean-violation columns, eq.
+    10-17), a dense check for the certificate, and a clause for the diagnosis of an infeasible mission (pymoo's
+    named constraint outputs; OMPL's state validity checker).
+
+    ``name`` names its check in a certificate; ``columns`` its penalty columns (the keys of omega and of a
+    solution's ``violation_parts``), each described by ``docs``.
+    """
+
+    name: ClassVar[str]
+    columns: ClassVar[tuple[str, ...]]
+    docs: ClassVar[tuple[str, ...]]
+
+    def active(self, problem: MissionProblem) -> bool:
+        """Whether the constraint applies to ``problem`` (an inactive one has zero penalty and no check)."""
+        return True
+
+    def prepare(self, problem: MissionProblem, clearance_margin_m: float, limit_margin: float) -> Any:
+        """Whatever the penalty needs that does not change between candidates, computed once per evaluator."""
+        return None
+
+    @abstractmethod
+    def penalty(self, samples: SwarmSamples, prepared: Any) -> Array:
+        """(B, len(columns)) mean violations, >= 0, exactly 0 where the sampled constraint holds."""
+
+    @abstractmethod
+    def check(self, trace: DenseTrace) -> CheckResult:
+        """The certificate's verdict on the densely sampled trajectory."""
+
+    def explain(self, why: Infeasibility) -> str:
+        """One clause naming the limit and what relaxes it, for the mission's infeasibility message."""
+        return f"{self.name}: the least-violating candidate violates it ({why.column} {why.parts[why.column]:.3g})"
+
+    def decisive(self, why: Infeasibility) -> str | None:
+        """A clause for a physical bound that makes the mission infeasible whatever the swarm found (it takes
+        precedence over the largest violation), or None."""
+        return None

@@ -12,7 +12,7 @@ from uavplan.errors import MissionError
 from uavplan.geofence import ExclusionZone, Geofence
 from uavplan.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from uavplan.planner import PlannerSettings
-from uavplan.problem import ViolationWeights, Weighting
+from uavplan.problem import OBJECTIVES, ViolationWeights, Weighting
 from uavplan.pso import DecompositionPSO, MaxIterations
 from uavplan.resolution import Resolution
 
@@ -23,23 +23,17 @@ if TYPE_CHECKING:
     from .obstacles import ObstacleSpec
     from .settings import PlannerSpec
     from .site import EnvironmentSpec, ExclusionSpec, GeofenceSpec
-    from .vehicles import AirframeSpec, PoseSpec, VehicleSpec
+    from .vehicles import PoseSpec, VehicleSpec
 
 Pose = tuple[float, float, float, float]
 DEFAULT_V_MAX_MPS = (2.0, 2.0, 2.0)
 """Per-axis speed limits of the built-in airframe (the paper's v_max), m/s."""
 
 
-def airframe_of(spec: AirframeSpec) -> Airframe:
-    """The core :class:`uavplan.Airframe` of an airframe section (raises ParameterError if it cannot hover)."""
-    params = spec.model_dump(exclude={"name", "v_max_mps", "serial", "aging"})
-    return Airframe(**params, name=spec.name)
-
-
 def airframe(m: Mission, name: str) -> Airframe:
     """The airframe called ``name`` ('table1' is :data:`uavplan.airframe.TABLE1`)."""
     spec = m.airframe_spec(name)
-    return TABLE1 if spec is None else airframe_of(spec)
+    return TABLE1 if spec is None else spec.core()
 
 
 def v_max(m: Mission, name: str) -> tuple[float, float, float]:
@@ -91,8 +85,8 @@ def exclusion(spec: ExclusionSpec) -> ExclusionZone:
 def weighting(v: VehicleSpec) -> Weighting:
     """The core :class:`uavplan.Weighting` of a vehicle (preference normalised to sum 1)."""
     w = v.weighting
-    return Weighting(preference=w.preference.as_tuple(), alpha=w.alpha, beta=w.beta,
-                     omega=ViolationWeights(**w.omega.model_dump()))
+    return Weighting(preference=tuple(float(getattr(w.preference, k)) for k in OBJECTIVES), alpha=w.alpha,
+                     beta=w.beta, omega=ViolationWeights(w.omega.model_dump()))
 
 
 def primitive(o: ObstacleSpec) -> Obstacle:

@@ -4,32 +4,29 @@ serial under which each vehicle's airframe accumulates damage in the aging ledge
 from __future__ import annotations
 
 import hashlib
-import json
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
 
-if TYPE_CHECKING:
-    from .model import Mission
-
-
-def serial_of(m: Mission, vehicle_id: str) -> str:
-    """The serial that identifies this vehicle's airframe in the aging ledger: the vehicle's own, else its
-    airframe's, else '<site>/<vehicle id>'."""
-    v = m.vehicle(vehicle_id)
-    if v.serial is not None:
-        return v.serial
-    spec = m.airframe_spec(v.airframe)
-    if spec is not None and spec.serial is not None:
-        return spec.serial
-    return f"{m.site.name}/{v.id}"
+from .obstacles import ObstacleSpec
+from .vehicles import AirframeSpec, VehicleSpec
 
 
-def system_ids(m: Mission) -> dict[str, int]:
+def serial_of(site: str, vehicle: VehicleSpec, airframe: AirframeSpec | None) -> str:
+    """The serial that identifies a vehicle's airframe in the aging ledger: the vehicle's own, else its
+    airframe's (``airframe``: its section, None for the built-in one), else '<site>/<vehicle id>'."""
+    if vehicle.serial is not None:
+        return vehicle.serial
+    if airframe is not None and airframe.serial is not None:
+        return airframe.serial
+    return f"{site}/{vehicle.id}"
+
+
+def system_ids(vehicles: Sequence[VehicleSpec]) -> dict[str, int]:
     """Each vehicle's MAVLink system id: its own ``mavlink_system_id``, else the smallest id from its position
     in the file (1, 2, ...) on that no other vehicle takes. Unique (the file's rules refuse a repeated id)."""
-    taken = {v.mavlink_system_id for v in m.vehicles if v.mavlink_system_id is not None}
+    taken = {v.mavlink_system_id for v in vehicles if v.mavlink_system_id is not None}
     out: dict[str, int] = {}
     nxt = 1
-    for v in m.vehicles:
+    for v in vehicles:
         if v.mavlink_system_id is not None:
             out[v.id] = v.mavlink_system_id
             continue
@@ -40,18 +37,16 @@ def system_ids(m: Mission) -> dict[str, int]:
     return out
 
 
-def mission_hash(m: Mission, main: bytes | None = None) -> str:
-    """sha256 (hex) of the mission file's bytes ``main`` (default: the mission's canonical JSON) and every
-    referenced mesh file's bytes, in file order.
+def mission_hash(main: bytes, obstacles: Sequence[ObstacleSpec]) -> str:
+    """sha256 (hex) of the mission file's bytes ``main`` (or a mission's canonical JSON) and every referenced
+    mesh file's bytes, in file order.
 
     Each part is framed by its length (and mesh parts by the obstacle name) so that no two different inputs
     concatenate alike."""
-    if main is None:
-        main = json.dumps(m.model_dump(mode="json"), sort_keys=True, separators=(",", ":")).encode()
     h = hashlib.sha256()
     h.update(b"uavplan-mission\0%d\0" % len(main))
     h.update(main)
-    for o in m.obstacles:
+    for o in obstacles:
         if o.mesh is not None:
             data = o.mesh.resolved_path.read_bytes()
             h.update(b"\0mesh\0%s\0%d\0" % (o.name.encode(), len(data)))

@@ -170,7 +170,7 @@ def _load(label: str, raw: bytes, text: str, *, context: dict[str, Any], file: P
         raise MissionFileError(f"its meshes have {triangles} triangles together, more than the limit of "
                                f"{limits.MAX_TRIANGLES_PER_SITE} per site: decimate the largest", source=label,
                                line=doc.line_of(("obstacles",)), path="obstacles")
-    mission._content_hash = mission_hash(mission, raw)
+    mission._content_hash = mission_hash(raw, mission.obstacles)
     return mission
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Self
 
@@ -75,7 +76,7 @@ class Mission(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:
-        check_mission(self)
+        check_mission(site=self.site, airframes=self.airframes, vehicles=self.vehicles, obstacles=self.obstacles)
         return self
 
     # ---- lookups ------------------------------------------------------------------------------------------
@@ -100,11 +101,12 @@ class Mission(BaseModel):
 
     def system_ids(self) -> dict[str, int]:
         """Each vehicle's MAVLink system id (:func:`uavplan.fleet.mission.identity.system_ids`)."""
-        return system_ids(self)
+        return system_ids(self.vehicles)
 
     def identity(self, vehicle_id: str) -> str:
         """The ledger serial of this vehicle's airframe (:func:`uavplan.fleet.mission.identity.serial_of`)."""
-        return serial_of(self, vehicle_id)
+        v = self.vehicle(vehicle_id)
+        return serial_of(self.site.name, v, self.airframe_spec(v.airframe))
 
     def mesh_obstacles(self) -> tuple[ObstacleSpec, ...]:
         return tuple(o for o in self.obstacles if o.mesh is not None)
@@ -131,5 +133,6 @@ class Mission(BaseModel):
         """sha256 of the mission file's bytes and its meshes' (:func:`uavplan.fleet.mission.identity.mission_hash`);
         a mission not loaded from a file hashes its canonical JSON instead."""
         if self._content_hash is None:
-            self._content_hash = mission_hash(self)
+            canonical = json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":")).encode()
+            self._content_hash = mission_hash(canonical, self.obstacles)
         return self._content_hash

@@ -3,20 +3,20 @@ every start, via and goal inside the flight volume and the geofence."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
 
 from .errortext import FieldErrors
 from .fields import fmt
 from .identity import serial_of
-from .vehicles import BUILTIN_AIRFRAME, PoseSpec
+from .obstacles import ObstacleSpec
+from .site import SiteSpec
+from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, PoseSpec, VehicleSpec
 from .yamlmap import Loc
 
-if TYPE_CHECKING:
-    from .model import Mission
 
-
-def check_mission(m: Mission) -> None:
-    """Raise :class:`FieldErrors` naming every rule the mission breaks (at the field that breaks it)."""
+def check_mission(*, site: SiteSpec, airframes: Sequence[AirframeSpec], vehicles: Sequence[VehicleSpec],
+                  obstacles: Sequence[ObstacleSpec]) -> None:
+    """Raise :class:`FieldErrors` naming every rule a mission's sections break (at the field that breaks it)."""
     errors: list[tuple[Loc, str]] = []
 
     def unique(section: str, key: str, values: list[str], what: str) -> None:
@@ -28,28 +28,28 @@ def check_mission(m: Mission) -> None:
             else:
                 first[v] = i
 
-    names = [a.name for a in m.airframes]
+    names = [a.name for a in airframes]
     for i, n in enumerate(names):
         if n == BUILTIN_AIRFRAME:
             errors.append((("airframes", i, "name"), f"{BUILTIN_AIRFRAME!r} is the built-in Table 1 airframe "
                                                      f"and may not be redefined; choose another name"))
     unique("airframes", "name", names, "airframe name")
-    unique("vehicles", "id", [v.id for v in m.vehicles], "vehicle id")
-    unique("obstacles", "name", [o.name for o in m.obstacles], "obstacle name")
+    unique("vehicles", "id", [v.id for v in vehicles], "vehicle id")
+    unique("obstacles", "name", [o.name for o in obstacles], "obstacle name")
 
     known = [BUILTIN_AIRFRAME, *names]
     users: dict[str, list[int]] = {}
-    for i, v in enumerate(m.vehicles):
+    for i, v in enumerate(vehicles):
         users.setdefault(v.airframe, []).append(i)
-    for a in m.airframes:
-        shared = [i for i in users.get(a.name, []) if m.vehicles[i].serial is None]
+    for a in airframes:
+        shared = [i for i in users.get(a.name, []) if vehicles[i].serial is None]
         if a.serial is not None and len(shared) > 1:
-            ids = ", ".join(m.vehicles[i].id for i in shared)
+            ids = ", ".join(vehicles[i].id for i in shared)
             errors.append((("vehicles", shared[1], "serial"), f"airframe {a.name!r} has serial {a.serial!r}, "
                            f"which names one physical vehicle, but vehicles {ids} would all fly it: give each "
                            f"vehicle its own serial"))
-    bounds, fence = m.site.bounds, m.site.geofence
-    for i, v in enumerate(m.vehicles):
+    bounds, fence = site.bounds, site.geofence
+    for i, v in enumerate(vehicles):
         if v.airframe not in known:
             errors.append((("vehicles", i, "airframe"), f"unknown airframe {v.airframe!r} (defined: "
                                                         f"{', '.join(known)})"))
@@ -67,12 +67,13 @@ def check_mission(m: Mission) -> None:
                 why = fence.violation(p)
                 if why is not None:
                     errors.append((here, f"{label} {fmt(p)} m {why}"))
-    sysids = [str(v.mavlink_system_id) for v in m.vehicles if v.mavlink_system_id is not None]
+    sysids = [str(v.mavlink_system_id) for v in vehicles if v.mavlink_system_id is not None]
     if len(set(sysids)) < len(sysids):
         unique("vehicles", "mavlink_system_id", [str(v.mavlink_system_id) if v.mavlink_system_id is not None
-                                                 else f"<auto {i}>" for i, v in enumerate(m.vehicles)],
+                                                 else f"<auto {i}>" for i, v in enumerate(vehicles)],
                "MAVLink system id")
     if not errors:
-        unique("vehicles", "serial", [serial_of(m, v.id) for v in m.vehicles], "serial")
+        spec = {a.name: a for a in airframes}
+        unique("vehicles", "serial", [serial_of(site.name, v, spec.get(v.airframe)) for v in vehicles], "serial")
     if errors:
         raise FieldErrors(errors)

@@ -12,10 +12,10 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 from uavplan._validation import Interval
 from uavplan.aging import AgingParameters
 from uavplan.airframe import TABLE1, Airframe
+from uavplan.constraints import BUILTIN
 from uavplan.errors import ParameterError
-from uavplan.problem import MissionProblem, ViolationWeights, Weighting
+from uavplan.problem import OBJECTIVE_SPECS, MissionProblem, ViolationWeights, Weighting
 
-from . import adapter
 from .errortext import FieldErrors
 from .fields import CONFIG, AngleDeg, Bool, Finite, Int, Name, NonNegative, Serial, SpeedMps, Vec3, in_range, ranged
 from .yamlmap import Loc
@@ -75,10 +75,15 @@ class AirframeSpec(BaseModel):
     aging: AgingSpec = AgingSpec()
     """Coefficients of the aging model (arm fatigue, bearings, battery, exposure, derating)."""
 
+    def core(self) -> Airframe:
+        """The core :class:`uavplan.Airframe` of this section (raises ParameterError if it cannot hover)."""
+        params = self.model_dump(exclude={"name", "v_max_mps", "serial", "aging"})
+        return Airframe(**params, name=self.name)
+
     @model_validator(mode="after")
     def _can_hover(self) -> Self:
         try:
-            adapter.airframe_of(self)
+            self.core()
         except ParameterError as exc:
             raise FieldErrors([(("tau_max_nm",), str(exc))]) from None
         return self
@@ -101,57 +106,42 @@ class PoseSpec(BaseModel):
     full turn."""
 
 
-class PreferenceSpec(BaseModel):
-    """Relative weights of the five objectives (normalised to sum 1 by the core)."""
+def _preference_spec() -> type[BaseModel]:
+    """The ``weighting.preference`` section: one weight per objective of :data:`uavplan.problem.OBJECTIVE_SPECS`."""
+    defs: dict[str, Any] = {o.name: (NonNegative, Field(1.0, description=f"Weight of {o.doc}."))
+                            for o in OBJECTIVE_SPECS}
 
-    model_config = CONFIG
-    length: NonNegative = 1.0
-    """Weight of f1, path length."""
-    harshness: NonNegative = 1.0
-    """Weight of f2, integral of |jerk|."""
-    time: NonNegative = 1.0
-    """Weight of f3, flight time."""
-    energy: NonNegative = 1.0
-    """Weight of f4, rotor-torque energy."""
-    aging: NonNegative = 1.0
-    """Weight of f5, aging (arm fatigue, bearings, battery, exposure)."""
-
-    @model_validator(mode="after")
-    def _positive_sum(self) -> Self:
-        total = sum(self.as_tuple())
+    def positive_sum(self: BaseModel) -> BaseModel:
+        total = sum(getattr(self, o.name) for o in OBJECTIVE_SPECS)
         if not (0.0 < total < math.inf):
-            raise FieldErrors([((), f"the five weights must have a positive, finite sum, got {total:g}")])
+            raise FieldErrors([((), f"the {len(OBJECTIVE_SPECS)} weights must have a positive, finite sum, got "
+                                    f"{total:g}")])
         return self
 
-    def as_tuple(self) -> tuple[float, float, float, float, float]:
-        """(length, harshness, time, energy, aging), the core's objective order."""
-        return (self.length, self.harshness, self.time, self.energy, self.aging)
+    return create_model("PreferenceSpec", __config__=CONFIG, __doc__=(
+        "Relative weights of the objectives (normalised to sum 1 by the core); missing keys default to 1."),
+        __validators__={"_positive_sum": model_validator(mode="after")(positive_sum)}, **defs)
 
 
-class OmegaSpec(BaseModel):
-    """Weights of the mean constraint violations in <v_t> (eq. 17, extended), each >= 0."""
+def _omega_spec() -> type[BaseModel]:
+    """The ``weighting.omega`` section: one weight per penalty column of the built-in constraints
+    (:data:`uavplan.constraints.BUILTIN`), each in :meth:`uavplan.problem.ViolationWeights.range_of`."""
+    defs: dict[str, Any] = {}
+    for con in BUILTIN:
+        for col, doc in zip(con.columns, con.docs, strict=True):
+            defs[col] = (Finite, in_range(ViolationWeights, col, ViolationWeights.range_of(col), 1.0,
+                                          description=doc))
+    return create_model("OmegaSpec", __config__=CONFIG, __doc__=(
+        "Weights of the mean constraint violations in <v_t> (eq. 17, extended), each >= 0."), **defs)
 
-    model_config = CONFIG
-    obstacle: Finite = ranged(ViolationWeights, "obstacle", 1.0)
-    """Obstacle penetration."""
-    velocity_x: Finite = ranged(ViolationWeights, "velocity_x", 1.0)
-    """Speed limit, x."""
-    velocity_y: Finite = ranged(ViolationWeights, "velocity_y", 1.0)
-    """Speed limit, y."""
-    velocity_z: Finite = ranged(ViolationWeights, "velocity_z", 1.0)
-    """Speed limit, z."""
-    torque: Finite = ranged(ViolationWeights, "torque", 1.0)
-    """Rotor torque outside [0, tau_max]."""
-    bounds: Finite = ranged(ViolationWeights, "bounds", 1.0)
-    """Leaving the flight volume."""
-    boundary: Finite = ranged(ViolationWeights, "boundary", 1.0)
-    """Start and goal boundary error."""
-    separation: Finite = ranged(ViolationWeights, "separation", 1.0)
-    """Shortfall of separation from other vehicles' plans."""
-    energy_budget: Finite = ranged(ViolationWeights, "energy_budget", 1.0)
-    """Shaft energy above the vehicle's energy_budget_j."""
-    geofence: Finite = ranged(ViolationWeights, "geofence", 1.0)
-    """Safety sphere outside the geofence (polygon, floor, ceiling, exclusion zones)."""
+
+if TYPE_CHECKING:
+    PreferenceSpec = BaseModel
+    OmegaSpec = BaseModel
+else:
+    PreferenceSpec = _preference_spec()
+    OmegaSpec = _omega_spec()
+
 
 
 class WeightingSpec(BaseModel):
@@ -159,7 +149,7 @@ class WeightingSpec(BaseModel):
 
     model_config = CONFIG
     preference: PreferenceSpec = PreferenceSpec()
-    """lambda over the five objectives; missing keys default to 1."""
+    """lambda over the objectives; missing keys default to 1."""
     alpha: Finite = ranged(Weighting, "alpha", 0.5)
     """Policy coefficient of eq. 19, in [0, 1]."""
     beta: Finite = ranged(Weighting, "beta", 100.0)
