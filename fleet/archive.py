@@ -16,23 +16,20 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pymap3d
 
 from uavplan import __version__, vehicle_state
+from uavplan.frames import enu_to_ned, yaw_enu_to_ned
 from uavplan.io import foxglove, messages
 from uavplan.io.archive import ArchiveWriter
 from uavplan.io.atomic import finite
-from uavplan.io.mavlink import enu_to_ned, yaw_enu_to_ned
 
-from .publish import aging_payload, climb_of
+from .flights import FlightPlan
+from .publish import aging_payload
+from .run import FleetRun
 from .summary import FleetSummary
-
-if TYPE_CHECKING:
-    from .flown import FlightPlan
-    from .pipeline import FleetRun
 
 ARCHIVE_DT_S = 0.1
 """Spacing of the archived trajectory, transform, margin and setpoint messages, s."""
@@ -98,7 +95,7 @@ def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, commi
             if traj is None:
                 continue
             if plan.certified:
-                items = [] if flights is None else flights.items(vid, origin, climb_of(run, vid, flights))
+                items = [] if flights is None else flights.items(vid, origin)
                 w.channel(topic + "plan", messages.PLAN_SCHEMA)
                 w.put(topic + "plan", epoch, messages.plan_payload(
                     site=run.result.site, mission_id=mission.content_hash(), vehicle=vid,

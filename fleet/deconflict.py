@@ -25,6 +25,8 @@ Deconfliction (plan, then repair by priority, in waves):
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -32,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavplan import digest
 from uavplan.trajectory import Trajectory
 
 from .executors import ExecutionReport, Executor, InlineExecutor, ProcessExecutor
@@ -72,6 +75,19 @@ class FleetResult:
     @property
     def success(self) -> bool:
         return all(p.certified for p in self.plans.values()) and self.min_separation_m >= 0.0
+
+    def digest(self) -> str:
+        """sha256 (hex) of every plan bit for bit (:mod:`uavplan.digest`: trajectory and objectives, by vehicle
+        id) and of how it was found and certified (round, attempts, the certificate's verdicts), and of the
+        fleet's separation and messages: two runs with one digest planned the same."""
+        h = hashlib.sha256()
+        for vid in sorted(self.plans):
+            p = self.plans[vid]
+            digest.update(h, vid, p.trajectory, p.objectives if p.trajectory is not None else None)
+            checks = [] if p.certificate is None else [c.to_dict() for c in p.certificate.checks]
+            h.update(json.dumps([p.round, p.attempts, p.certified, checks], sort_keys=True, default=repr).encode())
+        h.update(json.dumps([self.messages, repr(self.min_separation_m), self.rounds]).encode())
+        return h.hexdigest()
 
 
 class Deconfliction:

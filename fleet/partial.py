@@ -10,12 +10,9 @@ from each other and from nothing else that flies. The run still counts as failed
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
+from .run import FleetRun
 from .separation import separation
-
-if TYPE_CHECKING:
-    from .pipeline import FleetRun
 
 
 def grounded_vehicles(run: FleetRun) -> tuple[list[str], dict[str, str]]:

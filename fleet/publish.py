@@ -4,16 +4,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from uavplan.io.messages import plan_payload
 from uavplan.io.zenoh_io import PlanPublisher
 
+from .flights import FlightPlan
+from .run import FleetRun
 from .summary import FleetSummary, VehicleSummary
-
-if TYPE_CHECKING:
-    from .flown import FlightPlan
-    from .pipeline import FleetRun
 
 
 def aging_payload(run_id: str, row: VehicleSummary) -> dict[str, Any] | None:
@@ -25,12 +23,6 @@ def aging_payload(run_id: str, row: VehicleSummary) -> dict[str, Any] | None:
     return {"run_id": run_id, "serial": row.serial, "predicted_increment": inc["damage"], "f5": inc["f5"],
             "flight_time_s": inc["flight_time_s"], "depth_of_discharge": inc["depth_of_discharge"],
             "before": row.aging_before, "after": row.aging_after}
-
-
-def climb_of(run: FleetRun, vehicle_id: str, flights: FlightPlan) -> float:
-    """The take-off climb time of a vehicle under the flights' autopilot model, s."""
-    task = next(t for t in run.tasks if t.id == vehicle_id)
-    return flights.model.climb_time_s(task.problem.start[2] - flights.model.ground_z_m)
 
 
 @dataclass(frozen=True)
@@ -69,7 +61,7 @@ def publish_run(pub: PlanPublisher, run: FleetRun, summary: FleetSummary,
         if not plan.certified or plan.trajectory is None:
             continue
         row = summary.vehicle(task.id)
-        items = [] if flights is None else flights.items(task.id, run.origin, climb_of(run, task.id, flights))
+        items = [] if flights is None else flights.items(task.id, run.origin)
         matched += pub.publish_plan(task.id, plan_payload(
             site=mission.site.name, mission_id=mission.content_hash(), vehicle=task.id,
             airframe=mission.vehicle(task.id).airframe, objectives=row.to_json(), trajectory=plan.trajectory,

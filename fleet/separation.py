@@ -8,7 +8,7 @@ short time windows, :func:`sampled_pairs`) hands the pairs that come near to the
 conflicting pair exactly on that grid; FCL certifies each near pair again at its closest sample.
 
 :func:`flown_separation` certifies what is flown (setpoint streams and waypoint missions under the autopilot
-model, :mod:`uavplan.flown`) on the mission clock, with each vehicle's spatial and timing allowances.
+model, :mod:`uavplan.autopilot`) on the mission clock, with each vehicle's spatial and timing allowances.
 """
 
 from __future__ import annotations
@@ -231,7 +231,7 @@ def separation(plans: Sequence[Plan], margin_m: float, resolution: Resolution, *
 
 class Motion(Protocol):
     """Anything whose position is known at every instant of the mission clock: a planned trajectory (a
-    setpoint stream) or the nominal flight of a waypoint mission (:class:`uavplan.flown.FlownPath`)."""
+    setpoint stream) or the nominal flight of a waypoint mission (:class:`uavplan.autopilot.FlownPath`)."""
 
     @property
     def t_f(self) -> float: ...

@@ -56,7 +56,7 @@ import zenoh
 
 from uavplan.errors import UavplanError
 from uavplan.io.messages import FLEET_SCHEMA
-from uavplan.io.zenoh_io import PlanPublisher, request_key
+from uavplan.io.zenoh_io import PlanPublisher, planner_token, request_key
 
 from .publish import Publication
 
@@ -64,11 +64,6 @@ FLEET_SCHEMA_ENC = f"application/json;{FLEET_SCHEMA}"
 ERROR_ENC = zenoh.Encoding.APPLICATION_JSON
 REQUEST_LABEL = "<request>"
 """How messages name the mission of a request."""
-
-
-def planner_token_key(site: str) -> str:
-    """The liveliness token that exists while a service plans ``site``."""
-    return f"uavplan/{site}/planner"
 
 
 @dataclass(frozen=True)
@@ -352,7 +347,7 @@ class PlannerService:
                 w.wait_ready(120.0, stop or threading.Event())  # one whose request waits for its imports)
             for t in self._threads:
                 t.start()
-            self._token = session.liveliness().declare_token(planner_token_key(site))
+            self._token = session.liveliness().declare_token(planner_token(site))
             self._queryable = session.declare_queryable(self.key, self._on_query)
         except BaseException:
             self.close()

@@ -36,9 +36,10 @@ import yaml
 from numpy.typing import NDArray
 
 from uavplan.airframe import Airframe
-from uavplan.flown import AutopilotModel, fly
+from uavplan.autopilot import AutopilotModel, fly
+from uavplan.frames import Origin
 from uavplan.io.archive import read_archive
-from uavplan.io.mavlink import Origin, mission_from_items, read_plan, read_setpoints, read_waypoints
+from uavplan.io.mavlink import MAV_CMD_NAV_WAYPOINT, mission_from_items, read_plan, read_setpoints, read_waypoints
 
 from .errors import SimulationError
 
@@ -158,7 +159,8 @@ class Navigator:
         items, _ = read_plan(path) if path.suffix == ".plan" else read_waypoints(path)
         mission, delay = mission_from_items(items, origin)
         self.mission, self.model, self.launch_s = mission, model, launch_s
-        self.radius = next((float(it.params[1]) for it in items if it.command == 16), model.acceptance_radius_m)
+        self.radius = next((float(it.params[1]) for it in items if it.command == MAV_CMD_NAV_WAYPOINT),
+                           model.acceptance_radius_m)
         wp = mission.waypoints_m
         ground = np.array([wp[0, 0], wp[0, 1], model.ground_z_m])
         land = np.array([wp[-1, 0], wp[-1, 1], model.ground_z_m])

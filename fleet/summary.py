@@ -1,21 +1,18 @@
-"""The fleet summary: one typed record of a planning run, built once, that every output reads (the console
-table, ``summary.json``, the archive's ``/fleet/summary`` and objectives channels, the Zenoh plan payloads and
-fleet message, and the planner service's reply)."""
+"""The fleet summary: one typed record of a planning run, built once (:meth:`uavplan.fleet.run.FleetRun.summary`),
+that every output reads (the console table, ``summary.json``, the archive's ``/fleet/summary`` and objectives
+channels, the Zenoh plan payloads and fleet message, and the planner service's reply)."""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from uavplan.aging import Damage
-from uavplan.certify import CLEARANCE
+from uavplan.checks import CLEARANCE
 from uavplan.io.atomic import finite
+from uavplan.problem import OBJECTIVE_SPECS
 
 from .task import VehiclePlan
-
-if TYPE_CHECKING:
-    from .flown import FlightPlan
-    from .pipeline import FleetRun
 
 
 def aging_increment(plan: VehiclePlan) -> dict[str, Any] | None:
@@ -31,14 +28,10 @@ class VehicleSummary:
     id: str
     certified: bool
     message: str
-    length_m: float | None
-    t_f_s: float | None
-    energy: float | None
-    harshness: float | None
-    aging: float | None
-    """The exact f5 (rainflow on the certificate's dense grid)."""
-    aging_surrogate: float | None
-    """The swarm's f5 of the same plan."""
+    objectives: dict[str, float | None]
+    """Each objective of :data:`uavplan.problem.OBJECTIVE_SPECS` by its key (``length_m``, ``t_f_s``, ...): the
+    certificate's exact figure where the swarm's is a surrogate (f5: rainflow on the dense grid), and the
+    surrogate beside it as ``<key>_surrogate``."""
     min_clearance_m: float | None
     nearest_obstacle: str | None
     plan_time_s: float
@@ -57,20 +50,95 @@ class VehicleSummary:
     def of(cls, plan: VehiclePlan, *, serial: str, tau_max_nm: float, wear: Damage) -> VehicleSummary:
         o = plan.objectives
         clear = None if plan.certificate is None else plan.certificate.check(CLEARANCE)
-        exact = None if plan.certificate is None or plan.certificate.aging is None else plan.certificate.aging.f5
+        exact = {} if plan.certificate is None else plan.certificate.exact_objectives()
+        figures: dict[str, float | None] = {}
+        for spec in OBJECTIVE_SPECS:
+            if spec.surrogate:
+                figures[spec.key] = exact.get(spec.name)
+                figures[f"{spec.key}_surrogate"] = o.get(spec.name)
+            else:
+                figures[spec.key] = o.get(spec.name)
         inc = aging_increment(plan)
         after = None if inc is None else (wear + Damage.from_dict(inc["damage"])).to_dict()
-        return cls(id=plan.vehicle_id, certified=plan.certified, message=plan.message, length_m=o.get("length"),
-                   t_f_s=o.get("time"), energy=o.get("energy"), harshness=o.get("harshness"), aging=exact,
-                   aging_surrogate=o.get("aging"), min_clearance_m=None if clear is None else clear.margin_m,
+        return cls(id=plan.vehicle_id, certified=plan.certified, message=plan.message, objectives=figures,
+                   min_clearance_m=None if clear is None else clear.margin_m,
                    nearest_obstacle=None if clear is None else clear.binding, plan_time_s=plan.plan_time_s,
                    evaluations=plan.evaluations, round=plan.round, attempts=plan.attempts,
                    attempt_log=tuple(asdict(a) for a in plan.attempt_log), serial=serial,
                    tau_max_nm=tau_max_nm, aging_increment=inc, aging_before=wear.to_dict(), aging_after=after)
 
+    def figure(self, key: str) -> float | None:
+        """An objective's figure by its key (``length_m``, ``t_f_s``, ``aging`` ...)."""
+        return self.objectives.get(key)
+
     def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = finite(asdict(self))
+        """The row as JSON: the objectives by key at the top level, beside the other fields."""
+        row = asdict(self)
+        figures = row.pop("objectives")
+        out: dict[str, Any] = finite({"id": row.pop("id"), "certified": row.pop("certified"),
+                                      "message": row.pop("message"), **figures, **row})
         return out
+
+
+@dataclass(frozen=True)
+class MissionFileSummary:
+    """A vehicle's mission file as flown: certified and exported, or refused with why; its certificate's figures
+    (None where there is no certificate)."""
+
+    certified: bool
+    model: str | None
+    refused: str | None
+    tolerance_m: float
+    layer_m: float
+    waypoints: int | None
+    min_clearance_m: float | None
+    nearest_obstacle: str | None
+    spatial_allowance_m: float | None
+    max_timing_error_s: float | None
+    max_speed_mps: list[float] | None
+    launch_s: float | None
+    touchdown_s: float | None
+
+
+@dataclass(frozen=True)
+class VehicleFlownSummary:
+    """One vehicle's exports as flown: its MAVLink system id, the setpoint stream's model (always certified: it
+    is the plan) and the mission file."""
+
+    system_id: int
+    setpoint_model: str
+    mission_file: MissionFileSummary
+
+    def to_json(self) -> dict[str, Any]:
+        return {"system_id": self.system_id, "setpoints": {"certified": True, "model": self.setpoint_model},
+                "mission_file": asdict(self.mission_file)}
+
+
+@dataclass(frozen=True)
+class FlownSummary:
+    """The exports as flown: the autopilot model, the mission clock, every vehicle's exports and the fleet's
+    separation as flown (:meth:`uavplan.fleet.flights.FlightPlan.summary`)."""
+
+    model: dict[str, Any]
+    setpoint_model: str
+    start_at: str
+    """The mission clock's t = 0, ISO 8601 UTC."""
+    launch_s: float
+    min_separation_margin_m: float | None
+    closest_pair: tuple[str, str] | None
+    messages: tuple[str, ...]
+    vehicles: dict[str, VehicleFlownSummary]
+
+    @property
+    def mission_files(self) -> int:
+        """How many vehicles have a certified mission file."""
+        return sum(v.mission_file.certified for v in self.vehicles.values())
+
+    def to_json(self) -> dict[str, Any]:
+        return {"model": self.model, "setpoint_model": self.setpoint_model, "start_at": self.start_at,
+                "launch_s": self.launch_s, "min_separation_margin_m": self.min_separation_margin_m,
+                "closest_pair": list(self.closest_pair) if self.closest_pair else None,
+                "messages": list(self.messages), "vehicles": {k: v.to_json() for k, v in self.vehicles.items()}}
 
 
 @dataclass(frozen=True)
@@ -91,23 +159,10 @@ class FleetSummary:
     messages: tuple[str, ...]
     vehicles: tuple[VehicleSummary, ...]
     execution: dict[str, Any] | None = field(default=None)
-    flown: dict[str, Any] | None = field(default=None)
+    flown: FlownSummary | None = field(default=None)
     """The exports as flown: the autopilot model, the mission clock, per vehicle whether its setpoint stream
     and mission file are certified (and under which model) or why the mission file is refused, and the fleet's
-    separation as flown (:meth:`uavplan.fleet.flown.FlightPlan.to_json`); None unless the fleet is certified."""
-
-    @classmethod
-    def of(cls, run: FleetRun, flights: FlightPlan | None = None) -> FleetSummary:
-        r = run.result
-        rows = tuple(VehicleSummary.of(r.plans[t.id], serial=run.identities[t.id],
-                                       tau_max_nm=t.problem.airframe.tau_max_nm, wear=run.wear[t.id])
-                     for t in run.tasks)
-        return cls(site=r.site, run_id=run.run_id, success=r.success, seed=run.seed, workers=run.workers,
-                   min_separation_margin_m=r.min_separation_m, closest_pair=r.closest_pair,
-                   conflicts_resolved=r.conflicts_resolved, deconfliction_rounds=r.rounds,
-                   timings_s=dict(r.timings_s), triangles=run.site.n_triangles, messages=tuple(r.messages),
-                   vehicles=rows, execution=r.execution.to_dict() if r.execution is not None else None,
-                   flown=None if flights is None else flights.to_json())
+    separation as flown; None unless the fleet is certified."""
 
     def vehicle(self, vehicle_id: str) -> VehicleSummary:
         return next(v for v in self.vehicles if v.id == vehicle_id)
@@ -118,7 +173,8 @@ class FleetSummary:
 
     def to_json(self) -> dict[str, Any]:
         """The summary as JSON (no inf or nan: those become null), the shape ``summary.json`` starts with."""
-        out = {k: v for k, v in asdict(self).items() if k != "vehicles"}
+        out = {k: v for k, v in asdict(self).items() if k not in ("vehicles", "flown")}
+        out["flown"] = None if self.flown is None else self.flown.to_json()
         out["closest_pair"] = list(self.closest_pair) if self.closest_pair is not None else None
         out["messages"] = list(self.messages)
         out["vehicles"] = [v.to_json() for v in self.vehicles]

@@ -78,14 +78,21 @@ def atomic_write(path: Path, mode: str = "w", *, newline: str | None = None) -> 
         raise
 
 
-def finite(x: Any) -> Any:
-    """JSON has no inf or nan: map them to None, recursively through dicts, lists and tuples."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
+def finite(x: Any, digits: int | None = None) -> Any:
+    """JSON has no inf or nan: map them to None, recursively through dicts, lists, tuples and numpy arrays and
+    scalars (as Python numbers); ``digits``: round floats to that many significant digits (smaller files)."""
+    if isinstance(x, float | np.floating):
+        if not math.isfinite(x):
+            return None
+        return float(f"{x:.{digits}g}") if digits is not None else float(x)
     if isinstance(x, dict):
-        return {k: finite(v) for k, v in x.items()}
+        return {k: finite(v, digits) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [finite(v) for v in x]
+        return [finite(v, digits) for v in x]
+    if isinstance(x, np.ndarray):
+        return finite(x.tolist(), digits)
+    if isinstance(x, np.integer | np.bool_):
+        return x.item()
     return x
 
 

@@ -1,5 +1,5 @@
 """MAVLink exports: waypoint missions (QGroundControl .plan, PX4 flavour; QGC WPL 110 .waypoints, ArduPilot
-flavour) of a :class:`uavplan.flown.WaypointMission`, their readers, and setpoint streams (.tlog of
+flavour) of a :class:`uavplan.autopilot.WaypointMission`, their readers, and setpoint streams (.tlog of
 SET_POSITION_TARGET_LOCAL_NED or _GLOBAL_INT with the origin, home and heartbeats, on the mission clock).
 
 Frames: the plan is ENU (x east, y north, z up) in the site's local frame; mission items are WGS84 with
@@ -22,10 +22,11 @@ import numpy as np
 import pymap3d
 from numpy.typing import NDArray
 
-from uavplan.flown import WaypointMission
+from uavplan.autopilot import WaypointMission
+from uavplan.frames import Origin, enu_to_ned, yaw_enu_to_ned
 from uavplan.trajectory import Trajectory
 
-from .atomic import atomic_write
+from .atomic import atomic_write, finite
 
 Array = NDArray[np.float64]
 
@@ -37,88 +38,10 @@ TYPE_MASK_POS_VEL_ACC_YAW = 2048  # ignore only the yaw rate
 
 
 @dataclass(frozen=True)
-class Origin:
-    """Geodetic origin of the local ENU frame (WGS84 degrees, altitude above mean sea level in m)."""
-
-    latitude_deg: float
-    longitude_deg: float
-    altitude_amsl_m: float
-
-
-@dataclass(frozen=True)
 class MissionItem:
     command: int
     frame: int
     params: tuple[float, float, float, float, float, float, float]  # p1..p4, x/lat, y/lon, z/alt
-
-
-def enu_to_ned(p_enu: Array) -> Array:
-    """(..., 3) ENU -> NED: (north, east, down) = (y, x, -z)."""
-    p = np.asarray(p_enu, float)
-    return np.stack([p[..., 1], p[..., 0], -p[..., 2]], axis=-1)
-
-
-def yaw_enu_to_ned(yaw_enu_rad: Array) -> Array:
-    """Yaw from +x_E towards +y_N (ENU) to heading from north towards east (NED), wrapped to (-pi, pi]."""
-    y = math.pi / 2 - np.asarray(yaw_enu_rad, float)
-    return np.mod(y + math.pi, 2 * math.pi) - math.pi
-
-
-def simplify(points: Array, tol_m: float) -> NDArray[np.intp]:
-    """Indices of a subset of points (N, 3), first and last included, such that every point lies within
-    tol_m of the polyline through the subset (Douglas-Peucker, 3-D)."""
-    n = points.shape[0]
-    keep = np.zeros(n, bool)
-    keep[[0, n - 1]] = True
-    stack = [(0, n - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        seg = points[b] - points[a]
-        rel = points[a + 1:b] - points[a]
-        ll = float(seg @ seg)
-        if ll == 0.0:
-            d = np.linalg.norm(rel, axis=1)
-        else:
-            u = np.clip(rel @ seg / ll, 0.0, 1.0)
-            d = np.linalg.norm(rel - u[:, None] * seg, axis=1)
-        i = int(np.argmax(d))
-        if d[i] > tol_m:
-            m = a + 1 + i
-            keep[m] = True
-            stack.extend([(a, m), (m, b)])
-    return np.flatnonzero(keep)
-
-
-MAX_ITEM_TURN_RAD = math.pi / 2
-"""Largest heading change between consecutive mission items: an autopilot turns to each item's heading the
-shorter way, so items at most a quarter turn apart make it fly the planned turn (a long or a one-way turn too)."""
-
-
-def keep_turns(yaw_rad: Array, keep: NDArray[np.intp], max_turn_rad: float = MAX_ITEM_TURN_RAD) -> NDArray[np.intp]:
-    """``keep`` (sorted sample indices) plus samples where the continuous yaw (rad) has turned more than
-    ``max_turn_rad`` since the last kept sample, so that consecutive kept headings differ by less than a half turn
-    and the shorter way between them is the planned one."""
-    mark = np.zeros(yaw_rad.size, bool)
-    mark[keep] = True
-    last = float(yaw_rad[0])
-    for i in range(1, yaw_rad.size):
-        if mark[i] or abs(float(yaw_rad[i]) - last) > max_turn_rad:
-            mark[i] = True
-            last = float(yaw_rad[i])
-    return np.flatnonzero(mark)
-
-
-def plan_waypoints(traj: Trajectory, tolerance_m: float, *, dt_s: float = 0.02) -> tuple[Array, Array, Array]:
-    """The plan reduced to waypoints within ``tolerance_m`` cross-track (Douglas-Peucker on a ``dt_s`` grid) and
-    at most a quarter turn of heading apart (:func:`keep_turns`): ENU positions (K, 3) m, the plan's times there
-    (K,) s and its yaw (K,) rad, start and goal included."""
-    t = np.linspace(0.0, traj.t_f, max(2, int(math.ceil(traj.t_f / dt_s)) + 1))
-    d = traj.derivatives(t)
-    pos, yaw = d[0, :, :3], d[0, :, 3]
-    idx = keep_turns(yaw, simplify(pos, tolerance_m))
-    return pos[idx], t[idx], yaw[idx]
 
 
 Firmware = Literal["px4", "ardupilot"]
@@ -215,9 +138,6 @@ def write_waypoints(path: Path, items: list[MissionItem], origin: Origin) -> Non
 def write_plan(path: Path, items: list[MissionItem], origin: Origin, *, cruise_speed_mps: float,
                firmware: Firmware = "px4") -> None:
     """QGroundControl .plan (JSON, no NaN), multirotor, for PX4 (firmwareType 12) or ArduPilot (3)."""
-    def finite(v: float) -> float | None:
-        return v if math.isfinite(v) else None
-
     plan = {
         "fileType": "Plan", "version": 1, "groundStation": "uavplan",
         "mission": {

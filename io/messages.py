@@ -16,19 +16,22 @@ from typing import Any
 import numpy as np
 
 from uavplan.angles import wrap_angle
+from uavplan.frames import Origin
+from uavplan.problem import OBJECTIVE_SPECS
 from uavplan.trajectory import Trajectory
 
-from .mavlink import MissionItem, Origin
+from .mavlink import MissionItem
 
 PLAN_SCHEMA = "uavplan.Plan/1"
 FLEET_SCHEMA = "uavplan.FleetSummary/1"
 PLAN_SAMPLE_DT_S = 0.1
 """Spacing of the ENU samples in a plan payload, s."""
 
+_OBJECTIVE_FIELDS = {o.key: {"type": ["number", "null"], "description": o.doc} for o in OBJECTIVE_SPECS}
 OBJECTIVES_SCHEMA: dict[str, Any] = {
     "title": "uavplan.Objectives", "type": "object",
-    "properties": {k: {"type": ["number", "null"]} for k in
-                   ("length_m", "harshness", "t_f_s", "energy", "aging", "min_clearance_m", "plan_time_s")},
+    "properties": {**_OBJECTIVE_FIELDS, "min_clearance_m": {"type": ["number", "null"]},
+                   "plan_time_s": {"type": ["number", "null"]}},
 }
 MARGINS_SCHEMA: dict[str, Any] = {
     "title": "uavplan.Margins", "type": "object",
@@ -67,8 +70,13 @@ CHANNEL_SCHEMAS = (OBJECTIVES_SCHEMA, MARGINS_SCHEMA, SUMMARY_SCHEMA, PARETO_SCH
 
 
 def plan_json_schema() -> dict[str, Any]:
-    """The JSON Schema of plan payloads (shipped in the package as schemas/uavplan.Plan-1.json)."""
-    return dict(json.loads(resources.files("uavplan.io").joinpath("schemas", "uavplan.Plan-1.json").read_text()))
+    """The JSON Schema of plan payloads: the one shipped in the package (schemas/uavplan.Plan-1.json), with the
+    objectives of :data:`uavplan.problem.OBJECTIVE_SPECS` required in ``objectives``."""
+    schema = dict(json.loads(resources.files("uavplan.io").joinpath("schemas", "uavplan.Plan-1.json").read_text()))
+    objectives = schema["properties"]["objectives"]
+    objectives["required"] = sorted({*objectives.get("required", ()), *_OBJECTIVE_FIELDS})
+    objectives["properties"] = {**objectives.get("properties", {}), **_OBJECTIVE_FIELDS}
+    return schema
 
 
 def plan_payload(*, site: str, mission_id: str, vehicle: str, airframe: str, objectives: dict[str, Any],

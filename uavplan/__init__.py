@@ -1,25 +1,63 @@
-"""uavplan: multi-objective mission planning for electric quadrotors (decomposition PSO + SVR trajectories)."""
+"""uavplan: multi-objective mission planning for electric quadrotors (decomposition PSO + SVR trajectories).
 
-from . import _startup  # noqa: F401 - first: Ctrl-C while the command starts is one line
-from .airframe import TABLE1, Airframe
-from .certify import Certificate, CheckResult, StateCheck, certify
-from .decomposition import WorstCaseDecomposition, subproblem_weights
-from .errors import InfeasibleError, MissionError, ParameterError, PlanningError, UavplanError
-from .flatness import FlatOutputs, VehicleState, vehicle_state
-from .obstacles import Box, Obstacle, Sphere, VerticalCylinder, World
-from .planner import PlannerSettings, PlanResult, Solution, Status, minimize
-from .problem import OBJECTIVES, MissionProblem, ViolationWeights, Weighting
-from .pso import DecompositionPSO, MaxEvaluations, MaxIterations
-from .resolution import Resolution
-from .svr import SVRTrajectory
-from .trajectory import BSplinePath, CruiseTimeLaw, LinearTimeLaw, SVRPath, Trajectory
+Importing the package has no side effects and loads nothing heavy: each public name is imported from its module
+on first use (PEP 562), so ``import uavplan.fleet.cli`` starts the command line at once.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
-__all__ = [
-    "TABLE1", "Airframe", "Box", "BSplinePath", "Certificate", "CheckResult", "CruiseTimeLaw", "DecompositionPSO",
-    "FlatOutputs", "InfeasibleError", "LinearTimeLaw", "MaxEvaluations", "MaxIterations", "MissionError",
-    "MissionProblem", "OBJECTIVES", "Obstacle", "ParameterError", "PlanResult", "PlannerSettings", "PlanningError",
-    "Resolution", "SVRPath", "SVRTrajectory", "Solution", "Sphere", "StateCheck", "Status", "Trajectory",
-    "UavplanError", "VehicleState", "VerticalCylinder", "ViolationWeights", "Weighting", "World",
-    "WorstCaseDecomposition", "certify", "minimize", "subproblem_weights", "vehicle_state",
-]
+
+_EXPORTS = {
+    "airframe": ("TABLE1", "Airframe"),
+    "certify": ("Certificate", "certify"),
+    "checks": ("CheckResult", "StateCheck"),
+    "decomposition": ("WorstCaseDecomposition", "subproblem_weights"),
+    "errors": ("InfeasibleError", "MissionError", "ParameterError", "PlanningError", "UavplanError"),
+    "flatness": ("FlatOutputs", "VehicleState", "vehicle_state"),
+    "obstacles": ("Box", "Obstacle", "Sphere", "VerticalCylinder", "World"),
+    "planner": ("PlannerSettings", "PlanResult", "Solution", "Status", "minimize"),
+    "problem": ("OBJECTIVES", "Constraint", "MissionProblem", "ViolationWeights", "Weighting"),
+    "pso": ("DecompositionPSO", "MaxEvaluations", "MaxIterations"),
+    "resolution": ("Resolution",),
+    "svr": ("SVRTrajectory",),
+    "trajectory": ("BSplinePath", "CruiseTimeLaw", "LinearTimeLaw", "SVRPath", "Trajectory"),
+}
+_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = ["Airframe", "Box", "BSplinePath", "Certificate", "certify", "CheckResult", "Constraint", "CruiseTimeLaw",
+    "DecompositionPSO", "FlatOutputs", "InfeasibleError", "LinearTimeLaw", "MaxEvaluations", "MaxIterations",
+    "minimize", "MissionError", "MissionProblem", "OBJECTIVES", "Obstacle", "ParameterError", "PlannerSettings",
+    "PlanningError", "PlanResult", "Resolution", "Solution", "Sphere", "StateCheck", "Status", "subproblem_weights",
+    "SVRPath", "SVRTrajectory", "TABLE1", "Trajectory", "UavplanError", "vehicle_state", "VehicleState",
+    "VerticalCylinder", "ViolationWeights", "Weighting", "World", "WorstCaseDecomposition"]
+
+if TYPE_CHECKING:
+    from .airframe import TABLE1, Airframe
+    from .certify import Certificate, certify
+    from .checks import CheckResult, StateCheck
+    from .decomposition import WorstCaseDecomposition, subproblem_weights
+    from .errors import InfeasibleError, MissionError, ParameterError, PlanningError, UavplanError
+    from .flatness import FlatOutputs, VehicleState, vehicle_state
+    from .obstacles import Box, Obstacle, Sphere, VerticalCylinder, World
+    from .planner import PlannerSettings, PlanResult, Solution, Status, minimize
+    from .problem import OBJECTIVES, Constraint, MissionProblem, ViolationWeights, Weighting
+    from .pso import DecompositionPSO, MaxEvaluations, MaxIterations
+    from .resolution import Resolution
+    from .svr import SVRTrajectory
+    from .trajectory import BSplinePath, CruiseTimeLaw, LinearTimeLaw, SVRPath, Trajectory
+
+
+def __getattr__(name: str) -> Any:
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module 'uavplan' has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value  # once imported, an ordinary attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

@@ -65,8 +65,13 @@ class Certificate:
     """Heading error at t0 (on the circle) and the net turn's error at tf: the yaw must arrive at the goal's
     heading by the turn the mission asks for (``MissionProblem.yaw_turns``), not merely at the same angle."""
 
+    def exact_objectives(self) -> dict[str, float]:
+        """The objectives this certificate computes exactly where the swarm's figure is a surrogate, by name (f5:
+        rainflow on the dense grid)."""
+        return {} if self.aging is None else {"aging": self.aging.f5}
+
     def check(self, name: str) -> CheckResult | None:
-        """The result of the state check called ``name``, if it ran."""
+        """The verdict of the constraint called ``name``, if it ran."""
         return next((c for c in self.checks if c.name == name), None)
 
     @property

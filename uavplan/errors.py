@@ -5,7 +5,7 @@ UavplanError
 ├── MissionError        a mission that cannot be posed (start or goal inside an obstacle, t_max too short, ...)
 ├── PlanningError       planning ran but did not give a usable plan
 │   └── InfeasibleError no candidate met every constraint
-└── ClusterError        the executor named by --cluster cannot be used (malformed, unreachable, incompatible)
+└── ClusterError        the planning cluster cannot be used (malformed address, unreachable, incompatible)
 """
 
 from __future__ import annotations

@@ -137,10 +137,11 @@ class Solution:
         out.update(violation=self.violation, body_torque_integral=self.body_torque_integral,
                    shaft_energy_j=self.shaft_energy_j, certified=None if self.certificate is None
                    else self.certificate.ok)
-        aging = None if self.certificate is None else self.certificate.aging
-        if aging is not None:  # the exported f5 is the exact one; the swarm's surrogate is kept beside it
-            out.update(aging=aging.f5, aging_surrogate=self.objectives["aging"],
-                       aging_damage=aging.damage.to_dict())
+        if self.certificate is not None:  # the exported figures are the exact ones; the surrogates kept beside
+            for name, value in self.certificate.exact_objectives().items():
+                out.update({name: value, f"{name}_surrogate": self.objectives[name]})
+            if self.certificate.aging is not None:
+                out.update(aging_damage=self.certificate.aging.damage.to_dict())
         return out
 
 

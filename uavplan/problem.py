@@ -43,8 +43,9 @@ class Objective:
 
     @property
     def label(self) -> str:
-        """Console column heading: the key with its unit spelled out (``length m``)."""
-        return self.key.removesuffix(f"_{self.unit}").replace("_", " ") + (f" {self.unit}" if self.unit else "")
+        """Console column heading: the key with its unit apart (``length m``, ``t_f s``)."""
+        tail = f"_{self.unit}"
+        return f"{self.key.removesuffix(tail)} {self.unit}" if self.unit and self.key.endswith(tail) else self.key
 
 
 OBJECTIVE_SPECS = (

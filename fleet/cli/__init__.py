@@ -10,18 +10,21 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from importlib import import_module
 
 from uavplan import __version__
 
-from . import aging, boundary, paper, plan, replay, schema, serve, simulate, validate, watch
+from . import boundary
 from .boundary import EXIT_BUG, EXIT_INTERRUPTED, EXIT_TERMINATED
 from .common import EXIT_INFEASIBLE, EXIT_OK, EXIT_USAGE, PROG, Parser
 
 __all__ = ["EXIT_BUG", "EXIT_INFEASIBLE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_TERMINATED", "EXIT_USAGE",
            "build_parser", "main"]
 DEBUG_HELP = "print the traceback of an error (for a bug report)"
-COMMANDS = (paper, plan, simulate, serve, watch, replay, aging, validate, schema)
-"""Command modules, in the order ``--help`` lists them; each adds its sub-parsers with ``add_parser``."""
+COMMANDS = ("paper", "plan", "simulate", "serve", "watch", "replay", "aging", "validate", "schema")
+"""Command modules, in the order ``--help`` lists them; each adds its sub-parsers with ``add_parser``. They are
+imported once the signal handlers of the error boundary are in place (:func:`main`), so that Ctrl-C or SIGTERM
+while the command loads its modules is one line, as it is later."""
 
 
 def build_parser() -> Parser:
@@ -30,7 +33,7 @@ def build_parser() -> Parser:
     parser.add_argument("--debug", action="store_true", help=DEBUG_HELP)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for command in COMMANDS:
-        command.add_parser(sub)
+        import_module(f".{command}", __name__).add_parser(sub)
     for p in sub.choices.values():  # also after the command: uavplan-fleet plan FILE --debug
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=DEBUG_HELP)
     return parser

@@ -142,19 +142,17 @@ def run(args: argparse.Namespace) -> int:
     print_summary(summary)
     for note in [*(summary.execution or {}).get("notes", []), *delivery.notes]:  # e.g. a lost worker
         print(f"uavplan-fleet: {note}", file=sys.stderr)
-    flown = summary.flown
-    if delivery.exports and flown is not None:
-        files = sum(1 for v in flown["vehicles"].values() if v["mission_file"]["certified"])
-        print(f"wrote {out_dir / 'summary.json'}, {len(delivery.exports)} setpoint streams (.tlog) and {files} "
-              f"mission files (.plan, .waypoints) certified as flown ({flown['model']['name']}); mission start "
-              f"{flown['start_at']}")
-        for line in flown["messages"]:
+    flown, exports, ledger = summary.flown, delivery.get("exports"), delivery.get("ledger")
+    if exports and flown is not None:
+        print(f"wrote {out_dir / 'summary.json'}, {len(exports)} setpoint streams (.tlog) and {flown.mission_files} "
+              f"mission files (.plan, .waypoints) certified as flown ({flown.model['name']}); mission start "
+              f"{flown.start_at}")
+        for line in flown.messages:
             print(f"uavplan-fleet: {line}", file=sys.stderr)
     else:
         print(f"wrote {out_dir / 'summary.json'}")
-    if delivery.ledger is not None:
-        print(f"recorded run {summary.run_id} for {len(delivery.ledger['after'])} airframes in "
-              f"{delivery.ledger['path']}")
+    if ledger is not None:
+        print(f"recorded run {summary.run_id} for {len(ledger['after'])} airframes in {ledger['path']}")
     if delivery.partial is not None:
         part = delivery.partial
         print(f"uavplan-fleet: partial fleet: {len(part['flying'])} of {len(summary.vehicles)} vehicles delivered; "
@@ -179,14 +177,17 @@ def print_summary(summary: FleetSummary) -> None:
     def f(x: float | None, d: int = 3) -> str:
         return "-" if x is None else f"{x:.{d}f}"
 
+    from uavplan.problem import OBJECTIVE_SPECS
+
+    def g(x: float | None, d: int) -> str:  # an objective: d decimals, or scientific notation for d = 0
+        return "-" if x is None else f"{x:.2e}" if d == 0 else f"{x:.{d}f}"
+
     t = Table(title=f"site {summary.site}: {len(summary.vehicles)} vehicles, seed {summary.seed}")
-    for col in ("vehicle", "length m", "t_f s", "energy", "harshness", "aging", "min clear. m", "plan s",
-                "certified"):
+    for col in ("vehicle", *(o.label for o in OBJECTIVE_SPECS), "min clear. m", "plan s", "certified"):
         t.add_column(col, justify="right" if col != "vehicle" else "left")
     for v in summary.vehicles:
-        t.add_row(v.id, f(v.length_m, 2), f(v.t_f_s, 2), f(v.energy, 4), f(v.harshness, 2),
-                  "-" if v.aging is None else f"{v.aging:.2e}", f(v.min_clearance_m), f(v.plan_time_s, 2),
-                  "yes" if v.certified else "NO")
+        t.add_row(v.id, *(g(v.figure(o.key), o.digits) for o in OBJECTIVE_SPECS), f(v.min_clearance_m),
+                  f(v.plan_time_s, 2), "yes" if v.certified else "NO")
     console = Console(width=120)
     console.print(t)
     clearances = [v.min_clearance_m for v in summary.vehicles if v.min_clearance_m is not None]

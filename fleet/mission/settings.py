@@ -8,7 +8,7 @@ from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, Field, model_validator
 
-from uavplan.flown import AutopilotModel
+from uavplan.autopilot import AutopilotModel
 from uavplan.planner import PlannerSettings
 from uavplan.pso import DEFAULT_ITERATIONS, DecompositionPSO, MaxIterations
 
@@ -71,7 +71,7 @@ class ZenohSpec(BaseModel):
 
 class AutopilotSpec(BaseModel):
     """How the vehicles' autopilots fly the exported waypoint missions (the model the mission files are
-    certified under, :class:`uavplan.flown.AutopilotModel`): set the autopilots' own parameters to these."""
+    certified under, :class:`uavplan.autopilot.AutopilotModel`): set the autopilots' own parameters to these."""
 
     model_config = CONFIG
     acceleration_mps2: Finite = ranged(AutopilotModel, "acceleration_mps2", 2.0)

@@ -120,7 +120,8 @@ def _preference_spec() -> type[BaseModel]:
 
     return create_model("PreferenceSpec", __config__=CONFIG, __doc__=(
         "Relative weights of the objectives (normalised to sum 1 by the core); missing keys default to 1."),
-        __validators__={"_positive_sum": model_validator(mode="after")(positive_sum)}, **defs)
+        __validators__={"_positive_sum": model_validator(mode="after")(positive_sum)},  # type: ignore[dict-item]
+        **defs)
 
 
 def _omega_spec() -> type[BaseModel]:

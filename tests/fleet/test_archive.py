@@ -12,7 +12,6 @@ import pytest
 from uavplan.fleet.archive import write_run_archive
 from uavplan.fleet.mission import load_mission
 from uavplan.fleet.pipeline import run_mission
-from uavplan.fleet.summary import FleetSummary
 from uavplan.io.archive import ArchiveWarning, read_archive
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -30,7 +29,7 @@ def archived(tmp_path_factory):
     mission = load_mission(ROOT / "missions" / "paper.yaml")
     run = run_mission(mission)
     assert run.result.success
-    path = write_run_archive(tmp_path_factory.mktemp("mcap") / "paper.mcap", run, FleetSummary.of(run),
+    path = write_run_archive(tmp_path_factory.mktemp("mcap") / "paper.mcap", run, run.summary(),
                              epoch_ns=1_700_000_000 * 10**9, chunk_size=4096)
     return path, run, mission
 

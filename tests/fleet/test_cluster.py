@@ -3,8 +3,6 @@ the site sent once, deconfliction waves, and a worker killed mid-run survived.""
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import pickle
 import signal
@@ -61,21 +59,6 @@ def _crossing(iterations: int, extra: int = 0):
     return world, specs
 
 
-def _fingerprint(res: FleetResult) -> str:
-    """A hash of everything a plan is made of: trajectory arrays bit for bit, objectives, certificates."""
-    h = hashlib.sha256()
-    for vid in sorted(res.plans):
-        p = res.plans[vid]
-        assert p.trajectory is not None and p.certificate is not None
-        h.update(vid.encode())
-        h.update(np.ascontiguousarray(p.trajectory.values).tobytes())
-        h.update(np.float64(p.trajectory.t_f).tobytes())
-        h.update(json.dumps([p.objectives, p.round, p.attempts, p.certificate.min_clearance_m,
-                             [c.to_dict() for c in p.certificate.checks]], sort_keys=True).encode())
-    h.update(json.dumps([res.messages, res.min_separation_m, res.rounds]).encode())
-    return h.hexdigest()
-
-
 def _dense_gap(res: FleetResult, specs) -> float:
     """Our own check of the fleet's separation: min over pairs and a 5 ms grid of distance - r_i - r_j."""
     trajs = [(tr, s.problem.safety_radius_m) for s in specs if (tr := res.plans[s.id].trajectory) is not None]
@@ -101,14 +84,14 @@ def test_cluster_plans_equal_local_plans_bit_for_bit(reference, dask_executor):
     for other in (on_cluster, two_procs):
         for vid, p in local.plans.items():
             np.testing.assert_array_equal(other.plans[vid].trajectory.values, p.trajectory.values)
-        assert _fingerprint(other) == _fingerprint(local)
+        assert other.digest() == local.digest()
     assert on_cluster.execution.executor == "dask local:2 (2 workers)"
     assert set(on_cluster.execution.computed_on.values()) <= set(dask_executor.client.ncores())
     # the same scheduler reached by address, as --cluster tcp://HOST:PORT does
     address = dask_executor.client.scheduler.address
     with DaskExecutor(address) as by_address:
         remote = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=3, executor=by_address)
-    assert remote.execution.executor == f"dask {address} (2 workers)" and _fingerprint(remote) == _fingerprint(local)
+    assert remote.execution.executor == f"dask {address} (2 workers)" and remote.digest() == local.digest()
 
 
 def test_site_is_sent_once_and_tasks_carry_no_world(reference, dask_executor):
@@ -164,7 +147,7 @@ def test_a_killed_worker_is_survived_with_the_same_plans(cache, dask_executor):
     assert any(n.startswith(f"worker {victim} lost during round 0;") for n in rep.notes)
     # and the plans are the ones this process computes on its own
     alone = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=3, executor=InlineExecutor())
-    assert res.success and _fingerprint(res) == _fingerprint(alone)
+    assert res.success and res.digest() == alone.digest()
 
 
 def test_local_cluster_listens_on_loopback_only(dask_executor):

@@ -15,7 +15,7 @@ from pydantic.fields import FieldInfo
 
 import uavplan.aging
 import uavplan.airframe
-import uavplan.flown
+import uavplan.autopilot
 import uavplan.planner
 import uavplan.problem
 import uavplan.pso
@@ -28,7 +28,7 @@ OWNERS = {cls.__name__: cls for cls in (uavplan.airframe.Airframe, uavplan.probl
                                          uavplan.problem.Weighting, uavplan.problem.ViolationWeights,
                                          uavplan.planner.PlannerSettings, uavplan.pso.DecompositionPSO,
                                          uavplan.pso.MaxIterations, uavplan.aging.Environment,
-                                         uavplan.flown.AutopilotModel)}
+                                         uavplan.autopilot.AutopilotModel)}
 
 
 def _models(root: type[BaseModel]) -> Iterator[type[BaseModel]]:

@@ -10,7 +10,7 @@ from uavplan.fleet.deconflict import plan_fleet
 from uavplan.fleet.site import FLEET_RESOLUTION, build_site
 from uavplan.fleet.task import VehicleTask
 
-from .test_worker_loss import ALGO, plan_hash
+from .test_worker_loss import ALGO
 
 
 def _clusters(n_clusters):
@@ -38,7 +38,7 @@ def test_last_pass_waves_give_the_same_plans_with_one_and_two_workers():
     # max_rounds=0: every conflict of wave 0 goes straight to the last pass
     one = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=0, workers=1)
     two = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=0, workers=2)
-    assert plan_hash(one) == plan_hash(two)
+    assert one.digest() == two.digest()
     assert one.messages == two.messages
     last = [b for b in one.execution.batches if b["context"] == "round 1"]
     replanned = sum(b["tasks"] for b in last)

@@ -14,7 +14,6 @@ import pytest
 from uavplan.fleet.archive import write_run_archive
 from uavplan.fleet.mission import load_mission
 from uavplan.fleet.pipeline import run_mission
-from uavplan.fleet.summary import FleetSummary
 
 ROOT = Path(__file__).resolve().parents[2]
 OFFSET = np.array([0.3, -0.2, 0.1])  # ENU, m
@@ -26,7 +25,7 @@ def archive(tmp_path_factory):
     os.environ.setdefault("UAVPLAN_CACHE", str(tmp_path_factory.mktemp("cache")))
     mission = load_mission(ROOT / "missions" / "paper.yaml")
     run = run_mission(mission)
-    path = write_run_archive(tmp_path_factory.mktemp("a") / "paper.mcap", run, FleetSummary.of(run))
+    path = write_run_archive(tmp_path_factory.mktemp("a") / "paper.mcap", run, run.summary())
     return path, run
 
 

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 import signal
 import threading
 import time
 
-import numpy as np
 import pytest
 
 from uavplan import DecompositionPSO, MissionProblem, PlannerSettings, World
-from uavplan.fleet.deconflict import FleetResult, plan_fleet
+from uavplan.fleet.deconflict import plan_fleet
 from uavplan.fleet.executors import ProcessExecutor
 from uavplan.fleet.site import FLEET_RESOLUTION, build_site
 from uavplan.fleet.task import VehicleTask, init_worker
@@ -35,19 +33,6 @@ def _crossing(n):
         prob = MissionProblem(start=a, goal=b, world=world, name=f"v{k}")
         specs.append(VehicleTask(f"v{k}", k, 0, prob, settings, ALGO, 30, 5))
     return world, specs
-
-
-def plan_hash(res: FleetResult) -> str:
-    """Over every vehicle's trajectory (values and t_f), attempts and round, and the fleet's separation."""
-    h = hashlib.sha256()
-    for vid in sorted(res.plans):
-        p = res.plans[vid]
-        h.update(vid.encode())
-        if p.trajectory is not None:
-            h.update(np.ascontiguousarray(p.trajectory.values).tobytes() + np.float64(p.trajectory.t_f).tobytes())
-        h.update(repr((p.round, p.attempts, p.certified)).encode())
-    h.update(repr(res.min_separation_m).encode())
-    return h.hexdigest()
 
 
 def test_a_killed_worker_is_replaced_and_the_plans_equal_an_undisturbed_run():
@@ -82,5 +67,5 @@ def test_a_killed_worker_is_replaced_and_the_plans_equal_an_undisturbed_run():
     rerun = rep.tasks_rerun[lost]
     assert rerun and set(rerun) <= {s.id for s in specs}
     assert any("lost during round 0" in n for n in rep.notes)
-    assert plan_hash(res) == plan_hash(undisturbed)
+    assert res.digest() == undisturbed.digest()
     assert res.success == undisturbed.success

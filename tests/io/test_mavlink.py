@@ -13,19 +13,11 @@ import pytest
 from pymavlink import mavutil, mavwp
 
 from uavplan import DecompositionPSO, MaxIterations, minimize
-from uavplan.flown import AutopilotModel, fly, timed_mission
-from uavplan.io.mavlink import (
-    MissionStart,
-    Origin,
-    enu_to_ned,
-    export_vehicle,
-    mission_from_items,
-    plan_waypoints,
-    read_plan,
-    read_waypoints,
-    yaw_enu_to_ned,
-)
+from uavplan.autopilot import AutopilotModel, fly, timed_mission
+from uavplan.frames import Origin, enu_to_ned, yaw_enu_to_ned
+from uavplan.io.mavlink import MissionStart, export_vehicle, mission_from_items, read_plan, read_waypoints
 from uavplan.scenarios import paper_problem
+from uavplan.waypoints import plan_waypoints
 
 ORIGIN = Origin(46.6167, 14.2650, 446.0)
 A, F = 6378137.0, 1 / 298.257223563  # WGS84

@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 from uavplan import DecompositionPSO, MaxIterations, MissionProblem, World, certify, minimize
-from uavplan.flown import AutopilotModel, timed_mission
-from uavplan.io.mavlink import Origin, mission_items, plan_waypoints, write_setpoints
+from uavplan.autopilot import AutopilotModel, timed_mission
+from uavplan.frames import Origin
+from uavplan.io.mavlink import mission_items, write_setpoints
 from uavplan.io.messages import plan_payload
+from uavplan.waypoints import plan_waypoints
 
 SWARM = DecompositionPSO(n_particles=24, n_subproblems=4)
 

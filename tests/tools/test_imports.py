@@ -29,11 +29,14 @@ def test_an_uphill_import_and_a_cycle_are_found(tmp_path: Path) -> None:
         "io/__init__.py": "", "io/w.py": "def f():\n    from uavplan.fleet.x import g  # function-local\n",
         "fleet/__init__.py": "", "fleet/x.py": "from . import y\ng = 1\n", "fleet/y.py": "from .x import g\n",
         "fleet/z.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from uavplan.io import w\n",
+        "fleet/p.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .q import Q\n",
+        "fleet/q.py": "from .p import P\n",
     })
     g = import_graph(wings)
     assert uphill(g) == [("uavplan.io.w", "uavplan.fleet.x")]
-    assert cycles(g) == [["uavplan.fleet.x", "uavplan.fleet.y"]]
-    assert g["uavplan.fleet.z"] == set()  # imports for the type checker only are not edges
+    # imports for the type checker are edges too: a cycle that only the type checker sees is still a cycle
+    assert g["uavplan.fleet.z"] == {"uavplan.io.w"}
+    assert sorted(cycles(g)) == [["uavplan.fleet.p", "uavplan.fleet.q"], ["uavplan.fleet.x", "uavplan.fleet.y"]]
 
 
 def test_the_links_and_the_package_mapping_name_the_same_folders() -> None:

@@ -28,7 +28,6 @@ The model is checked against the measured run at W = 2 (column "model@2").
 from __future__ import annotations
 
 import argparse
-import hashlib
 import heapq
 import os
 import statistics
@@ -36,8 +35,6 @@ import sys
 import tempfile
 import time
 from typing import Any
-
-import numpy as np
 
 from uavplan import DecompositionPSO
 from uavplan.fleet.deconflict import FleetResult, plan_fleet
@@ -61,19 +58,6 @@ def generate_fleet(seed: int, n: int, site: Site, algo: DecompositionPSO, iterat
 def _noop(i: int, site: Any) -> int:
     """A task that does nothing with the site it is given."""
     return i
-
-
-def fingerprint(res: FleetResult) -> str:
-    h = hashlib.sha256()
-    for vid in sorted(res.plans):
-        p = res.plans[vid]
-        h.update(vid.encode())
-        if p.trajectory is not None:
-            h.update(np.ascontiguousarray(p.trajectory.values).tobytes())
-            h.update(np.float64(p.trajectory.t_f).tobytes())
-        h.update(repr((sorted(p.objectives.items()), p.round, p.attempts, p.certified)).encode())
-    h.update(repr((res.messages, res.min_separation_m)).encode())
-    return h.hexdigest()[:12]
 
 
 def list_schedule(durations: list[float], workers: int) -> float:
@@ -139,7 +123,7 @@ def one(kind: str, site: Site, specs: list[VehicleTask], workers: int, noops: in
         "eff_overhead_ms": 1e3 * (in_waves * workers - sum(d)) / len(d),
         "model2_s": model(workers), "proj8_s": model(8), "proj64_s": model(64),
         "certified": sum(p.certified for p in res.plans.values()), "success": res.success,
-        "fingerprint": fingerprint(res), "conflicts": res.conflicts_resolved, "rounds": res.rounds,
+        "fingerprint": res.digest()[:12], "conflicts": res.conflicts_resolved, "rounds": res.rounds,
     }
 
 

@@ -24,7 +24,7 @@ from uavplan import DecompositionPSO, MissionProblem, Obstacle, PlannerSettings
 from uavplan.aging import Damage
 from uavplan.fleet.deconflict import FleetResult, plan_fleet
 from uavplan.fleet.mission import Mission
-from uavplan.fleet.pipeline import FleetRun
+from uavplan.fleet.run import FleetRun
 from uavplan.fleet.site import FLEET_RESOLUTION, Site, build_site
 from uavplan.fleet.task import VehicleTask
 from uavplan.fleet.world import build_meshes

@@ -122,19 +122,19 @@ def bench_site(name: str, path: Path, out: Path, *, workers: int, simulate_too: 
                            "timings_s": s.timings_s, "plan_min_separation_m": s.min_separation_margin_m,
                            "plan_min_clearance_m": min((v.min_clearance_m for v in s.vehicles
                                                         if v.min_clearance_m is not None), default=None),
-                           "route_lengths_m": {v.id: v.length_m for v in s.vehicles}}
+                           "route_lengths_m": {v.id: v.figure("length_m") for v in s.vehicles}}
     if not s.success or s.flown is None:
         row["messages"] = list(s.messages) + [f"{v.id}: {v.message}" for v in s.uncertified]
         return row
-    fv = s.flown["vehicles"]
-    files = [v for v in fv.values() if v["mission_file"]["certified"]]
+    fv = s.flown.vehicles
+    files = [v.mission_file for v in fv.values() if v.mission_file.certified]
     row["flown"] = {
-        "mission_files": len(files), "layered": sum(1 for v in files if v["mission_file"]["layer_m"]),
-        "refused": {k: v["mission_file"]["refused"] for k, v in fv.items() if not v["mission_file"]["certified"]},
-        "min_clearance_m": min((v["mission_file"]["min_clearance_m"] for v in files), default=None),
-        "min_separation_margin_m": s.flown["min_separation_margin_m"], "messages": s.flown["messages"],
-        "tolerance_m": {k: v["mission_file"]["tolerance_m"] for k, v in fv.items()},
-        "system_ids": {k: v["system_id"] for k, v in fv.items()}}
+        "mission_files": len(files), "layered": sum(1 for f in files if f.layer_m),
+        "refused": {k: v.mission_file.refused for k, v in fv.items() if not v.mission_file.certified},
+        "min_clearance_m": min((f.min_clearance_m for f in files if f.min_clearance_m is not None), default=None),
+        "min_separation_margin_m": s.flown.min_separation_margin_m, "messages": list(s.flown.messages),
+        "tolerance_m": {k: v.mission_file.tolerance_m for k, v in fv.items()},
+        "system_ids": {k: v.system_id for k, v in fv.items()}}
     row["tools"] = read_with_tools(folder)
     if simulate_too:
         t0 = time.perf_counter()

@@ -69,13 +69,12 @@ def _load(doc: dict[str, Any], name: str, folder: Path) -> Any:
 def plan_site(name: str, seed: int) -> dict[str, Any]:
     """Plan one hard site on one seed; every vehicle's figures and, for an expected exit 1, its relaxed variant."""
     from uavplan.fleet.pipeline import run_mission
-    from uavplan.fleet.summary import FleetSummary
 
     doc = yaml.safe_load((HARD / f"{name}.yaml").read_text())
     t0 = time.perf_counter()
     run = run_mission(_load(doc, name, HARD), seed=seed)
     wall = time.perf_counter() - t0
-    data = FleetSummary.of(run).to_json()
+    data = run.summary().to_json()
     rows = []
     for v in data["vehicles"]:
         expect = EXPECTED_INFEASIBLE.get((name, v["id"]))

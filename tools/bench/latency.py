@@ -28,6 +28,7 @@ import zenoh.ext as zx
 
 from uavplan.io.messages import PLAN_SCHEMA, plan_json_schema
 from uavplan.io.zenoh_io import PlanPublisher, open_rendezvous, session_config, wait_for_peers
+from uavplan.problem import OBJECTIVE_SPECS
 
 
 def payload(t_f_s: float = 75.0, dt_s: float = 0.1) -> dict[str, object]:
@@ -35,7 +36,8 @@ def payload(t_f_s: float = 75.0, dt_s: float = 0.1) -> dict[str, object]:
     n = int(round(t_f_s / dt_s)) + 1
     data: dict[str, object] = {
         "schema": PLAN_SCHEMA, "site": "bench", "mission_id": "bench", "vehicle": "uav1", "airframe": "table1",
-        "certified": True, "objectives": {"length_m": t_f_s, "t_f_s": t_f_s}, "t_f_s": t_f_s,
+        "certified": True, "t_f_s": t_f_s,
+        "objectives": {**{o.key: None for o in OBJECTIVE_SPECS}, "length_m": t_f_s, "t_f_s": t_f_s},
         "origin": {"latitude_deg": 46.6167, "longitude_deg": 14.2650, "altitude_amsl_m": 446.0},
         "frame": "ENU (x east, y north, z up), m; yaw rad from east towards north, in (-pi, pi]",
         "samples": [[k * dt_s, k * dt_s - 37.5, 0.0, 8.0, 0.0] for k in range(n)],

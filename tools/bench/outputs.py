@@ -21,8 +21,7 @@ import zenoh
 from uavplan.fleet.archive import write_run_archive
 from uavplan.fleet.deconflict import plan_fleet
 from uavplan.fleet.site import build_site
-from uavplan.fleet.summary import FleetSummary
-from uavplan.io.mavlink import Origin
+from uavplan.frames import Origin
 from uavplan.io.messages import plan_payload
 from uavplan.io.zenoh_io import PlanPublisher, session_config, wait_for_peers
 
@@ -42,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     times = []
     for _ in range(args.runs):
         t0 = time.perf_counter()
-        write_run_archive(out, run, FleetSummary.of(run))
+        write_run_archive(out, run, run.summary())
         times.append(time.perf_counter() - t0)
     print(f"archive of the 10-vehicle benchmark site: {out.stat().st_size:,} bytes, write time median "
           f"{statistics.median(times):.2f} s over {args.runs}")

@@ -30,6 +30,7 @@ from uavplan import PlannerSettings, Weighting, minimize
 from uavplan.decomposition import WorstCaseDecomposition
 from uavplan.errors import InfeasibleError
 from uavplan.fleet.collision import FCLWorld
+from uavplan.io.atomic import finite
 from uavplan.problem import OBJECTIVES
 
 from . import ocp, peers, suite
@@ -47,17 +48,7 @@ LABELS = {"svr": "uavplan PSO+SVR", "bspline": "uavplan PSO+B-spline", "rrtstar_
 
 
 def _finite(x: Any) -> Any:
-    if isinstance(x, float | np.floating):  # 6 significant digits keep the file small
-        return float(f"{x:.6g}") if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _finite(x.tolist())
-    if isinstance(x, np.integer | np.bool_):
-        return x.item()
-    return x
+    return finite(x, 6)  # 6 significant digits keep the file small
 
 
 def _med(vals: list[Any]) -> float:

@@ -31,8 +31,7 @@ from typing import IO, Any
 
 import zenoh
 
-from uavplan.fleet.service import planner_token_key, request_key
-from uavplan.io.zenoh_io import session_config, wait_for_peers
+from uavplan.io.zenoh_io import planner_token, request_key, session_config, wait_for_peers
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "missions" / "paper.yaml"
@@ -174,7 +173,7 @@ def wait_up(port: int, proc: subprocess.Popen[str], timeout_s: float = 120.0) ->
             if time.monotonic() > end:
                 raise RuntimeError("the service did not come up")
             if wait_for_peers(s, timeout_s=0.5) and any(
-                    r.ok is not None for r in s.liveliness().get(planner_token_key(SITE), timeout=1.0)):
+                    r.ok is not None for r in s.liveliness().get(planner_token(SITE), timeout=1.0)):
                 return
             time.sleep(0.2)
     finally:

@@ -1,12 +1,12 @@
 """What the fleet flies, certified: each vehicle's waypoint mission under the autopilot model
-(:mod:`uavplan.flown`) and its setpoint stream, on one mission clock.
+(:mod:`uavplan.autopilot`) and its setpoint stream, on one mission clock.
 
 For every certified plan:
 
 1. The plan is reduced to waypoints (Douglas-Peucker) with a tolerance that follows from its certified margins:
    half the fleet's separation margin and its own clearance margin, within [TOL_MIN_M, TOL_MAX_M]; the legs get
-   the speeds that pass each waypoint at the plan's time (:func:`uavplan.flown.timed_mission`).
-2. Its nominal flight is certified (:func:`uavplan.flown.certify_flown`) with the site's checks (exact FCL
+   the speeds that pass each waypoint at the plan's time (:func:`uavplan.autopilot.timed_mission`).
+2. Its nominal flight is certified (:func:`uavplan.autopilot.certify_flown`) with the site's checks (exact FCL
    clearance, geofence) at the site's resolution, the safety radius inflated by the spatial allowance. If it
    fails, the tolerance is halved (down to TOL_MIN_M); still failing, the mission file is refused.
 3. The fleet is certified as it would fly: mission files where exported, setpoint streams otherwise
@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from datetime import datetime
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from uavplan.flown import (
+from uavplan.autopilot import (
     AutopilotModel,
     FlownCertificate,
     FlownPath,
@@ -38,12 +38,16 @@ from uavplan.flown import (
     fly,
     timed_mission,
 )
-from uavplan.io.mavlink import Firmware, MissionItem, MissionStart, Origin, mission_items, plan_waypoints
+from uavplan.frames import Origin
+from uavplan.io.mavlink import Firmware, MissionItem, MissionStart, mission_items
+from uavplan.waypoints import plan_waypoints
 
+from .deconflict import FleetResult
+from .mission import Mission
 from .separation import Flight, SeparationReport, flown_separation
-
-if TYPE_CHECKING:
-    from .pipeline import FleetRun
+from .site import Site
+from .summary import FlownSummary, MissionFileSummary, VehicleFlownSummary
+from .task import VehicleTask
 
 TOL_MIN_M, TOL_MAX_M = 0.02, 0.5
 """Range of the waypoint tolerance, m: below 2 cm the waypoints stop being a simplification; above 0.5 m the
@@ -65,6 +69,8 @@ class VehicleFlight:
     path: FlownPath | None
     certificate: FlownCertificate | None
     refused: str | None
+    start_z_m: float = 0.0
+    """Altitude of the plan's start (ENU z), m: the take-off climbs there (plus the layer)."""
     layer_m: float = 0.0
     """Altitude offset of the mission file's route from the plan's (a layer that separates it in space), m."""
 
@@ -73,22 +79,18 @@ class VehicleFlight:
         """The mission file is certified and exported."""
         return self.refused is None and self.mission is not None
 
-    def to_json(self) -> dict[str, Any]:
+    def summary(self) -> VehicleFlownSummary:
         c = self.certificate
-        return {
-            "system_id": self.system_id, "setpoints": {"certified": True, "model": SETPOINTS},
-            "mission_file": {
-                "certified": self.mission_file, "model": c.model if c is not None else None,
-                "refused": self.refused, "tolerance_m": self.tolerance_m, "layer_m": self.layer_m,
-                "waypoints": None if self.mission is None else int(len(self.mission.waypoints_m)),
-                "min_clearance_m": None if c is None or not math.isfinite(c.min_clearance_m) else c.min_clearance_m,
-                "nearest_obstacle": None if c is None else c.binding,
-                "spatial_allowance_m": None if c is None else c.spatial_allowance_m,
-                "max_timing_error_s": None if c is None else c.max_timing_error_s,
-                "max_speed_mps": None if c is None else list(c.max_speed_mps),
-                "launch_s": None if c is None else c.launch_s, "touchdown_s": None if c is None else c.touchdown_s,
-            },
-        }
+        return VehicleFlownSummary(self.system_id, SETPOINTS, MissionFileSummary(
+            certified=self.mission_file, model=c.model if c is not None else None, refused=self.refused,
+            tolerance_m=self.tolerance_m, layer_m=self.layer_m,
+            waypoints=None if self.mission is None else int(len(self.mission.waypoints_m)),
+            min_clearance_m=None if c is None or not math.isfinite(c.min_clearance_m) else c.min_clearance_m,
+            nearest_obstacle=None if c is None else c.binding,
+            spatial_allowance_m=None if c is None else c.spatial_allowance_m,
+            max_timing_error_s=None if c is None else c.max_timing_error_s,
+            max_speed_mps=None if c is None else list(c.max_speed_mps),
+            launch_s=None if c is None else c.launch_s, touchdown_s=None if c is None else c.touchdown_s))
 
 
 @dataclass(frozen=True)
@@ -103,30 +105,36 @@ class FlightPlan:
     separation: SeparationReport
     messages: tuple[str, ...] = field(default=())
 
-    def start(self, climb_s: float) -> MissionStart:
-        return MissionStart(self.start_at, self.launch_s, climb_s)
+    def start_of(self, vehicle_id: str) -> MissionStart:
+        """A vehicle's mission clock: the common start, the fleet's launch, and its own climb (to its start
+        altitude, on its mission file's layer) under the model."""
+        f = self.vehicles[vehicle_id]
+        climb = self.model.climb_time_s(f.start_z_m + f.layer_m - self.model.ground_z_m)
+        return MissionStart(self.start_at, self.launch_s, climb)
 
-    def items(self, vehicle_id: str, origin: Origin, climb_s: float, firmware: Firmware = "px4"
-              ) -> list[MissionItem]:
+    def items(self, vehicle_id: str, origin: Origin, firmware: Firmware = "px4") -> list[MissionItem]:
         """The certified mission file's items of a vehicle (none when its mission file is refused)."""
         f = self.vehicles[vehicle_id]
         if not f.mission_file or f.mission is None:
             return []
         return mission_items(f.mission, origin, acceptance_radius_m=self.model.acceptance_radius_m,
-                             start=self.start(climb_s), firmware=firmware)
+                             start=self.start_of(vehicle_id), firmware=firmware)
 
     def exports_json(self, vehicle_id: str) -> dict[str, Any]:
         """What a plan payload says about its exports (``exports`` of ``uavplan.Plan/1``)."""
-        return {"start_at": self.start_at.isoformat().replace("+00:00", "Z"), "launch_s": self.launch_s,
-                "model": self.model.to_dict(), **self.vehicles[vehicle_id].to_json()}
+        return {"start_at": _iso(self.start_at), "launch_s": self.launch_s, "model": self.model.to_dict(),
+                **self.vehicles[vehicle_id].summary().to_json()}
 
-    def to_json(self) -> dict[str, Any]:
+    def summary(self) -> FlownSummary:
         sep = self.separation.min_margin_m
-        return {"model": self.model.to_dict(), "setpoint_model": SETPOINTS,
-                "start_at": self.start_at.isoformat().replace("+00:00", "Z"), "launch_s": self.launch_s,
-                "min_separation_margin_m": sep if math.isfinite(sep) else None,
-                "closest_pair": list(self.separation.closest) if self.separation.closest else None,
-                "messages": list(self.messages), "vehicles": {k: v.to_json() for k, v in self.vehicles.items()}}
+        return FlownSummary(model=self.model.to_dict(), setpoint_model=SETPOINTS, start_at=_iso(self.start_at),
+                            launch_s=self.launch_s, min_separation_margin_m=sep if math.isfinite(sep) else None,
+                            closest_pair=self.separation.closest, messages=self.messages,
+                            vehicles={k: v.summary() for k, v in self.vehicles.items()})
+
+
+def _iso(t: datetime) -> str:
+    return t.isoformat().replace("+00:00", "Z")
 
 
 LAYERS = (1, -1, 2, -2)
@@ -136,12 +144,12 @@ MIN_LAYER_HEIGHT_M = 2.0
 own lowest altitude, if that is lower)."""
 
 
-def _layer_step(run: FleetRun, model: AutopilotModel) -> float:
+def _layer_step(mission: Mission, tasks: list[VehicleTask], model: AutopilotModel) -> float:
     """Height of one altitude layer, m: the largest separation two vehicles need under the model (their safety
     radii, the margin and twice the spatial allowance), rounded up to 0.5 m."""
-    radii = sorted(run.mission.vehicle(t.id).safety_radius_m for t in run.tasks)[-2:]
-    need = sum(radii) + run.mission.deconfliction.separation_margin_m + 2 * (model.mission_tracking_allowance_m
-                                                                          + model.acceptance_radius_m)
+    radii = sorted(mission.vehicle(t.id).safety_radius_m for t in tasks)[-2:]
+    need = sum(radii) + mission.deconfliction.separation_margin_m + 2 * (model.mission_tracking_allowance_m
+                                                                      + model.acceptance_radius_m)
     return 0.5 * math.ceil(need / 0.5)
 
 
@@ -151,27 +159,28 @@ def _tolerance(clearance_m: float, separation_m: float) -> float:
     return float(np.clip(0.5 * room if math.isfinite(room) else TOL_MAX_M, TOL_MIN_M, TOL_MAX_M))
 
 
-def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None = None) -> FlightPlan:
+def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: FleetResult, start_at: datetime,
+               model: AutopilotModel | None = None) -> FlightPlan:
     """Every certified vehicle's mission and flight under ``model`` (default: the mission's
     ``outputs.autopilot``), certified one by one and as a fleet (see the module docstring)."""
-    mission, site = run.mission, run.site
     model = mission.outputs.autopilot.model() if model is None else model
     res = site.resolution
     ids = mission.system_ids()
-    rank = {t.id: r for r, t in enumerate(sorted(run.tasks, key=lambda s: (-s.priority, s.index)))}
-    plans = {t.id: run.result.plans[t.id] for t in run.tasks}
-    layer = _layer_step(run, model)
+    rank = {t.id: r for r, t in enumerate(sorted(tasks, key=lambda s: (-s.priority, s.index)))}
+    plans = {t.id: result.plans[t.id] for t in tasks}
+    layer = _layer_step(mission, tasks, model)
     # one launch for the fleet: time for the highest climb, a layer of LAYERS above its start included
-    climbs = [model.climb_time_s(t.problem.start[2] + max(LAYERS) * layer - model.ground_z_m) for t in run.tasks]
+    climbs = [model.climb_time_s(t.problem.start[2] + max(LAYERS) * layer - model.ground_z_m) for t in tasks]
     launch_s = -float(math.ceil(max(climbs, default=0.0) + model.settle_s))
-    fleet_sep = run.result.min_separation_m
+    fleet_sep = result.min_separation_m
     flights: dict[str, VehicleFlight] = {}
-    for task in run.tasks:
+    for task in tasks:
         plan = plans[task.id]
         traj = plan.trajectory
         radius = mission.vehicle(task.id).safety_radius_m
         if traj is None or not plan.certified or plan.certificate is None:
-            flights[task.id] = VehicleFlight(task.id, ids[task.id], math.nan, None, None, None, "no certified plan")
+            flights[task.id] = VehicleFlight(task.id, ids[task.id], math.nan, None, None, None, "no certified plan",
+                                             task.problem.start[2])
             continue
         # the plan's margins beyond the vehicle's own safety radius (it was planned with the allowance added)
         clear = plan.certificate.min_clearance_m + (task.problem.safety_radius_m - radius)
@@ -187,12 +196,12 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
                 break
             tol = max(0.5 * tol, TOL_MIN_M)
         why = None if cert.ok else f"mission file refused: {cert.reasons[0]} (model {cert.model})"
-        flights[task.id] = VehicleFlight(task.id, ids[task.id], tol, wm, path, cert, why)
+        flights[task.id] = VehicleFlight(task.id, ids[task.id], tol, wm, path, cert, why, task.problem.start[2])
     messages: list[str] = []
     tries: dict[str, set[float]] = {}
     while True:
         fleet = [_flight(flights[t.id], plans[t.id].trajectory, mission.vehicle(t.id).safety_radius_m, model)
-                 for t in run.tasks if plans[t.id].trajectory is not None]
+                 for t in tasks if plans[t.id].trajectory is not None]
         horizon = max(f.motion.t_f for f in fleet) if fleet else 0.0
         report = flown_separation(fleet, mission.deconfliction.separation_margin_m, res, t0_s=launch_s,
                                   t1_s=horizon)
@@ -220,7 +229,7 @@ def flights_of(run: FleetRun, start_at: datetime, model: AutopilotModel | None =
                 continue  # not down to the ground
             wm = replace(f.mission, waypoints_m=base + np.array([0.0, 0.0, dz]))
             path = fly(wm, model, launch_s=launch_s)
-            problem = replace(run.tasks[[t.id for t in run.tasks].index(loser)].attached(site, []),
+            problem = replace(tasks[[t.id for t in tasks].index(loser)].attached(site, []),
                               safety_radius_m=mission.vehicle(loser).safety_radius_m)
             cert = certify_flown(path, problem, plan_times_s=f.path.waypoint_times_s if f.path else None,
                                  resolution=res,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from uavplan import MissionProblem, Sphere, World
+from uavplan.autopilot import AutopilotModel, WaypointMission, certify_flown, fly, timed_mission
 from uavplan.errors import ParameterError
-from uavplan.flown import AutopilotModel, WaypointMission, certify_flown, fly, timed_mission
 
 MODEL = AutopilotModel()
 
