@@ -32,7 +32,7 @@ class Site:
     @property
     def checks(self) -> tuple[StateCheck, ...]:
         """The certificate's injected state checks at this site: exact clearance (FCL); the world's geofence is
-        checked by the core's own :class:`uavplan.certify.WorldGeofence` (exact polygon and prism distances)."""
+        checked by the core's own :class:`uavplan.certificate.WorldGeofence` (exact polygon and prism distances)."""
         return (FCLClearance(self.fcl),)
 
     @property

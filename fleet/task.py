@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from uavplan import DecompositionPSO, MaxIterations, PlannerSettings, minimize
-from uavplan.certify import CLEARANCE, Certificate
+from uavplan.certificate import CLEARANCE, Certificate
 from uavplan.planner import PlanResult, Status
 from uavplan.problem import MissionProblem, MovingObstacle
 from uavplan.trajectory import Trajectory

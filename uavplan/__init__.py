@@ -13,7 +13,7 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "airframe": ("TABLE1", "Airframe"),
-    "certify": ("Certificate", "certify"),
+    "certificate": ("Certificate", "certify"),
     "checks": ("CheckResult", "StateCheck"),
     "decomposition": ("WorstCaseDecomposition", "subproblem_weights"),
     "errors": ("InfeasibleError", "MissionError", "ParameterError", "PlanningError", "UavplanError"),
@@ -36,7 +36,7 @@ __all__ = ["Airframe", "Box", "BSplinePath", "Certificate", "certify", "CheckRes
 
 if TYPE_CHECKING:
     from .airframe import TABLE1, Airframe
-    from .certify import Certificate, certify
+    from .certificate import Certificate, certify
     from .checks import CheckResult, StateCheck
     from .decomposition import WorstCaseDecomposition, subproblem_weights
     from .errors import InfeasibleError, MissionError, ParameterError, PlanningError, UavplanError

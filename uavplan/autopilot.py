@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import Interval, check_params
-from .certify import state_checks
+from .certificate import state_checks
 from .checks import CLEARANCE, CheckResult, StateCheck
 from .resolution import Resolution
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
 from ._validation import Interval, Options, check_params
-from .certify import Certificate, certify
+from .certificate import Certificate, certify
 from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weights
 from .errors import InfeasibleError, ParameterError
 from .front import NondominatedArchive
@@ -174,7 +174,7 @@ class PlanResult:
     def archive(self) -> list[Solution]:
         """The run's front: every feasible candidate the swarm evaluated that no other dominates in the five
         objectives, at most ``DecompositionPSO.archive_size`` of them (pruned by crowding distance). Built on
-        first access (objectives, trajectories); not certified (:func:`uavplan.certify.certify` each member)."""
+        first access (objectives, trajectories); not certified (:func:`uavplan.certificate.certify` each member)."""
         if self._archive is None:
             if self._evaluator is None or self.archive_x.shape[0] == 0:
                 self._archive = []

@@ -1,7 +1,7 @@
 """How finely trajectories are checked: one resolution for every dense check (as OMPL's SpaceInformation sets
 the state-validity checking resolution once for every planner and validator).
 
-The certificate (:func:`uavplan.certify.certify`), its pluggable state checks (exact clearance, geofence) and the
+The certificate (:func:`uavplan.certificate.certify`), its pluggable state checks (exact clearance, geofence) and the
 fleet's separation certificate all take their samples from one :class:`Resolution`, so a check cannot quietly be
 coarser than another. Output sampling (setpoint rates, archive messages) is not a check and is not set here.
 """

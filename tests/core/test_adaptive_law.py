@@ -194,6 +194,7 @@ def best_cruise_time(problem: MissionProblem) -> tuple[float, float]:
     return best
 
 
+@pytest.mark.e2e
 def test_long_straight_route_approaches_the_rest_to_rest_bound():
     """40 m along x at 2 m/s: no plan beats L / v + v / a (a: the thrust-limited acceleration g sqrt(TW^2 - 1));
     the best cruise-law profile of the straight line (found by bisection, independently of the swarm) is the

@@ -14,6 +14,8 @@ from uavplan.fleet.mission import load_mission
 from uavplan.fleet.pipeline import run_mission
 from uavplan.io.archive import ArchiveWarning, read_archive
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ROOT = Path(__file__).resolve().parents[2]
 # the reference copies in shared/, beside the checkout (CI lays one there too); else the package's own copies
 SCHEMAS = next((p for p in (ROOT.parent / "shared" / "reference" / "foxglove-schemas",

@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -8,7 +8,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 ROOT = Path(__file__).resolve().parents[2]
 

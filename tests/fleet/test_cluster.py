@@ -21,6 +21,8 @@ from uavplan.fleet.site import FLEET_RESOLUTION, build_site
 from uavplan.fleet.task import VehicleTask
 from uavplan.fleet.world import MeshObstacle
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ALGO = DecompositionPSO(n_particles=32, n_subproblems=4)
 SETTINGS = PlannerSettings(resolution=FLEET_RESOLUTION)
 

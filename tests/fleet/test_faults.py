@@ -29,6 +29,8 @@ import pytest
 from uavplan.fleet.cli import main
 from uavplan.fleet.cli.boundary import EXIT_BUG, EXIT_INTERRUPTED, EXIT_TERMINATED, describe
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 DATA = Path(__file__).parent / "data"
 ROOT_USER = hasattr(os, "geteuid") and os.geteuid() == 0
 RUN_FILES = {"summary.json", "tiny.mcap", "uav1.plan", "uav1.waypoints", "uav1.tlog"}

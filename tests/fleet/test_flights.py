@@ -12,8 +12,11 @@ from typing import Any
 
 import numpy as np
 import pymap3d
+import pytest
 import yaml
 from pymavlink import mavutil
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 CROSSING: dict[str, Any] = {
     "version": 1,

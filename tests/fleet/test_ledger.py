@@ -47,6 +47,7 @@ def record(run_id: str, serial: str, value: float, vehicle: str = "uav1", source
 
 
 # ---- accumulation ----------------------------------------------------------------------------------------------------
+@pytest.mark.e2e
 def test_three_committed_runs_give_three_increments(tmp_path, capsys):
     state = tmp_path / "state"
     mission = fast_paper(tmp_path)  # the accumulation, not the planning, is under test (the site: 40 s more)
@@ -76,6 +77,7 @@ def test_three_committed_runs_give_three_increments(tmp_path, capsys):
                                    3 * np.array(list(v["aging_increment"]["damage"].values())), rtol=1e-9)
 
 
+@pytest.mark.e2e
 def test_a_run_recorded_twice_counts_once_and_a_flight_replaces_its_plan(tmp_path, rng):
     from tests.fleet.test_replay import _flight_log
 
@@ -128,6 +130,7 @@ def test_a_run_recorded_twice_counts_once_and_a_flight_replaces_its_plan(tmp_pat
 
 
 # ---- wear feeds back -------------------------------------------------------------------------------------------------
+@pytest.mark.e2e
 def test_a_worn_airframe_gets_a_gentler_plan_and_a_worn_out_one_is_refused(tmp_path, capsys):
     mission = fast_paper(tmp_path, favour_time=True)
     fresh_out, worn_out, state = tmp_path / "fresh", tmp_path / "worn", tmp_path / "state"
@@ -237,6 +240,7 @@ def test_sigkill_at_random_points_leaves_whole_missions_only(tmp_path):
     assert grew >= trials // 2, grew  # most kills landed among commits, not before the first one
 
 
+@pytest.mark.e2e
 def test_two_concurrent_plan_commits_lose_no_update(tmp_path):
     state = tmp_path / "state"
     mission = fast_paper(tmp_path)
@@ -279,6 +283,7 @@ def test_concurrent_writers_interleave_without_loss(tmp_path):
 
 
 # ---- what the outputs carry, and the aging command -------------------------------------------------------------------
+@pytest.mark.e2e
 def test_archive_carries_before_and_after_and_the_aging_command_shows_and_exports(tmp_path, capsys):
     state = tmp_path / "state"
     mission = fast_paper(tmp_path)

@@ -9,7 +9,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import trimesh
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 REPO = Path(__file__).parents[2]
 HARD = REPO / "missions" / "hard"

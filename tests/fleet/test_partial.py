@@ -6,6 +6,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import pytest
 import yaml
 from mcap.reader import make_reader
 
@@ -15,6 +16,8 @@ from uavplan.fleet.pipeline import run_mission
 from uavplan.fleet.separation import Conflict, SeparationReport
 
 from .test_cli_plan import ROOT, run_cli
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 
 def _walled_with_a_hop(tmp_path: Path) -> Path:

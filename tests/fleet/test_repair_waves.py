@@ -12,6 +12,8 @@ from uavplan.fleet.task import VehicleTask
 
 from .test_worker_loss import ALGO
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 
 def _clusters(n_clusters):
     """Pairs of vehicles crossing at right angles, one pair per 16 m cell, the cells 40 m apart in x."""

@@ -15,6 +15,8 @@ from uavplan.fleet.archive import write_run_archive
 from uavplan.fleet.mission import load_mission
 from uavplan.fleet.pipeline import run_mission
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ROOT = Path(__file__).resolve().parents[2]
 OFFSET = np.array([0.3, -0.2, 0.1])  # ENU, m
 NOISE = 0.01  # m, per axis

@@ -11,10 +11,13 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import zenoh
 
 from uavplan.io.archive import read_archive
 from uavplan.io.zenoh_io import PlanPublisher, request_key, session_config, wait_for_peers
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -15,6 +15,8 @@ import yaml
 
 from uavplan import TABLE1
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 SHORT: dict[str, Any] = {
     "version": 1,
     "site": {"name": "short", "origin": {"latitude_deg": 47.0, "longitude_deg": 8.5, "altitude_amsl_m": 400.0},

@@ -15,6 +15,8 @@ from uavplan.fleet.executors import ProcessExecutor
 from uavplan.fleet.site import FLEET_RESOLUTION, build_site
 from uavplan.fleet.task import VehicleTask, init_worker
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ALGO = DecompositionPSO(n_particles=24, n_subproblems=4)
 
 

@@ -9,10 +9,10 @@ import subprocess
 import sys
 import threading
 import time
-import uuid
 from pathlib import Path
 
 import jsonschema
+import pytest
 import yaml
 import zenoh
 import zenoh.ext as zx
@@ -157,6 +157,7 @@ def test_wildcard_get_over_a_site_never_reaches_the_request_queryable():
         a.close()
 
 
+@pytest.mark.e2e
 def test_plan_publishes_every_certified_plan(tmp_path):
     port = free_port()
     ground = zenoh.open(session_config(listen=[f"tcp/127.0.0.1:{port}"]))
@@ -172,14 +173,14 @@ def test_plan_publishes_every_certified_plan(tmp_path):
     doc = yaml.safe_load((ROOT / "missions" / "site.yaml").read_text())
     doc["outputs"] = {"dir": str(tmp_path / "out"), "zenoh": {"mode": "peer", "listen": [],
                                                                 "connect": [f"tcp/127.0.0.1:{port}"]}}
-    path = ROOT / "missions" / f".tmp_zenoh_{uuid.uuid4().hex}.yaml"  # beside site.yaml: its meshes resolve
-    try:
-        path.write_text(yaml.safe_dump(doc))
-        env = {**os.environ, "UAVPLAN_CACHE": str(tmp_path / "cache")}
-        proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(path), "--workers", "2"],
-                              capture_output=True, text=True, env=env, timeout=300)
-    finally:
-        path.unlink(missing_ok=True)
+    for ob in doc["obstacles"]:  # the bundled meshes, by absolute path: the test writes only into its own folder
+        if "mesh" in ob:
+            ob["mesh"]["file"] = str(ROOT / "missions" / ob["mesh"]["file"])
+    path = tmp_path / "site.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    env = {**os.environ, "UAVPLAN_CACHE": str(tmp_path / "cache")}
+    proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(path), "--workers", "2"],
+                          capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert done.wait(10.0)
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())

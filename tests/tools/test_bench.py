@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from uavplan import MissionProblem, Resolution, World
-from uavplan.certify import certify
+from uavplan.certificate import certify
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
@@ -23,6 +23,8 @@ pytest.importorskip("pymoo")
 
 from tools.bench import minsnap  # noqa: E402
 from tools.bench.scoring import TrajectoryScorer, hypervolume  # noqa: E402
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 
 def test_one_segment_min_snap_is_the_degree7_smoothstep():

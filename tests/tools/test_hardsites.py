@@ -15,6 +15,8 @@ import pytest
 
 from uavplan import Airframe, DecompositionPSO, MaxIterations, MissionProblem, World, minimize
 
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

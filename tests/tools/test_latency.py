@@ -8,6 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

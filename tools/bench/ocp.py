@@ -188,7 +188,7 @@ def solve(problem: MissionProblem, warm: Any, *, n_intervals: int = 100, max_ite
           max_cpu_time_s: float = 120.0, certifier: Any = None) -> OCPResult:
     """Minimum-time trajectory for ``problem`` warm-started from ``warm`` (anything with ``t_f`` and
     ``derivatives(t)``, e.g. a uavplan plan). ``certifier(traj) -> (ok, reasons)`` judges the optimum (and the
-    stretched candidates); by default :func:`uavplan.certify.certify` at 1 ms on the problem itself."""
+    stretched candidates); by default :func:`uavplan.certificate.certify` at 1 ms on the problem itself."""
     import casadi as ca
 
     try:
@@ -280,7 +280,7 @@ def solve(problem: MissionProblem, warm: Any, *, n_intervals: int = 100, max_ite
     nodes = np.stack([xs[0:4].T, xs[4:8].T], axis=1)  # (N + 1, 2, 4)
     traj = SnapTrajectory(nodes, ss.T.copy(), t_opt / n, z)
     if certifier is None:
-        from uavplan.certify import certify
+        from uavplan.certificate import certify
 
         def certifier(tr: Any) -> tuple[bool, list[str]]:
             c = certify(tr, problem)  # 1 ms (Resolution's default)

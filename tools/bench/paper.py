@@ -61,7 +61,7 @@ def run(seeds: int, iterations: int, particles: int) -> dict:
                     continue
                 cert = sol.certificate
                 if cert is None:  # paper-faithful plans are not rest to rest: certify without that claim
-                    from uavplan.certify import certify
+                    from uavplan.certificate import certify
 
                     cert = certify(sol.trajectory, problem)
                 rec[name] = {**sol.objectives, "violation": sol.violation,

@@ -1,6 +1,6 @@
 """One certification and one scoring for every method's trajectories, and the hypervolume of certified sets.
 
-Certification: :func:`uavplan.certify.certify` for speed, rotor torques, flight volume and boundary states
+Certification: :func:`uavplan.certificate.certify` for speed, rotor torques, flight volume and boundary states
 (every 5 ms, finer if needed for the clearance step), with FCL (python-fcl) on the original geometry as its
 clearance check, at the resolution's clearance step (a quarter of the safety radius, at most 5 cm): the
 fleet's certificate.
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavplan.certify import certify
+from uavplan.certificate import certify
 from uavplan.fleet.collision import FCLClearance, FCLWorld
 from uavplan.objectives import Evaluation, Evaluator
 from uavplan.problem import MissionProblem
