@@ -7,9 +7,16 @@ Components (``COMPONENTS``), each a life fraction (damage; 1 = end of life):
   ``rainflow`` package) and summed on an S-N line without cut-off, D = sum_j n_j (dsigma_j / dsigma_C)^m / N_C.
 - ``bearing1`` .. ``bearing4``: motor bearings, ISO 281 basic rating life L10 = (C / P)^3 10^6 revolutions with
   the rotor thrust as the load P: D = integral of (w_i / 2 pi) (f_i / C)^3 dt / 10^6.
-- ``battery``: cycle aging from the mission's depth of discharge (electrical energy over pack energy), the
-  mean state of charge and temperature, plus calendar aging over the flight (Xu et al. 2018); D = f_d / f_d at
-  end of life (the linearised degradation at which the capacity loss reaches 1 - end_of_life_capacity).
+- ``battery``: Xu et al. 2018's degradation model (IEEE Trans. Smart Grid 9(2), 1131-1140). A mission adds the
+  linearised degradation f_d = S_delta(delta) S_sigma(sigma_mean) S_T(T) + k_t t_f S_sigma S_T (one cycle of
+  depth delta = electrical energy / pack energy at the mean state of charge, plus calendar aging over the
+  flight); rest between missions adds k_t t_rest S_sigma(sigma_rest) S_T(T_rest) (``calendar_degradation``, the
+  ledger's recorded times). f_d is additive; the capacity fade is Xu's non-linear curve of the sum,
+  L = 1 - alpha_sei e^(-beta_sei f_d) - (1 - alpha_sei) e^(-f_d) (``capacity_fade``), the state of health 1 - L.
+  The mission's damage is the fade it adds from the pack's f0, L(f0 + f_d) - L(f0), over the fade at end of life
+  (1 - end_of_life_capacity). Coefficients per chemistry (``BATTERY_CHEMISTRIES``): NMC (default; Schmalstieg
+  et al. 2014 re-expressed in Xu's form) or Xu's own LMO fit. BLAST-Lite (``uavplan.blast``) may replace it in
+  ``assess`` and in the ledger, never in the swarm.
 - ``exposure``: airframe exposure (electronics, adhesives, finish): flight time over a rated exposure life.
 
 Environment, multiplicative: Arrhenius on temperature and Peck on humidity (above the reference humidity)
@@ -85,19 +92,28 @@ class AgingParameters:
                                             "small BLDC drives)", Interval(float, 0.0, 1.0, closed="right"))
     avionics_power_w: float = _p(5.0, "W", "electrical power of flight controller, radio and sensors", _NONNEG)
     start_soc: float = _p(1.0, "1", "state of charge at take-off", Interval(float, 0.0, 1.0, closed="right"))
-    battery_kd1: float = _p(1.40e5, "1", "cycle-depth stress k_d1 (Xu et al., IEEE TSG 2018, LMO cells)")
-    battery_kd2: float = _p(-0.501, "1", "cycle-depth stress k_d2 (Xu et al.)", Interval(float, -5.0, 0.0, "neither"))
-    battery_kd3: float = _p(-1.23e5, "1", "cycle-depth stress k_d3 (Xu et al.)", Interval(float, None, 0.0, "right"))
-    battery_k_temperature: float = _p(0.0693, "1", "temperature stress k_T (Xu et al.)", _NONNEG)
+    battery_kd1: float = _p(1.5637e4, "1", "cycle-depth stress k_d1 of Xu's S_delta = 1 / (k_d1 delta^k_d2 + k_d3); "
+                                       "NMC: fitted to Schmalstieg et al. 2014 (see BATTERY_CHEMISTRIES)")
+    battery_kd2: float = _p(-1.905, "1", "cycle-depth stress k_d2 (NMC fit; Xu et al. 2018: -0.501 for LMO)",
+                            Interval(float, -5.0, 0.0, "neither"))
+    battery_kd3: float = _p(-8.156e3, "1", "cycle-depth stress k_d3 (NMC fit; Xu et al.: -1.23e5 for LMO)",
+                            Interval(float, None, 0.0, "right"))
+    battery_k_temperature: float = _p(0.07848, "1/K", "temperature stress k_T of S_T = exp(k_T (T - T_ref) T_ref / T) "
+                                                      "= Arrhenius with E_a / R = k_T T_ref^2; NMC: E_a / R = 6976 K "
+                                                      "(Schmalstieg et al. 2014), Xu et al.: 0.0693 for LMO", _NONNEG)
     battery_reference_temperature_c: float = _p(25.0, "degC", "T_ref of the temperature stress (Xu et al.)",
                                                 Interval(float, -60.0, 80.0))
-    battery_k_soc: float = _p(1.04, "1", "state-of-charge stress k_sigma (Xu et al.)", _NONNEG)
+    battery_k_soc: float = _p(1.153, "1", "state-of-charge stress k_sigma of S_sigma = exp(k_sigma (sigma - "
+                                          "sigma_ref)); NMC: fitted to Schmalstieg et al.'s calendar rate, linear in "
+                                          "the open-circuit voltage, over SoC 0.1-1; Xu et al.: 1.04 for LMO", _NONNEG)
     battery_reference_soc: float = _p(0.5, "1", "sigma_ref of the state-of-charge stress (Xu et al.)",
                                       Interval(float, 0.0, 1.0))
-    battery_calendar_per_s: float = _p(4.14e-10, "1/s", "calendar aging k_t (Xu et al.)", _NONNEG)
-    battery_alpha_sei: float = _p(5.75e-2, "1", "SEI film share alpha_sei of the capacity loss (Xu et al.)",
-                                  Interval(float, 0.0, 1.0, closed="left"))
-    battery_beta_sei: float = _p(121.0, "1", "SEI film rate beta_sei (Xu et al.)")
+    battery_calendar_per_s: float = _p(1.328e-10, "1/s", "calendar aging k_t of S_t = k_t t; NMC: fitted to "
+                                                         "Schmalstieg et al.; Xu et al.: 4.14e-10 for LMO", _NONNEG)
+    battery_alpha_sei: float = _p(0.1144, "1", "SEI film share alpha_sei of the capacity loss, Xu et al.'s L = 1 - "
+                                               "alpha e^(-beta f_d) - (1 - alpha) e^(-f_d); NMC fit; Xu et al.: "
+                                               "5.75e-2 for LMO", Interval(float, 0.0, 1.0, closed="left"))
+    battery_beta_sei: float = _p(43.40, "1", "SEI film rate beta_sei (NMC fit; Xu et al.: 121 for LMO)")
     battery_end_of_life_capacity: float = _p(0.8, "1", "remaining capacity at end of life (industry convention)",
                                              Interval(float, 0.0, 1.0, closed="neither"))
     rated_exposure_life_s: float = _p(3.6e6, "s", "airframe exposure life at standard conditions, 1000 flight "
@@ -130,11 +146,53 @@ class AgingParameters:
             raise MissionError("AgingParameters: battery_kd1 + battery_kd3 must be > 0 so that a full cycle has a "
                                f"finite positive stress; got {self.battery_kd1 + self.battery_kd3:g}")
 
+    @classmethod
+    def for_chemistry(cls, chemistry: str, **overrides: float) -> AgingParameters:
+        """The defaults with the battery coefficients of ``chemistry`` (``CHEMISTRIES``), then ``overrides``."""
+        if chemistry not in BATTERY_CHEMISTRIES:
+            raise MissionError(f"battery chemistry must be one of {', '.join(CHEMISTRIES)}, got {chemistry!r}")
+        return cls(**{**BATTERY_CHEMISTRIES[chemistry], **overrides})
+
+    def with_chemistry(self, chemistry: str) -> AgingParameters:
+        """These parameters with the battery coefficients of ``chemistry``."""
+        if chemistry not in BATTERY_CHEMISTRIES:
+            raise MissionError(f"battery chemistry must be one of {', '.join(CHEMISTRIES)}, got {chemistry!r}")
+        return replace(self, **BATTERY_CHEMISTRIES[chemistry])
+
     def corrosivity_factor(self, category: str) -> float:
         return float(getattr(self, f"corrosivity_{category.lower()}"))
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
+
+
+BATTERY_FIELDS = ("battery_kd1", "battery_kd2", "battery_kd3", "battery_k_temperature",
+                  "battery_reference_temperature_c", "battery_k_soc", "battery_reference_soc", "battery_calendar_per_s",
+                  "battery_alpha_sei", "battery_beta_sei")
+BATTERY_CHEMISTRIES: dict[str, dict[str, float]] = {
+    # Schmalstieg, Kaebitz, Ecker, Sauer, "A holistic aging model for Li(NiMnCo)O2 based 18650 lithium-ion
+    # batteries", J. Power Sources 257 (2014) 325-334, doi:10.1016/j.jpowsour.2014.02.012 (Sanyo UR18650E,
+    # NMC111 / graphite): calendar loss alpha(V, T) t^0.75 with alpha = (7.543 V - 23.75) 1e6 exp(-6976 K / T) per
+    # day^0.75; cycle loss beta sqrt(Q) with beta = 7.348e-3 (V_rms - 3.667)^2 + 7.6e-4 + 4.081e-3 DoD per sqrt(Ah)
+    # at 35 degC (2.15 Ah cell). Re-expressed in Xu et al.'s form by least squares (tools/bench/aging.py prints
+    # the fit): alpha_sei, beta_sei, k_t on the calendar curve at 25 degC, 50 % SoC over two years together with
+    # the cycle curves at depths 5-100 % (window centred on 50 % SoC) up to 35 % loss (RMS 0.37 %, largest
+    # 1.5 % of capacity); S_delta fitted to the per-cycle rates over those depths (within 17 %); k_T from the
+    # activation energy E_a / R = 6976 K; k_sigma from alpha's open-circuit voltage dependence (within 11 % over
+    # SoC 0.1-1). LiPo drone packs are LCO / NMC cathodes on graphite: no public fit of LiPo packs in Xu's form
+    # exists that we know of, so this is the default.
+    "nmc": {"battery_kd1": 1.5637e4, "battery_kd2": -1.905, "battery_kd3": -8.156e3, "battery_k_temperature": 0.07848,
+            "battery_reference_temperature_c": 25.0, "battery_k_soc": 1.153, "battery_reference_soc": 0.5,
+            "battery_calendar_per_s": 1.328e-10, "battery_alpha_sei": 0.1144, "battery_beta_sei": 43.40},
+    # Xu, Oudalov, Ulbig, Andersson, Kirschen, "Modeling of lithium-ion battery degradation for cell life
+    # assessment", IEEE Trans. Smart Grid 9(2) (2018) 1131-1140, doi:10.1109/TSG.2016.2578950: their fit to LMO
+    # cells (uavplan's battery model before issue 25)
+    "lmo": {"battery_kd1": 1.40e5, "battery_kd2": -0.501, "battery_kd3": -1.23e5, "battery_k_temperature": 0.0693,
+            "battery_reference_temperature_c": 25.0, "battery_k_soc": 1.04, "battery_reference_soc": 0.5,
+            "battery_calendar_per_s": 4.14e-10, "battery_alpha_sei": 5.75e-2, "battery_beta_sei": 121.0},
+}
+"""Battery coefficients per chemistry, for :meth:`AgingParameters.for_chemistry`; the defaults are ``nmc``."""
+CHEMISTRIES = tuple(BATTERY_CHEMISTRIES)
 
 
 FIELD_DOCS: dict[str, tuple[str, str]] = {f.name: (f.metadata["unit"], f.metadata["doc"])
@@ -167,10 +225,116 @@ def environment_factors(env: Environment, p: AgingParameters) -> dict[str, float
     t_k, t_ref = env.temperature_c + CELSIUS_K, p.reference_temperature_c + CELSIUS_K
     arrhenius = math.exp(p.activation_energy_ev / BOLTZMANN_EV_K * (1.0 / t_ref - 1.0 / t_k))
     peck = max(env.relative_humidity_pct / p.reference_humidity_pct, 1.0) ** p.peck_exponent
-    tb_ref = p.battery_reference_temperature_c + CELSIUS_K
-    battery_t = math.exp(p.battery_k_temperature * (t_k - tb_ref) * tb_ref / t_k)
+    battery_t = float(battery_temperature_stress(env.temperature_c, p))
     return {"arrhenius": arrhenius, "peck": peck, "corrosivity": p.corrosivity_factor(env.corrosivity),
             "battery_temperature": battery_t}
+
+
+# ---- the battery: Xu et al. 2018's degradation and fade, in closed form -------------------------------------------
+def battery_temperature_stress(temperature_c: ArrayLike, p: AgingParameters) -> Array:
+    """Xu et al.'s S_T = exp(k_T (T - T_ref) T_ref / T) (T in K): 1 at T_ref."""
+    t_k, t_ref = np.asarray(temperature_c, float) + CELSIUS_K, p.battery_reference_temperature_c + CELSIUS_K
+    return np.asarray(np.exp(p.battery_k_temperature * (t_k - t_ref) * t_ref / t_k))
+
+
+def soc_stress(soc: ArrayLike, p: AgingParameters) -> Array:
+    """Xu et al.'s S_sigma = exp(k_sigma (sigma - sigma_ref)): 1 at sigma_ref."""
+    return np.asarray(np.exp(p.battery_k_soc * (np.asarray(soc, float) - p.battery_reference_soc)))
+
+
+def cycle_degradation(dod: ArrayLike, mean_soc: ArrayLike, temperature_c: ArrayLike, p: AgingParameters) -> Array:
+    """Linearised degradation f_d of one cycle (a discharge of depth ``dod`` and the charge back), Xu et al.:
+    S_delta(delta) S_sigma(mean SoC) S_T(T) with S_delta = 1 / (k_d1 delta^k_d2 + k_d3); beyond a full cycle
+    (infeasible candidates only) proportional to the depth."""
+    dod = np.asarray(dod, float)
+    d = np.clip(dod, 1e-12, 1.0)
+    s_dod = 1.0 / (p.battery_kd1 * d ** p.battery_kd2 + p.battery_kd3) * np.maximum(dod / d, 1.0)
+    return np.asarray(s_dod * soc_stress(mean_soc, p) * battery_temperature_stress(temperature_c, p))
+
+
+def calendar_degradation(duration_s: ArrayLike, soc: ArrayLike, temperature_c: ArrayLike,
+                         p: AgingParameters) -> Array:
+    """Linearised calendar degradation over ``duration_s`` at state of charge ``soc`` and ``temperature_c``,
+    Xu et al.: k_t t S_sigma(soc) S_T(T)."""
+    return np.asarray(p.battery_calendar_per_s * np.asarray(duration_s, float) * soc_stress(soc, p)
+                      * battery_temperature_stress(temperature_c, p))
+
+
+def capacity_fade(f_d: ArrayLike, p: AgingParameters) -> Array:
+    """Xu et al.'s capacity fade of a pack with linearised degradation f_d (additive over cycles and time):
+    L = 1 - alpha_sei e^(-beta_sei f_d) - (1 - alpha_sei) e^(-f_d) (fraction of the rated capacity). The SEI term
+    is the fast early fade."""
+    f = np.asarray(f_d, float)
+    a, b = p.battery_alpha_sei, p.battery_beta_sei
+    return np.asarray(-a * np.expm1(-b * f) - (1.0 - a) * np.expm1(-f))
+
+
+def fade_increment(f0: ArrayLike, df: ArrayLike, p: AgingParameters) -> Array:
+    """L(f0 + df) - L(f0) without cancellation: alpha e^(-beta f0) (1 - e^(-beta df)) + (1 - alpha) e^(-f0)
+    (1 - e^(-df))."""
+    f0, df = np.asarray(f0, float), np.asarray(df, float)
+    a, b = p.battery_alpha_sei, p.battery_beta_sei
+    return np.asarray(-a * np.exp(-b * f0) * np.expm1(-b * df) - (1.0 - a) * np.exp(-f0) * np.expm1(-df))
+
+
+def degradation_at_fade(fade: float, p: AgingParameters) -> float:
+    """The f_d at which :func:`capacity_fade` reaches ``fade`` (its inverse; fade in [0, 1))."""
+    if not 0.0 <= fade < 1.0:
+        raise MissionError(f"capacity fade must be in [0, 1), got {fade!r}")
+    from scipy.optimize import brentq
+
+    if fade == 0.0:
+        return 0.0
+    return float(brentq(lambda x: float(capacity_fade(x, p)) - fade, 0.0, 60.0, xtol=1e-15, rtol=1e-13))
+
+
+def state_of_health(f_d: ArrayLike, p: AgingParameters) -> Array:
+    """Capacity left, fraction of rated: 1 - L(f_d)."""
+    return np.asarray(1.0 - capacity_fade(f_d, p))
+
+
+@dataclass(frozen=True)
+class DutyCycle:
+    """A pack's day: ``flights_per_day`` flights of depth ``dod`` lasting ``flight_time_s`` from ``start_soc``,
+    each charged back at ``charge_c_rate`` (1/h) just before the next flight, the pack resting in between at
+    ``rest_soc`` (None: at its post-flight SoC, start_soc - dod) and ``temperature_c`` throughout."""
+
+    dod: float
+    flight_time_s: float
+    flights_per_day: float = 6.0
+    temperature_c: float = 25.0
+    rest_soc: float | None = None
+    start_soc: float = 1.0
+    charge_c_rate: float = 1.0
+
+    _constraints: ClassVar[dict[str, Interval | Options]] = {
+        "dod": Interval(float, 0.0, 1.0), "flight_time_s": _NONNEG, "flights_per_day": _NONNEG,
+        "temperature_c": Interval(float, -60.0, 80.0), "start_soc": Interval(float, 0.0, 1.0),
+        "charge_c_rate": _POS}
+
+    def __post_init__(self) -> None:
+        check_params("DutyCycle", asdict(self), self._constraints)
+        if self.rest_soc is not None and self.rest_soc not in Interval(float, 0.0, 1.0):
+            raise MissionError(f"DutyCycle: rest_soc must be in [0, 1], got {self.rest_soc!r}")
+        busy = self.flights_per_day * (self.flight_time_s + self.dod / self.charge_c_rate * 3600.0)
+        if busy > 86400.0:
+            raise MissionError(f"DutyCycle: {self.flights_per_day:g} flights of {self.flight_time_s:g} s and their "
+                               f"charges take {busy / 3600:.1f} h, more than a day")
+
+    def daily_degradation(self, p: AgingParameters) -> float:
+        """f_d per day: each flight's cycle (mean SoC start - dod / 2) and calendar aging over the flight and its
+        charge, plus calendar aging at rest for the rest of the day."""
+        n, t = self.flights_per_day, self.temperature_c
+        mean = self.start_soc - 0.5 * self.dod
+        busy = self.flight_time_s + self.dod / self.charge_c_rate * 3600.0
+        rest = self.start_soc - self.dod if self.rest_soc is None else self.rest_soc
+        return float(n * (cycle_degradation(self.dod, mean, t, p) + calendar_degradation(busy, mean, t, p))
+                     + calendar_degradation(86400.0 - n * busy, rest, t, p))
+
+
+def forecast_fade(days: ArrayLike, duty: DutyCycle, p: AgingParameters, f0: float = 0.0) -> Array:
+    """Capacity fade after ``days`` of ``duty`` (fraction), from a pack at degradation ``f0``: L(f0 + days f_day)."""
+    return capacity_fade(f0 + np.asarray(days, float) * duty.daily_degradation(p), p)
 
 
 # ---- accumulated damage ------------------------------------------------------------------------------------------
@@ -238,6 +402,13 @@ class AgingAssessment:
     depth_of_discharge: float
     bearing_revolutions: tuple[float, float, float, float]
     factors: dict[str, float]
+    battery_degradation: float = 0.0
+    """Xu et al.'s linearised degradation f_d of this mission (additive: a pack's fade is L of the sum)."""
+    battery_fade: float = 0.0
+    """Capacity fade of this mission, fraction of rated: L(f0 + f_d) - L(f0) from the pack's f0 (Xu), or the
+    BLAST-Lite model's fade over the flight."""
+    pack_state: dict[str, Any] | None = None
+    """The BLAST-Lite pack state after the flight (``battery_model`` 'blast:...'), else None."""
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -272,6 +443,12 @@ class PhysicalAging(AgingModel):
     environment: Environment = STANDARD_ENVIRONMENT
     wear: Damage = field(default_factory=Damage)
     name: str = "physical"
+    pack_degradation: float = 0.0
+    """Xu's f_d the flying pack has accumulated (0: new); its fade increments start from there."""
+    battery_model: str = "xu"
+    """'xu' (the closed form, also in the swarm) or 'blast:<BLAST-Lite model>' for ``assess`` only."""
+    pack_state: str | None = None
+    """JSON of the pack's BLAST-Lite state (:meth:`uavplan.blast.BlastPack.state`) for ``assess``; None: new."""
 
     # ---- component damage, vectorised over leading axes ----------------------------------------------------
     @functools.cached_property
@@ -305,18 +482,18 @@ class PhysicalAging(AgingModel):
         energy = np.sum((shaft * (1.0 / p.drive_efficiency) + p.avionics_power_w) * dt, axis=-1)
         return np.asarray(bearing), np.asarray(energy)
 
-    def _battery(self, energy_j: Array, t_f: Array) -> tuple[Array, Array]:
-        """(damage, depth of discharge) from the mission's electrical energy and flight time."""
+    def _battery(self, energy_j: Array, t_f: Array) -> tuple[Array, Array, Array]:
+        """(damage, depth of discharge, f_d) from the mission's electrical energy and flight time: Xu's f_d of one
+        cycle of that depth at the flight's mean SoC plus calendar aging over the flight, then the damage as the
+        capacity fade it adds to the pack, L(f0 + f_d) - L(f0), over the fade at end of life."""
         p = self.parameters
         dod = np.asarray(energy_j, float) / p.pack_energy_j
-        d = np.clip(dod, 1e-12, 1.0)
-        s_dod = 1.0 / (p.battery_kd1 * d ** p.battery_kd2 + p.battery_kd3)
-        s_dod = s_dod * np.maximum(dod / d, 1.0)  # beyond a full cycle: proportional (infeasible candidates only)
         soc = np.clip(p.start_soc - 0.5 * dod, 0.0, 1.0)
-        s_soc = np.exp(p.battery_k_soc * (soc - p.battery_reference_soc))
-        s_t = self.factors["battery_temperature"]
-        f_d = (s_dod + p.battery_calendar_per_s * np.asarray(t_f, float)) * s_soc * s_t
-        return f_d / _battery_end_of_life(p), dod
+        s_t = self.factors["battery_temperature"]  # the battery at air temperature
+        f_d = (cycle_degradation(dod, soc, p.battery_reference_temperature_c, p)
+               + calendar_degradation(t_f, soc, p.battery_reference_temperature_c, p)) * s_t
+        fade = fade_increment(self.pack_degradation, f_d, p)
+        return fade / (1.0 - p.battery_end_of_life_capacity), dod, np.asarray(f_d)
 
     def _exposure(self, t_f: Array) -> Array:
         fac = self.factors
@@ -329,7 +506,8 @@ class PhysicalAging(AgingModel):
         environment (one ground-air-ground cycle per arm)."""
         key = (self.parameters, af)
         if key not in _REF_CACHE:
-            _REF_CACHE[key] = _references(replace(self, environment=STANDARD_ENVIRONMENT, wear=Damage()), af)
+            _REF_CACHE[key] = _references(replace(self, environment=STANDARD_ENVIRONMENT, wear=Damage(),
+                                                  pack_degradation=0.0, battery_model="xu", pack_state=None), af)
         return _REF_CACHE[key]
 
     def _f5(self, arm: Array, bearing: Array, battery: Array, exposure: Array, af: Airframe) -> Array:
@@ -349,7 +527,7 @@ class PhysicalAging(AgingModel):
         m = self.parameters.sn_slope
         arm = _fatigue_surrogate(f, m) * self._stress_scale(airframe)
         bearing, energy = self._bearing_and_energy(f, dt, airframe)
-        battery, _ = self._battery(energy, t_f)
+        battery, _, _ = self._battery(energy, t_f)
         return self._f5(arm, bearing, battery, self._exposure(t_f), airframe)
 
     def assess(self, rotor_thrusts_n: ArrayLike, t_s: ArrayLike, airframe: Airframe) -> AgingAssessment:
@@ -373,7 +551,11 @@ class PhysicalAging(AgingModel):
             max_range = max(max_range, max((r for r, _ in counted), default=0.0) * stress_per_n)
         bearing, energy_a = self._bearing_and_energy(f, dt, airframe)
         energy = float(energy_a)
-        battery, dod = self._battery(np.asarray(energy), np.asarray(t_f))
+        battery, dod, f_d = self._battery(np.asarray(energy), np.asarray(t_f))
+        fade, pack_state = float(battery) * (1.0 - p.battery_end_of_life_capacity), None
+        if self.battery_model != "xu":
+            fade, pack_state = self._blast_flight(f, t, airframe)
+            battery = np.asarray(fade / (1.0 - p.battery_end_of_life_capacity))
         exposure = float(self._exposure(np.asarray(t_f)))
         arm_a = np.asarray(arm)
         f5 = float(self._f5(arm_a, bearing, battery, np.asarray(exposure), airframe))
@@ -385,11 +567,31 @@ class PhysicalAging(AgingModel):
                                max_stress_range_pa=float(max_range), electrical_energy_j=energy,
                                depth_of_discharge=float(dod),
                                bearing_revolutions=tuple(float(r) for r in revs),  # type: ignore[arg-type]
-                               factors=environment_factors(self.environment, p))
+                               factors=environment_factors(self.environment, p), battery_degradation=float(f_d),
+                               battery_fade=fade, pack_state=pack_state)
+
+    def _blast_flight(self, f: Array, t: Array, af: Airframe) -> tuple[float, dict[str, Any]]:
+        """The flight's capacity fade by the BLAST-Lite model ``battery_model`` from the pack's state: SoC from
+        start_soc down by the electrical energy drawn (trapezoidal), at the air temperature."""
+        import json
+
+        from .blast import BlastPack
+
+        p = self.parameters
+        fp = np.maximum(f, 0.0)
+        power = np.sum(fp * np.sqrt(fp / af.thrust_coef_ns2), axis=0) * af.torque_ratio_m / p.drive_efficiency \
+            + p.avionics_power_w
+        drawn = np.concatenate(([0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))))
+        pack = BlastPack.from_state(json.loads(self.pack_state)) if self.pack_state else BlastPack.new(
+            self.battery_model)
+        before = pack.fade
+        pack.advance(t, p.start_soc - drawn / p.pack_energy_j, self.environment.temperature_c)
+        return pack.fade - before, pack.state()
 
     def settings(self) -> dict[str, Any]:
         return {"name": self.name, "environment": asdict(self.environment), "wear": self.wear.to_dict(),
-                "parameters": self.parameters.to_dict()}
+                "parameters": self.parameters.to_dict(), "pack_degradation": self.pack_degradation,
+                "battery_model": self.battery_model}
 
 
 def _trapezoid_weights(t: Array) -> Array:
@@ -400,19 +602,9 @@ def _trapezoid_weights(t: Array) -> Array:
     return w
 
 
-_EOL_CACHE: dict[tuple[float, float, float], float] = {}
-
-
-def _battery_end_of_life(p: AgingParameters) -> float:
-    """f_d at which Xu's capacity loss 1 - a e^(-b f_d) - (1 - a) e^(-f_d) reaches 1 - end_of_life_capacity."""
-    key = (p.battery_alpha_sei, p.battery_beta_sei, p.battery_end_of_life_capacity)
-    if key not in _EOL_CACHE:
-        from scipy.optimize import brentq
-
-        a, b, loss = key[0], key[1], 1.0 - key[2]
-        _EOL_CACHE[key] = float(brentq(lambda x: 1.0 - a * math.exp(-b * x) - (1.0 - a) * math.exp(-x) - loss,
-                                       0.0, 50.0, xtol=1e-14))
-    return _EOL_CACHE[key]
+def battery_end_of_life(p: AgingParameters) -> float:
+    """f_d at which Xu's capacity fade reaches 1 - end_of_life_capacity."""
+    return degradation_at_fade(1.0 - p.battery_end_of_life_capacity, p)
 
 
 _REF_CACHE: dict[tuple[Any, ...], dict[str, float]] = {}
@@ -425,7 +617,7 @@ def _references(model: PhysicalAging, af: Airframe) -> dict[str, float]:
     f = np.full((4, n), af.hover_thrust_per_rotor_n)
     dt = np.full(n, p.reference_hover_s / n)
     bearing, energy = model._bearing_and_energy(f, dt, af)
-    battery, _ = model._battery(energy, np.asarray(p.reference_hover_s))
+    battery, _, _ = model._battery(energy, np.asarray(p.reference_hover_s))
     return {"arm": float(af.hover_thrust_per_rotor_n ** p.sn_slope * model._stress_scale(af)),
             "bearing": float(bearing[0]), "battery": float(battery),
             "exposure": float(model._exposure(np.asarray(p.reference_hover_s)))}

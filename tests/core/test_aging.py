@@ -4,6 +4,7 @@ trend with aggressiveness and exposure, and the swarm's surrogate against the ex
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -32,21 +33,27 @@ K_B = 8.617333262e-5  # Boltzmann constant, eV/K
 SIGMA_PER_N = TABLE1.arm_m / P.arm_section_modulus_m3  # arm-root bending stress per newton of thrust, Pa
 
 
-def xu_battery_damage(energy_j: float, t_f: float, temperature_c: float = 25.0) -> float:
+# Xu et al.'s coefficients written out: (k_d1, k_d2, k_d3, k_T, k_sigma, k_t, alpha_sei, beta_sei)
+NMC = (1.5637e4, -1.905, -8.156e3, 0.07848, 1.153, 1.328e-10, 0.1144, 43.40)
+LMO = (1.40e5, -0.501, -1.23e5, 0.0693, 1.04, 4.14e-10, 0.0575, 121.0)
+
+
+def xu_battery_damage(energy_j: float, t_f: float, temperature_c: float = 25.0, coef: tuple[float, ...] = NMC,
+                      f0: float = 0.0) -> float:
     """Xu et al. 2018 written out: cycle stress of depth delta, SoC stress at the mean SoC, temperature stress,
-    calendar term; over the f_d that leaves 80 % capacity."""
+    calendar term; the capacity fade it adds on the non-linear curve, over the 20 % fade of end of life."""
+    kd1, kd2, kd3, kt_, ks, kcal, a, b = coef
     delta = energy_j / P.pack_energy_j
-    s_delta = 1.0 / (1.40e5 * delta**-0.501 - 1.23e5)
-    s_soc = math.exp(1.04 * ((1.0 - delta / 2) - 0.5))
+    s_delta = 1.0 / (kd1 * delta**kd2 + kd3)
+    s_soc = math.exp(ks * ((1.0 - delta / 2) - 0.5))
     t, tr = temperature_c + 273.15, 298.15
-    s_t = math.exp(0.0693 * (t - tr) * tr / t)
-    f_d = (s_delta + 4.14e-10 * t_f) * s_soc * s_t
-    # end of life: 1 - 0.0575 exp(-121 f) - 0.9425 exp(-f) = 0.2, by bisection
-    lo, hi = 0.0, 1.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if 1 - 0.0575 * math.exp(-121 * mid) - 0.9425 * math.exp(-mid) < 0.2 else (lo, mid)
-    return f_d / lo
+    s_t = math.exp(kt_ * (t - tr) * tr / t)
+    f_d = (s_delta + kcal * t_f) * s_soc * s_t
+
+    def fade(f: float) -> float:
+        return 1 - a * math.exp(-b * f) - (1 - a) * math.exp(-f)
+
+    return (fade(f0 + f_d) - fade(f0)) / 0.2
 
 
 def hover_electrical_energy(t_f: float) -> float:
@@ -117,7 +124,8 @@ def test_environment_factors_against_hand_formulas():
     assert 5.5 < hot["arrhenius"] < 5.6  # 0.7 eV doubles the rate about every 9 degC near room temperature
     np.testing.assert_allclose(hot["peck"], 1.8**3, rtol=1e-12)
     assert hot["corrosivity"] == 3.0
-    np.testing.assert_allclose(hot["battery_temperature"], math.exp(0.0693 * 20 * 298.15 / 318.15), rtol=1e-12)
+    # NMC: Arrhenius with E_a / R = 6976 K (Schmalstieg et al. 2014)
+    np.testing.assert_allclose(hot["battery_temperature"], math.exp(6976 * (1 / 298.15 - 1 / 318.15)), rtol=2e-4)
     dry_cold = environment_factors(Environment(temperature_c=-10.0, relative_humidity_pct=20.0, corrosivity="C1"),
                                    P)
     assert dry_cold["arrhenius"] < 1 and dry_cold["peck"] == 1.0 and dry_cold["corrosivity"] == 0.8
@@ -192,3 +200,52 @@ def test_parameters_are_validated_with_their_range():
         AgingParameters(pack_energy_j=-1.0)
     with pytest.raises(ParameterError, match="corrosivity"):
         Environment(corrosivity="C9")
+
+
+# ---- the battery's own physics (issue 25) ------------------------------------------------------------------------
+def test_capacity_fade_is_xus_curve_and_its_inverse():
+    from uavplan.aging import capacity_fade, degradation_at_fade, fade_increment
+
+    f = np.array([0.0, 1e-6, 1e-3, 0.02, 0.1, 0.5])
+    a, b = 0.1144, 43.40
+    np.testing.assert_allclose(capacity_fade(f, P), 1 - a * np.exp(-b * f) - (1 - a) * np.exp(-f), rtol=1e-12,
+                               atol=1e-16)
+    for fade in (1e-4, 0.05, 0.2, 0.6):
+        np.testing.assert_allclose(capacity_fade(degradation_at_fade(fade, P), P), fade, rtol=1e-10)
+    # the increment from f0 is the difference of the curve, computed without cancellation
+    np.testing.assert_allclose(fade_increment(0.05, 1e-7, P), capacity_fade(0.05 + 1e-7, P) - capacity_fade(0.05, P),
+                               rtol=1e-6)
+    # concave: the same degradation fades a worn pack less (the SEI film has formed)
+    assert fade_increment(0.1, 1e-3, P) < fade_increment(0.0, 1e-3, P)
+
+
+def test_lmo_preset_is_xus_fit_and_a_worn_pack_starts_from_its_degradation():
+    lmo = AgingParameters.for_chemistry("lmo")
+    t = np.linspace(0.0, 30.0, 301)
+    e = hover_electrical_energy(30.0)
+    a = PhysicalAging(parameters=lmo).assess(np.full((4, t.size), F_H), t, TABLE1)
+    np.testing.assert_allclose(a.damage.battery, xu_battery_damage(e, 30.0, coef=LMO), rtol=1e-9)
+    worn = PhysicalAging(pack_degradation=0.05).assess(np.full((4, t.size), F_H), t, TABLE1)
+    # the written-out difference L(f0 + f) - L(f0) loses some 9 digits to cancellation
+    np.testing.assert_allclose(worn.damage.battery, xu_battery_damage(e, 30.0, f0=0.05), rtol=1e-7)
+    np.testing.assert_allclose(worn.battery_fade, 0.2 * worn.damage.battery, rtol=1e-12)
+    with pytest.raises(MissionError, match="battery chemistry must be one of nmc, lmo, got 'lipo'"):
+        AgingParameters.for_chemistry("lipo")
+
+
+def test_forecast_is_the_closed_form_of_a_day_of_flights_and_rest():
+    from uavplan.aging import DutyCycle, forecast_fade
+
+    kd1, kd2, kd3, kt_, ks, kcal, a, b = NMC
+    duty = DutyCycle(dod=0.05, flight_time_s=80.0, flights_per_day=6, temperature_c=35.0)
+    s_t = math.exp(kt_ * 10 * 298.15 / 308.15)
+    busy = 80.0 + 0.05 * 3600  # the flight and its 1C charge, at the mean SoC 0.975
+    f_day = 6 * s_t * (math.exp(ks * 0.475) * (1 / (kd1 * 0.05**kd2 + kd3) + kcal * busy)
+                       + kcal * (14400 - busy) * math.exp(ks * 0.45))  # rest at the post-flight SoC 0.95
+    days = np.array([30.0, 365.0])
+    np.testing.assert_allclose(forecast_fade(days, duty, P), 1 - a * np.exp(-b * days * f_day)
+                               - (1 - a) * np.exp(-days * f_day), rtol=1e-9)
+    # stored at 50 % instead, the same pack fades less
+    assert forecast_fade(365.0, replace(duty, rest_soc=0.5), P) < forecast_fade(365.0, duty, P)
+    with pytest.raises(MissionError, match="more than a day"):
+        DutyCycle(dod=0.8, flight_time_s=3000.0, flights_per_day=20)
