@@ -42,7 +42,7 @@ PREFIX = "blast:"
 def _models() -> Any:
     """BLAST-Lite's ``blast.models``, with NumPy's ``trapz`` alias restored where NumPy 2.4+ removed it."""
     if not hasattr(np, "trapz"):
-        np.trapz = np.trapezoid  # type: ignore[attr-defined]  # same rule, renamed in NumPy 2.0
+        setattr(np, "trapz", np.trapezoid)  # noqa: B010  # same rule, renamed in NumPy 2.0
     try:
         return importlib.import_module("blast.models")
     except ImportError as exc:

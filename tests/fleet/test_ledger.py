@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from uavplan.aging import COMPONENTS, Damage
+from uavplan.aging import COMPONENTS, AgingParameters, Damage, battery_end_of_life, capacity_fade
 from uavplan.fleet.cli import main
 from uavplan.fleet.ledger import Ledger, Record
 from uavplan.io.archive import read_archive
@@ -37,6 +37,11 @@ def fast_paper(tmp_path: Path, *, favour_time: bool = False, name: str = "paper.
     path = tmp_path / name
     path.write_text(yaml.safe_dump(m))
     return path
+
+
+def airframe_part(damage: dict[str, float]) -> np.ndarray:
+    """The components that stay with the airframe (arms, bearings, exposure): additive over missions."""
+    return np.array([v for k, v in damage.items() if k != "battery"])
 
 
 def record(run_id: str, serial: str, value: float, vehicle: str = "uav1", source: str = "plan") -> Record:
@@ -66,14 +71,19 @@ def test_three_committed_runs_give_three_increments(tmp_path, capsys):
             assert st.missions == 3
             # same mission, same seed: three equal plans (wear feeds back in steps of 1 % of life; three
             # missions use ~1e-4), so three times the first increment
-            inc = np.array(list(v["aging_increment"]["damage"].values()))
-            np.testing.assert_allclose(list(st.damage.to_dict().values()), 3 * inc, rtol=1e-9)
-            np.testing.assert_allclose(st.flight_time_s, 3 * v["aging_increment"]["flight_time_s"], rtol=1e-9)
+            inc = v["aging_increment"]
+            np.testing.assert_allclose(airframe_part(st.damage.to_dict()), 3 * airframe_part(inc["damage"]), rtol=1e-9)
+            np.testing.assert_allclose(st.flight_time_s, 3 * inc["flight_time_s"], rtol=1e-9)
+            # the battery's fade goes with the pack: Xu's curve of three flights' f_d and the rest between them
+            assert st.pack is not None and st.pack.serial == f"{v['serial']}/battery"
+            np.testing.assert_allclose(st.pack.flight_degradation, 3 * inc["battery_degradation"], rtol=1e-9)
+            np.testing.assert_allclose(st.damage.battery, capacity_fade(st.pack.degradation, AgingParameters()) / 0.2,
+                                       rtol=1e-9)
     # the third summary's "after" is the ledger's state after it
     last = increments[2]
     for v in last["vehicles"]:
-        np.testing.assert_allclose(list(last["ledger"]["after"][v["serial"]]["damage"].values()),
-                                   3 * np.array(list(v["aging_increment"]["damage"].values())), rtol=1e-9)
+        np.testing.assert_allclose(airframe_part(last["ledger"]["after"][v["serial"]]["damage"]),
+                                   3 * airframe_part(v["aging_increment"]["damage"]), rtol=1e-9)
 
 
 def test_a_run_recorded_twice_counts_once_and_a_flight_replaces_its_plan(tmp_path, rng):
@@ -91,8 +101,12 @@ def test_a_run_recorded_twice_counts_once_and_a_flight_replaces_its_plan(tmp_pat
     v = summary["vehicles"][0]
     with Ledger(state) as ledger:
         assert [r["source"] for r in ledger.history()] == ["plan"]
-        np.testing.assert_allclose(list(ledger.state(v["serial"]).damage.to_dict().values()),
-                                   list(v["aging_increment"]["damage"].values()), rtol=1e-12)
+        st = ledger.state(v["serial"])
+        np.testing.assert_allclose(airframe_part(st.damage.to_dict()), airframe_part(v["aging_increment"]["damage"]),
+                                   rtol=1e-12)
+        assert st.pack is not None
+        np.testing.assert_allclose(st.pack.flight_degradation, v["aging_increment"]["battery_degradation"],
+                                   rtol=1e-12)
     # the flown trajectory (a perfect flight, logged at 50 Hz) replaces the planned record, and only once
     from uavplan.fleet.replay import _plan_samples
 
@@ -122,7 +136,8 @@ def test_a_run_recorded_twice_counts_once_and_a_flight_replaces_its_plan(tmp_pat
     # the battery by its energy, the arm by its ground-air-ground cycle
     np.testing.assert_allclose(flown.flight_time_s, planned["flight_time_s"], rtol=0.02)
     np.testing.assert_allclose(flown.damage.exposure, planned["damage"]["exposure"], rtol=0.02)
-    np.testing.assert_allclose(flown.damage.battery, planned["damage"]["battery"], rtol=0.03)
+    assert flown.pack is not None
+    np.testing.assert_allclose(flown.pack.flight_degradation, planned["battery_degradation"], rtol=0.03)
     np.testing.assert_allclose(max(flown.damage.arm), max(planned["damage"][f"arm{i}"] for i in range(1, 5)),
                                rtol=0.15)
 
@@ -155,7 +170,8 @@ def test_a_worn_airframe_gets_a_gentler_plan_and_a_worn_out_one_is_refused(tmp_p
     with Ledger(state) as ledger:
         ledger.commit([Record.from_assessment(
             {"damage": {**Damage().to_dict(), "battery": 1.0}, "flight_time_s": 1.0, "arm_cycles": [1] * 4,
-             "electrical_energy_j": 0.0, "depth_of_discharge": 1.0, "f5": 0.0}, run_id="wear-out",
+             "electrical_energy_j": 0.0, "depth_of_discharge": 1.0, "f5": 0.0,
+             "battery_degradation": battery_end_of_life(AgingParameters())}, run_id="wear-out",
             serial="paper/uav1", airframe="table1", source="flight", site="paper", vehicle="uav1",
             mission_hash="-")])
     capsys.readouterr()
@@ -176,13 +192,16 @@ import numpy as np
 from uavplan.aging import COMPONENTS, Damage
 from uavplan.fleet.ledger import Ledger, Record
 state, trials, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+swap = len(sys.argv) > 4  # every mission flies each airframe with another pack: swaps in every commit
 serials = [f"SN-{i}" for i in range(5)]
 rng = np.random.default_rng(seed)
 def record(run, serial):
     d = Damage.from_dict({c: 1e-3 * (k + 1) for k, c in enumerate(COMPONENTS)})
+    k = int(run.split("-")[1])
+    pack = f"PK-{(int(serial[3:]) + k) % 7}" if swap else ""
     return Record(run_id=run, serial=serial, airframe="table1", source="plan", site="s", vehicle=serial,
                   mission_hash="h", damage=d, flight_time_s=10.0, arm_cycles=3.0, electrical_energy_j=500.0,
-                  depth_of_discharge=0.01, f5=0.5)
+                  depth_of_discharge=0.01, f5=0.5, pack=pack, battery_degradation=1e-4)
 for trial in range(trials):
     r, w = os.pipe()
     pid = os.fork()
@@ -225,7 +244,9 @@ def test_sigkill_at_random_points_leaves_whole_missions_only(tmp_path):
                 for s in SERIALS:  # and each airframe's state is exactly the sum of the whole missions
                     st = ledger.state(s)
                     assert st.missions == n
-                    np.testing.assert_allclose(st.damage.battery, n * 1e-3 * 9, rtol=1e-9)
+                    np.testing.assert_allclose(st.damage.exposure, n * 1e-3 * 10, rtol=1e-9)
+                    assert st.pack is not None and st.pack.missions == n
+                    np.testing.assert_allclose(st.pack.flight_degradation, n * 1e-4, rtol=1e-9)
             grew += n > committed
             committed = n
             h.stdin.write("go\n")
@@ -235,6 +256,55 @@ def test_sigkill_at_random_points_leaves_whole_missions_only(tmp_path):
         h.wait(30)
     assert h.returncode == 0
     assert grew >= trials // 2, grew  # most kills landed among commits, not before the first one
+
+
+def test_pack_swaps_survive_sigkill_and_every_pack_keeps_its_history(tmp_path):
+    """Seven packs rotate through five airframes (mission k: airframe i flies pack (i + k) mod 7), so every commit
+    swaps packs; a real process is killed at random instants. After each kill: every mission whole or absent,
+    each pack's history exactly the missions it flew (in which airframe), each airframe flying the pack of its
+    last whole mission, and a swap row for every pack change."""
+    state, trials = tmp_path / "state", 25
+    h = subprocess.Popen([sys.executable, "-c", HARNESS, str(state), str(trials), "11", "swap"], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True)
+    assert h.stdin is not None and h.stdout is not None
+    grew = 0
+    try:
+        for trial in range(trials):
+            assert h.stdout.readline().strip() == "killed"
+            with Ledger(state) as ledger:
+                assert ledger.integrity_ok(), f"trial {trial}: corrupt"
+                runs = sorted({r["run_id"] for r in ledger.history()})
+                flown: dict[str, list[tuple[str, str]]] = {}
+                for run in runs:
+                    k = int(run.split("-")[1])
+                    for i, s in enumerate(SERIALS):
+                        flown.setdefault(f"PK-{(i + k) % 7}", []).append((run, s))
+                for pack, expected in flown.items():
+                    got = [(r["run_id"], r["serial"]) for r in ledger.history() if r["pack"] == pack]
+                    assert got == expected, f"trial {trial}: history of {pack}"
+                    st = ledger.pack_state(pack)
+                    assert st.missions == len(expected)
+                    np.testing.assert_allclose(st.flight_degradation, len(expected) * 1e-4, rtol=1e-12)
+                if runs:
+                    k = int(runs[-1].split("-")[1])
+                    for i, s in enumerate(SERIALS):
+                        assert ledger.installed(s) == f"PK-{(i + k) % 7}", f"trial {trial}: {s}"
+                # a swap for every record whose pack differs from its airframe's previous one
+                installs = ledger.installs()
+                seen: dict[str, str] = {}
+                swaps = 0
+                for r in ledger.history():
+                    swaps += seen.get(r["serial"]) != r["pack"]
+                    seen[r["serial"]] = r["pack"]
+                assert len(installs) == swaps, f"trial {trial}: {len(installs)} installs, {swaps} swaps"
+                grew += bool(runs)
+            h.stdin.write("go\n")
+            h.stdin.flush()
+    finally:
+        h.stdin.close()
+        h.wait(30)
+    assert h.returncode == 0
+    assert grew >= trials // 2, grew
 
 
 def test_two_concurrent_plan_commits_lose_no_update(tmp_path):
@@ -250,8 +320,11 @@ def test_two_concurrent_plan_commits_lose_no_update(tmp_path):
     with Ledger(state) as ledger:
         assert len(ledger.history()) == 2
         st = ledger.state("paper/uav1")
-    total = sum(np.array(list(v["aging_increment"]["damage"].values())) for v in incs)
-    np.testing.assert_allclose(list(st.damage.to_dict().values()), total, rtol=1e-12)
+    total = sum(airframe_part(v["aging_increment"]["damage"]) for v in incs)
+    np.testing.assert_allclose(airframe_part(st.damage.to_dict()), total, rtol=1e-12)
+    assert st.pack is not None
+    np.testing.assert_allclose(st.pack.flight_degradation, sum(v["aging_increment"]["battery_degradation"]
+                                                               for v in incs), rtol=1e-12)
 
 
 WRITER = r"""
@@ -289,12 +362,13 @@ def test_archive_carries_before_and_after_and_the_aging_command_shows_and_export
     assert main(["plan", str(mission), "-o", str(out), "--no-publish", "--commit", "--state", str(state)]) == 0
     msg = read_archive(out / "paper.mcap").messages["/uav1/aging"][0][1]
     assert msg["committed"] and msg["serial"] == "paper/uav1"
-    np.testing.assert_allclose(list(msg["before"].values()), list(before.values()), rtol=1e-15)
+    # the battery's figure is the pack's as of the time it is read (its rest counts): the airframe's parts exactly
+    np.testing.assert_allclose(airframe_part(msg["before"]), airframe_part(before), rtol=1e-15)
     with Ledger(state) as ledger:
         after = ledger.state("paper/uav1").damage.to_dict()
-    np.testing.assert_allclose(list(msg["after"].values()), list(after.values()), rtol=1e-12)
-    np.testing.assert_allclose(np.subtract(list(msg["after"].values()), list(msg["before"].values())),
-                               list(msg["increment"]["damage"].values()), rtol=1e-9, atol=1e-20)
+    np.testing.assert_allclose(airframe_part(msg["after"]), airframe_part(after), rtol=1e-12)
+    np.testing.assert_allclose(airframe_part(msg["after"]) - airframe_part(msg["before"]),
+                               airframe_part(msg["increment"]["damage"]), rtol=1e-9, atol=1e-20)
     capsys.readouterr()
     csv_path = tmp_path / "exp" / "ledger.csv"
     assert main(["aging", "paper/uav1", "--state", str(state), "--export", str(csv_path)]) == 0
@@ -303,7 +377,7 @@ def test_archive_carries_before_and_after_and_the_aging_command_shows_and_export
         assert label in shown
     rows = list(csv.DictReader(csv_path.open()))
     assert [r["run_id"] for r in rows][0] == "earlier" and len(rows) == 2
-    np.testing.assert_allclose(sum(float(r["battery"]) for r in rows), after["battery"], rtol=1e-12)
+    np.testing.assert_allclose(sum(float(r["exposure"]) for r in rows), after["exposure"], rtol=1e-12)
     assert main(["aging", "nope", "--state", str(state)]) == 2
     assert "no airframe 'nope' in ledger" in capsys.readouterr().err
     assert main(["aging", "paper/uav1", "--state", str(state), "--replace", "battery"]) == 0
