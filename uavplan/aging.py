@@ -695,3 +695,42 @@ def worn_preference(preference: tuple[float, ...], wear: Damage) -> tuple[float,
     lam = list(preference)
     lam[4] = lam[4] / (1.0 - min(worst, 0.999))
     return tuple(lam)
+
+
+# ---- assignment by wear ------------------------------------------------------------------------------------------
+def assign_by_wear(loss_after: ArrayLike) -> NDArray[np.intp]:
+    """Which unit (airframe or pack) flies which mission so that the most worn one ages least.
+
+    ``loss_after`` (M, U), M <= U: the state-of-health loss unit u would have after flying mission m (its loss so
+    far plus what the mission adds). Returns the unit of each mission (M,), distinct, minimising first the largest
+    loss after the day (a bottleneck assignment: bisection over the candidate thresholds, each a feasibility test
+    by scipy's ``linear_sum_assignment`` on the 0/1 matrix of entries above it), then, among those, the sum.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    c = np.asarray(loss_after, float)
+    if c.ndim != 2 or c.shape[0] > c.shape[1] or not np.all(np.isfinite(c)):
+        raise MissionError(f"assign_by_wear needs a finite (missions, units) matrix with missions <= units, got "
+                           f"shape {c.shape}")
+    if c.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    levels = np.unique(c)
+    lo, hi = 0, levels.size - 1  # the largest entry is always feasible
+
+    def feasible(level: float) -> bool:
+        over = (c > level).astype(float)
+        r, k = linear_sum_assignment(over)
+        return bool(over[r, k].sum() == 0.0)
+
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if feasible(levels[mid]):
+            hi = mid
+        else:
+            lo = mid + 1
+    # the sum among the bottleneck-optimal assignments: entries above the bottleneck are forbidden
+    big = (np.abs(c).sum() + 1.0) * c.shape[0]
+    rows, cols = linear_sum_assignment(np.where(c > levels[lo], big, c))
+    out = np.empty(c.shape[0], dtype=np.intp)
+    out[rows] = cols
+    return out
