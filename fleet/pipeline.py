@@ -85,7 +85,7 @@ def vehicle_tasks(mission: Mission, site: Site, *, seed: int, wear: dict[str, Da
     tasks = []
     for i, v in enumerate(mission.vehicles):
         serial = mission.identity(v.id)
-        params = adapter.aging_parameters(mission, v.airframe)
+        params = adapter.aging_parameters(mission, v.airframe, v.id)
         check_serviceable(wear.get(v.id, Damage()), params, serial)
         worn = wear.get(v.id, Damage()).quantised(WEAR_STEP)
         airframe = derate(adapter.airframe(mission, v.airframe), worn, params, serial=serial)
@@ -131,7 +131,7 @@ def ledger_records(run: FleetRun, source: str = "plan") -> list[Record]:
         out.append(Record.from_assessment(
             a.to_dict(), run_id=run.run_id, serial=run.identities[task.id],
             airframe=run.mission.vehicle(task.id).airframe, source=source, site=run.result.site, vehicle=task.id,
-            mission_hash=run.mission.content_hash()))
+            mission_hash=run.mission.content_hash(), **adapter.pack_record(run.mission, task.id)))  # type: ignore
     return out
 
 

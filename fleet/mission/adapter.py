@@ -4,6 +4,7 @@ primitive obstacles, planner settings. Angles are degrees in the file and radian
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from uavplan.aging import AgingParameters, Environment
@@ -48,10 +49,27 @@ def v_max(m: Mission, name: str) -> tuple[float, float, float]:
     return DEFAULT_V_MAX_MPS if spec is None else spec.v_max_mps
 
 
-def aging_parameters(m: Mission, name: str) -> AgingParameters:
-    """Aging coefficients of airframe ``name``."""
+def aging_parameters(m: Mission, name: str, vehicle_id: str | None = None) -> AgingParameters:
+    """Aging coefficients of airframe ``name``; with ``vehicle_id``, the battery coefficients of the chemistry
+    of the pack it flies (``packs[].chemistry``), under any battery coefficient the airframe section sets."""
     spec = m.airframe_spec(name)
-    return AgingParameters() if spec is None else AgingParameters(**spec.aging.model_dump())
+    pack = m.pack_spec(vehicle_id) if vehicle_id is not None else None
+    base = AgingParameters() if pack is None else AgingParameters.for_chemistry(pack.chemistry)
+    if spec is None:
+        return base
+    return replace(base, **{k: getattr(spec.aging, k) for k in spec.aging.model_fields_set})
+
+
+def pack_record(m: Mission, vehicle_id: str) -> dict[str, object]:
+    """The ledger record's pack fields of a vehicle (:class:`uavplan.fleet.ledger.Record`): its pack, chemistry,
+    battery model, storage and the flight's air temperature."""
+    v, pack = m.vehicle(vehicle_id), m.pack_spec(vehicle_id)
+    out: dict[str, object] = {"pack": v.pack or "", "temperature_c": m.environment.temperature_c,
+                              "start_soc": aging_parameters(m, v.airframe, vehicle_id).start_soc}
+    if pack is not None:
+        out.update(chemistry=pack.chemistry, battery_model=pack.battery_model, rest_soc=pack.storage_soc,
+                   rest_temperature_c=pack.storage_temperature_c)
+    return out
 
 
 def environment(spec: EnvironmentSpec) -> Environment:

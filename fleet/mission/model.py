@@ -15,7 +15,7 @@ from .obstacles import ObstacleSpec
 from .rules import check_mission
 from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec
 from .site import EnvironmentSpec, SiteSpec
-from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, VehicleSpec
+from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, PackSpec, VehicleSpec
 from .yamlmap import YamlDocument, format_loc
 
 if TYPE_CHECKING:
@@ -44,6 +44,8 @@ class Mission(BaseModel):
     """Airframes besides the built-in 'table1'."""
     obstacles: tuple[ObstacleSpec, ...] = ()
     """Static obstacles."""
+    packs: tuple[PackSpec, ...] = ()
+    """Battery packs with their own serials (chemistry, battery model, storage); optional."""
     vehicles: tuple[VehicleSpec, ...] = Field(min_length=1)
     """The vehicles, at least one."""
     planner: PlannerSpec = PlannerSpec()
@@ -91,6 +93,11 @@ class Mission(BaseModel):
             if a.name == name:
                 return a
         raise MissionError(f"unknown airframe {name!r} (defined: {', '.join(self.airframe_names)})")
+
+    def pack_spec(self, vehicle_id: str) -> PackSpec | None:
+        """The ``packs`` entry of the pack this vehicle flies, or None."""
+        serial = self.vehicle(vehicle_id).pack
+        return next((p for p in self.packs if p.serial == serial), None)
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Any, Literal, Self
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
@@ -82,6 +82,29 @@ class AirframeSpec(BaseModel):
         except ParameterError as exc:
             raise FieldErrors([(("tau_max_nm",), str(exc))]) from None
         return self
+
+
+# ---- battery packs ---------------------------------------------------------------------------------------------
+
+BatteryModel = Annotated[str, Field(strict=True, pattern=r"^(xu|blast:[A-Za-z0-9_]+)$")]
+
+
+class PackSpec(BaseModel):
+    """A battery pack with its own serial: its chemistry, battery model and where it rests between flights."""
+
+    model_config = CONFIG
+    serial: Serial
+    """The pack's serial in the aging ledger (its own history, whichever airframe it flies in)."""
+    chemistry: Literal["nmc", "lmo"] = "nmc"
+    """Battery coefficients (``uavplan.aging.BATTERY_CHEMISTRIES``): 'nmc' (LiPo and NMC packs: Schmalstieg
+    et al. 2014 in Xu et al.'s form) or 'lmo' (Xu et al. 2018's own fit)."""
+    battery_model: BatteryModel = "xu"
+    """'xu' (the closed form) or 'blast:<BLAST-Lite model>' for the ledger's and the certificate's figures
+    (optional package blast-lite; the swarm always uses 'xu')."""
+    storage_soc: Finite | None = Field(default=None, ge=0.0, le=1.0)
+    """State of charge the pack rests at between flights, fraction in [0, 1]; null: its post-flight SoC."""
+    storage_temperature_c: Finite = Field(default=25.0, ge=-40.0, le=60.0)
+    """Temperature the pack rests at between flights, degC, in [-40, 60] (the cells' storage range)."""
 
 
 # ---- vehicles ---------------------------------------------------------------------------------------------------
@@ -179,6 +202,9 @@ class VehicleSpec(BaseModel):
     serial: Serial | None = None
     """Identity of this physical vehicle in the aging ledger; default the airframe's serial, else
     '<site>/<vehicle id>'."""
+    pack: Serial | None = None
+    """Serial of the battery pack this vehicle flies (settings from ``packs`` if listed there); null: the pack
+    the ledger has in its airframe, else '<serial>/battery'."""
     start: PoseSpec
     """Take-off pose (hover)."""
     goal: PoseSpec

@@ -180,7 +180,7 @@ def test_mesh_path_is_resolved_against_the_mission_file(full: Path, monkeypatch:
     assert m.obstacles[1].resolved_path is None
     assert set(mission_meshes(m)) == {"hangar"}
     assert m.location("obstacles", 0) == "site/full.yaml:33: obstacles[0]"
-    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:57: vehicles[1].goal.position_m"
+    assert m.location("vehicles", 1, "goal", "position_m") == "site/full.yaml:60: vehicles[1].goal.position_m"
 
 
 def test_source_and_content_hash(full: Path, tmp_path: Path) -> None:

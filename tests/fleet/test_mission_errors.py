@@ -62,7 +62,7 @@ def edit(changes: dict[int, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-ALL = ("id, airframe, serial, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, priority, "
+ALL = ("id, airframe, serial, pack, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, priority, "
        "weighting, mavlink_system_id")
 
 CASES: dict[str, tuple[dict[int, str], str]] = {
@@ -89,7 +89,7 @@ CASES: dict[str, tuple[dict[int, str], str]] = {
     "unknown key, top level": (
         {N_BASE + 1: "speed_mps: 3"},
         f"{N_BASE + 1}: speed_mps: unknown key (allowed: version, site, environment, airframes, obstacles, "
-        f"vehicles, planner, deconfliction, outputs)"),
+        f"packs, vehicles, planner, deconfliction, outputs)"),
     "unknown key, nested": (
         {26: "    max_speed_mps: 3.0"},
         f"26: vehicles[0].max_speed_mps: unknown key (allowed: {ALL})"),

@@ -35,9 +35,12 @@ obstacles:
   - {name: tower, box: {center_m: [0, 20, 10], size_m: [4, 4, 20], yaw_deg: 15}}
   - {name: tree, sphere: {center_m: [-20, 5, 3], radius_m: 2}}
   - {name: pole, cylinder: {center_xy_m: [1, -20], radius_m: 0.3, z_min_m: 0, z_max_m: 12}}
+packs:
+  - {serial: PK-0001, chemistry: lmo, battery_model: xu, storage_soc: 0.6, storage_temperature_c: 15.0}
 vehicles:
   - id: uav1
     airframe: heavy
+    pack: PK-0001
     start: {position_m: [0, 0, 2], yaw_deg: 0}
     goal: {position_m: [30, 30, 2], yaw_deg: 90}
     via: [{position_m: [15, -10, 2], yaw_deg: 45}]
