@@ -1,14 +1,22 @@
-"""Aging figures of the bundled missions: life used per component and mission, missions to end of life, the
-swarm's f5 surrogate against the exact figure, and the cost of f5 in the swarm.
+"""Aging figures: battery fade over a year against BLAST-Lite's NMC and NCA cell models (built on
+``uavplan-fleet aging --forecast``), a fleet-year of 10 airframes and 14 packs assigned by wear against
+round-robin, life used per component and mission, the swarm's f5 surrogate against the exact figure, and the
+cost of f5 in the swarm.
 
-    python -m tools.bench aging [--seeds 5] [--missions missions/site.yaml missions/paper.yaml]
+    python -m tools.bench aging [--sections blast,fleet,missions,swarm] [--seeds 5]
+        [--missions missions/site.yaml missions/paper.yaml]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import json
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -51,14 +59,235 @@ def mission_table(path: Path, seed: int | None) -> list[dict[str, Any]]:
     return rows
 
 
+# ---- the year against BLAST-Lite -------------------------------------------------------------------------------
+MONTHS = (1, 3, 12)
+DAYS_PER_MONTH = 365.0 / 12
+
+
+def plan_run(mission: Path, out: Path) -> Path:
+    """Plan ``mission`` with the command line into ``out`` (its summary.json is what --forecast reads)."""
+    proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(mission), "-o", str(out),
+                           "--no-publish", "--state", str(out.parent / "state-none")], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"planning {mission} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    return out
+
+
+def deep_run(base: Path, out: Path, dods: dict[str, float]) -> Path:
+    """A run folder whose vehicles fly ``base``'s first vehicle's mission deeper: depth of discharge ``dod`` at
+    the same electrical power, so flight time dod x pack energy / power; the airframe's time-driven damage
+    (bearings, exposure) scaled by the flight time, the arms' ground-air-ground cycle unchanged."""
+    src = json.loads((base / "summary.json").read_text())
+    v0 = src["vehicles"][0]
+    a0 = v0["aging_increment"]
+    power = a0["electrical_energy_j"] / a0["flight_time_s"]
+    vehicles = []
+    for name, dod in dods.items():
+        tf = dod * PhysicalAging().parameters.pack_energy_j / power
+        k = tf / a0["flight_time_s"]
+        dmg = {c: (x * k if c.startswith(("bearing", "exposure")) else x) for c, x in a0["damage"].items()}
+        vehicles.append({**v0, "id": name, "serial": f"{src['site']}/{name}", "t_f_s": tf,
+                         "aging_increment": {**a0, "flight_time_s": tf, "depth_of_discharge": dod,
+                                             "electrical_energy_j": dod * PhysicalAging().parameters.pack_energy_j,
+                                             "damage": dmg, "battery_degradation": None}})
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps({**src, "vehicles": vehicles}))
+    return out
+
+
+def forecast_json(run_dir: Path, temperature_c: float, days: float = 365.0, flights_per_day: float = 6.0
+                  ) -> dict[str, Any]:
+    """``uavplan-fleet aging --forecast RUN_DIR --json`` (in process), parsed."""
+    from uavplan.fleet.cli import main as cli
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = cli(["aging", "--forecast", str(run_dir), "--days", str(days), "--flights-per-day",
+                    str(flights_per_day), "--temperature-c", str(temperature_c), "--state",
+                    str(run_dir.parent / "state-none"), "--json"])
+    if code != 0:
+        raise SystemExit(f"aging --forecast {run_dir} exited {code}")
+    out: dict[str, Any] = json.loads(buf.getvalue())
+    return out
+
+
+def blast_year(dod: float, flight_time_s: float, temperature_c: float, flights_per_day: float = 6.0) -> Array:
+    """BLAST-Lite's NMC and NCA models (``uavplan.blast.GRAPHITE_NMC_NCA``) on the same schedule: each flight
+    from full charge down by ``dod`` over ``flight_time_s``, rest at the post-flight SoC, a 1C charge just before
+    the next flight; one day repeated for a year by BLAST-Lite's own simulation. Fade % (models, MONTHS)."""
+    from uavplan.blast import GRAPHITE_NMC_NCA, BlastPack
+
+    period, charge = 86400.0 / flights_per_day, dod * 3600.0
+    t, soc = [], []
+    for k in range(int(flights_per_day)):
+        o = k * period
+        t += [o, o + flight_time_s, o + period - charge]
+        soc += [1.0, 1.0 - dod, 1.0 - dod]
+    t.append(86400.0)
+    soc.append(1.0)
+    days = np.array(MONTHS) * DAYS_PER_MONTH
+    return np.array([100 * BlastPack.new(m).simulate(np.array(t), np.array(soc), temperature_c, 1.0).fade_at(days)
+                     for m in GRAPHITE_NMC_NCA])
+
+
+def blast_comparison(site: Path, work: Path) -> None:
+    from uavplan import blast
+
+    if not blast.available():
+        print("BLAST-Lite is not installed (pip install --no-deps blast-lite==1.1.1 h5pyd geopy): comparison skipped")
+        return
+    deep = deep_run(site, work / "deep", {"deep": 0.8})
+    print("\n## A year of flights: uavplan's pack fade against BLAST-Lite's NMC and NCA models\n")
+    print("Six flights a day, the pack charged at 1C before each flight and resting at its post-flight state of "
+          "charge, cell temperature = air temperature; uavplan: `uavplan-fleet aging --forecast RUN_DIR --json` "
+          "(NMC coefficients, Xu et al.'s curve); BLAST-Lite 1.1.1: its 10 NMC and NCA models on graphite or "
+          "graphite-silicon anodes, same schedule.\n")
+    print("| mission | temperature | months | uavplan fade % | BLAST-Lite median [min - max] % | inside |")
+    print("|---|---|---|---|---|---|")
+    inside, twelve = [], {}
+    for label, run in (("site uav1 (DoD 4.9 %)", site), ("deep (DoD 80 %)", deep)):
+        for temp in (25.0, 35.0):
+            fc = forecast_json(run, temp)
+            pk = fc["packs"][0]
+            series = {round(x["day"] / DAYS_PER_MONTH): x["capacity_fade_pct"] for x in pk["series"]}
+            ref = json.loads((run / "summary.json").read_text())["vehicles"][0]["aging_increment"]
+            b = blast_year(ref["depth_of_discharge"], ref["flight_time_s"], temp)
+            for j, mo in enumerate(MONTHS):
+                ours, col = series[mo], b[:, j]
+                ok = bool(col.min() <= ours <= col.max())
+                if mo == 12:
+                    inside.append(ok)
+                    twelve[(label, temp)] = (ours, float(np.median(col)))
+                print(f"| {label} | {temp:g} C | {mo} | {ours:.2f} | {np.median(col):.2f} [{col.min():.2f} - "
+                      f"{col.max():.2f}] | {'yes' if ok else 'no'} |")
+    print(f"\n12-month fade inside BLAST-Lite's spread: {sum(inside)} of {len(inside)} cases")
+    for label in ("site uav1 (DoD 4.9 %)", "deep (DoD 80 %)"):
+        o25, m25 = twelve[(label, 25.0)]
+        o35, m35 = twelve[(label, 35.0)]
+        print(f"temperature sensitivity 25 -> 35 C, {label}: uavplan x {o35 / o25:.2f}, BLAST-Lite median "
+              f"x {m35 / m25:.2f}")
+    # the five site missions ranked by battery wear
+    fc = forecast_json(site, 25.0)
+    ours = [p["capacity_fade_pct"] for p in fc["packs"]]
+    vs = json.loads((site / "summary.json").read_text())["vehicles"]
+    theirs = [float(np.median(blast_year(v["aging_increment"]["depth_of_discharge"],
+                                         v["aging_increment"]["flight_time_s"], 25.0)[:, -1])) for v in vs]
+    order_ours = [vs[i]["id"] for i in np.argsort(ours)]
+    order_theirs = [vs[i]["id"] for i in np.argsort(theirs)]
+    print(f"site missions by 12-month fade at 25 C, least first: uavplan {order_ours}, BLAST-Lite median "
+          f"{order_theirs}: {'same order' if order_ours == order_theirs else 'different order'}")
+    print("  " + ", ".join(f"{v['id']}: DoD {100 * v['aging_increment']['depth_of_discharge']:.2f} %, uavplan "
+                           f"{o:.2f} %, BLAST-Lite {t:.2f} %" for v, o, t in zip(vs, ours, theirs, strict=True)))
+
+
+# ---- a fleet-year: assignment by wear against round-robin -----------------------------------------------------------
+def fleet_year(runs: dict[str, Path], work: Path, *, airframes: int = 10, packs: int = 14, rounds_per_day: int = 3,
+               days: int = 365) -> None:
+    """The bundled missions (site's five vehicles, the paper's one) and two deeper ones (the site's uav1 mission
+    flown to 50 % and 80 % depth) flown ``rounds_per_day`` times a day by a fleet of ``airframes`` airframes and
+    ``packs`` packs, for ``days``: each round either round-robin (the next airframes and packs in turn) or by
+    wear (``uavplan-fleet aging --assign``'s rule: the largest state-of-health loss after the round minimised,
+    then the total). Packs rest between rounds at their post-flight SoC, 25 C (Xu, NMC). Printed: the worst
+    airframe's and the worst pack's state-of-health loss at the end of the year, for a new fleet and for a fleet
+    of mixed ages (unit k of n starts with k / (n - 1) x 2 years of the fleet's average wear)."""
+    from uavplan.aging import AgingParameters, calendar_degradation, capacity_fade, cycle_degradation
+    from uavplan.fleet.cli.aging import AIRFRAME_PARTS, assignment, run_missions
+
+    deep = deep_run(runs["site"], work / "deeper", {"deep50": 0.5, "deep80": 0.8})
+    missions = run_missions(runs["site"]) + run_missions(runs["paper"]) + run_missions(deep)
+    p = AgingParameters()
+    for m in missions:  # the flight's f_d at 25 C (the runs' own figures are at their sites' temperatures)
+        dod = m["dod"]
+        m["battery_degradation"] = float(cycle_degradation(dod, 1 - dod / 2, 25.0, p)
+                                         + calendar_degradation(m["flight_time_s"] + dod * 3600, 1 - dod / 2, 25.0,
+                                                                p))
+    n_m = len(missions)
+    period = 86400.0 / rounds_per_day
+    dmg = np.array([[m["damage"][k] for k in AIRFRAME_PARTS] for m in missions])  # (M, parts) per flight
+
+    def simulate(policy: str, af0: Array, f0: Array) -> tuple[Array, Array]:
+        af, f = af0.copy(), f0.copy()
+        rest_soc = np.full(packs, 1.0 - float(np.mean([m["dod"] for m in missions])))  # as after a typical flight
+        ka = kp = 0
+        for _ in range(days * rounds_per_day):
+            if policy == "round-robin":
+                ja = (ka + np.arange(n_m)) % airframes
+                jp = (kp + np.arange(n_m)) % packs
+                ka, kp = (ka + n_m) % airframes, (kp + n_m) % packs
+            else:
+                rows = assignment(missions, {str(i): dict(zip(AIRFRAME_PARTS, af[i], strict=True))
+                                             for i in range(airframes)},
+                                  {str(i): (float(f[i]), p) for i in range(packs)})
+                ja = np.array([int(r["airframe"]) for r in rows])
+                jp = np.array([int(r["pack"]) for r in rows])
+            af[ja] += dmg
+            f[jp] += [m["battery_degradation"] for m in missions]
+            rest_soc[jp] = [1 - m["dod"] for m in missions]
+            f += calendar_degradation(period, rest_soc, 25.0, p)  # every pack rests most of the round
+        return af.max(axis=1), np.asarray(capacity_fade(f, p))
+
+    rr_af, rr_pk = simulate("round-robin", np.zeros((airframes, len(AIRFRAME_PARTS))), np.zeros(packs))
+    names = ", ".join(m["vehicle"] for m in missions)
+    print(f"\n## A fleet-year: {airframes} airframes, {packs} packs, {n_m} missions ({names}) x {rounds_per_day} "
+          f"rounds a day, {days} days\n")
+    print("| fleet | policy | worst airframe SoH loss % at year end (of which this year) | worst pack SoH loss % "
+          "(fade) at year end (of which this year) |")
+    print("|---|---|---|---|")
+    results = {}
+    for fleet in ("new", "mixed ages"):
+        if fleet == "new":
+            af0, f0 = np.zeros((airframes, len(AIRFRAME_PARTS))), np.zeros(packs)
+        else:  # k / (n - 1) x 2 years of the new fleet's round-robin average
+            age_a = 2 * np.arange(airframes)[:, None] / (airframes - 1)
+            per_part_year = dmg.sum(axis=0) * rounds_per_day * days / airframes
+            af0 = age_a * per_part_year[None, :]
+            f_year = float(np.mean([float(x) for x in rr_f(rr_pk, p)]))
+            f0 = 2 * np.arange(packs) / (packs - 1) * f_year
+        a_start, k_start = af0.max(axis=1), np.asarray(capacity_fade(f0, p))
+        for policy in ("round-robin", "by wear"):
+            a, k = simulate(policy, af0, f0)
+            ia, ik = int(np.argmax(a)), int(np.argmax(k))
+            results[(fleet, policy)] = (100 * a.max(), 100 * k.max(), 100 * (a[ia] - a_start[ia]),
+                                        100 * (k[ik] - k_start[ik]))
+            print(f"| {fleet} | {policy} | {100 * a.max():.3f} ({100 * (a[ia] - a_start[ia]):.3f}) | "
+                  f"{100 * k.max():.3f} ({100 * (k[ik] - k_start[ik]):.3f}) |")
+    print()
+    for fleet in ("new", "mixed ages"):
+        (ra, rp, ra_y, rp_y), (wa, wp, wa_y, wp_y) = results[(fleet, "round-robin")], results[(fleet, "by wear")]
+        print(f"{fleet} fleet, by wear / round-robin at year end: worst airframe {wa / ra:.3f} "
+              f"({100 * (1 - wa / ra):.1f} % less), worst pack {wp / rp:.3f} ({100 * (1 - wp / rp):.1f} % less); "
+              f"the worst one's loss this year: airframe {wa_y / ra_y:.3f}, pack {wp_y / rp_y:.3f}")
+
+
+def rr_f(fade: Array, p: Any) -> list[float]:
+    """f_d of each fade (the inverse of Xu's curve)."""
+    from uavplan.aging import degradation_at_fade
+
+    return [degradation_at_fade(float(x), p) for x in fade]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5, help="seeds of the paper mission for surrogate vs exact")
     ap.add_argument("--missions", nargs="*", default=[str(ROOT / "missions" / "site.yaml"),
                                                       str(ROOT / "missions" / "paper.yaml")])
+    ap.add_argument("--sections", default="blast,fleet,missions,swarm",
+                    help="comma-separated: blast (the year against BLAST-Lite), fleet (assignment by wear), "
+                         "missions (life per component), swarm (surrogate and cost of f5)")
     args = ap.parse_args(argv)
     os.environ.setdefault("UAVPLAN_STATE_DIR", tempfile.mkdtemp())  # a fresh airframe, whatever the ledger says
-    rows = [r for m in args.missions for r in mission_table(Path(m), None)]
+    sections = set(args.sections.split(","))
+    if sections & {"blast", "fleet"}:
+        work = Path(tempfile.mkdtemp(prefix="uavplan-aging-"))
+        runs = {name: plan_run(ROOT / "missions" / f"{name}.yaml", work / name) for name in ("site", "paper")}
+        if "blast" in sections:
+            blast_comparison(runs["site"], work)
+        if "fleet" in sections:
+            fleet_year(runs, work)
+    if "missions" not in sections and "swarm" not in sections:
+        return 0
+    rows = [r for m in args.missions for r in mission_table(Path(m), None)] if "missions" in sections or \
+        "swarm" in sections else []
     print("life used per mission (life fraction; arm and bearing: the worst of four) and missions to the end of "
           "life of the limiting component")
     print(f"{'mission':12s} {'vehicle':8s} {'t_f s':>7s} {'f5':>7s} {'DoD':>7s} {'cycles':>6s} "
@@ -67,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         lim = max(GROUPS, key=lambda g: r[g])  # noqa: B023
         print(f"{r['mission']:12s} {r['vehicle']:8s} {r['t_f']:7.2f} {r['f5']:7.4f} {r['dod']:7.4f} "
               f"{r['cycles']:6.0f} " + " ".join(f"{r[g]:10.3e}" for g in GROUPS) + f" {1 / r[lim]:9.3g} {lim}")
+    if "swarm" not in sections:
+        return 0
     rel = [abs(r["f5_surrogate"] / r["f5"] - 1) for r in rows]
     # the paper mission over several seeds, default swarm
     for seed in range(args.seeds):
