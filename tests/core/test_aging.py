@@ -249,3 +249,31 @@ def test_forecast_is_the_closed_form_of_a_day_of_flights_and_rest():
     assert forecast_fade(365.0, replace(duty, rest_soc=0.5), P) < forecast_fade(365.0, duty, P)
     with pytest.raises(MissionError, match="more than a day"):
         DutyCycle(dod=0.8, flight_time_s=3000.0, flights_per_day=20)
+
+
+def test_assess_with_blast_lite_is_the_models_own_update_over_the_flights_soc():
+    blast = pytest.importorskip("uavplan.blast")
+    if not blast.available():
+        pytest.skip("BLAST-Lite is not installed")
+    import json
+
+    t = np.linspace(0.0, 120.0, 241)
+    f = np.full((4, t.size), F_H)
+    model = "blast:Nmc811_GrSi_LGMJ1_4Ah_Battery"
+    first = PhysicalAging(battery_model=model).assess(f, t, TABLE1)
+    # independently: the hover's electrical power (constant) drains the SoC linearly from start_soc
+    soc = 1.0 - hover_electrical_energy(t) / P.pack_energy_j
+    cell = blast.model_class(model)()
+    cell.update_battery_state(t, soc, np.full(t.size, 25.0))
+    np.testing.assert_allclose(first.battery_fade, 1 - cell.outputs["q"][-1], rtol=1e-6)
+    np.testing.assert_allclose(first.damage.battery, first.battery_fade / 0.2, rtol=1e-12)
+    # from the stored state, a second flight continues the same model object's history
+    second = PhysicalAging(battery_model=model, pack_state=json.dumps(first.pack_state)).assess(f, t, TABLE1)
+    cell.update_battery_state(t, soc, np.full(t.size, 25.0))
+    np.testing.assert_allclose(second.pack_state["outputs"]["q"], cell.outputs["q"][-1], rtol=1e-12)
+    assert 0 < second.battery_fade < first.battery_fade  # a power law in time: the second flight fades less
+    # the swarm never calls it: the objective is the closed form's whatever the battery model
+    swarm = PhysicalAging(battery_model=model)
+    np.testing.assert_allclose(swarm.objective(f[:, None, :], np.full((1, t.size), 0.5) * np.r_[1, [2] * 239, 1],
+                                               TABLE1), PhysicalAging().objective(
+        f[:, None, :], np.full((1, t.size), 0.5) * np.r_[1, [2] * 239, 1], TABLE1), rtol=1e-12)

@@ -62,8 +62,8 @@ def edit(changes: dict[int, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-ALL = ("id, airframe, serial, pack, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, priority, "
-       "weighting, mavlink_system_id")
+ALL = ("id, airframe, serial, pack, start, goal, via, safety_radius_m, t_max_s, energy_budget_j, fixed_altitude, "
+       "priority, weighting, mavlink_system_id")
 
 CASES: dict[str, tuple[dict[int, str], str]] = {
     # name: (line edits, the exact start of the message after "m.yaml:")

@@ -139,3 +139,83 @@ def test_a_blast_pack_carries_its_state_from_record_to_record(tmp_path):
         cell.update_battery_state(np.array(t, float), np.array(soc), np.full(2, 25.0))
     np.testing.assert_allclose(st.capacity_fade, 1 - cell.outputs["q"][-1], rtol=1e-12)
     assert st.blast_state is not None and st.blast_state["model"] == "Nmc111_Gr_Sanyo2Ah_Battery"
+
+
+# ---- the command line: forecast and assignment ---------------------------------------------------------------------
+def run_folder(tmp_path, vehicles: list[tuple[str, float, float]]):
+    """A run folder whose summary.json has certified vehicles (id, depth of discharge, flight time s)."""
+    import json
+
+    out = tmp_path / "run"
+    out.mkdir()
+    vs = [{"id": vid, "serial": f"s/{vid}", "aging_increment": {
+        "damage": {**{c: 1e-6 for c in COMPONENTS}, "exposure": tf / 3.6e6}, "flight_time_s": tf,
+        "depth_of_discharge": dod, "electrical_energy_j": dod * 87912, "battery_degradation": dod / 50}}
+        for vid, dod, tf in vehicles]
+    (out / "summary.json").write_text(json.dumps({"site": "s", "vehicles": vs}))
+    return out
+
+
+def test_forecast_prints_each_packs_fade_by_the_closed_form(tmp_path, capsys):
+    import json
+
+    from uavplan.aging import DutyCycle, forecast_fade
+    from uavplan.fleet.cli import main
+
+    run = run_folder(tmp_path, [("uav1", 0.05, 80.0), ("deep", 0.8, 1300.0)])
+    assert main(["aging", "--forecast", str(run), "--days", "200", "--flights-per-day", "4", "--temperature-c", "30",
+                 "--rest-soc", "0.5", "--state", str(tmp_path / "st"), "--json"]) == 0
+    fc = json.loads(capsys.readouterr().out)
+    p = AgingParameters()
+    for pk, (dod, tf) in zip(fc["packs"], ((0.05, 80.0), (0.8, 1300.0)), strict=True):
+        duty = DutyCycle(dod=dod, flight_time_s=tf, flights_per_day=4, temperature_c=30.0, rest_soc=0.5)
+        np.testing.assert_allclose(pk["capacity_fade_pct"], 100 * forecast_fade(200.0, duty, p), rtol=1e-12)
+        f_eol = battery_end_of_life(p)
+        np.testing.assert_allclose(pk["end_of_life_day"], f_eol / duty.daily_degradation(p), rtol=1e-9)
+    deep = fc["airframes"][1]  # 4 flights a day of 1300 s for 200 days over 1000 flight hours of exposure
+    np.testing.assert_allclose(deep["state_of_health_pct"], 100 * (1 - 200 * 4 * 1300 / 3.6e6), rtol=1e-12)
+    assert main(["aging", "--forecast", str(run), "--state", str(tmp_path / "st")]) == 0
+    shown = capsys.readouterr().out
+    assert "replace on day" in shown and "deep" in shown
+    assert main(["aging", "--forecast", str(run), "--rest-soc", "1.5"]) == 2
+    assert "--rest-soc: must be in [0, 1], got 1.5" in capsys.readouterr().err
+    assert main(["aging", "--forecast", str(tmp_path / "nowhere")]) == 2
+    assert "summary.json: not found" in capsys.readouterr().err
+
+
+def test_assign_gives_the_heavy_mission_to_the_least_worn_and_writes_a_mission_to_plan(tmp_path, capsys):
+    import json
+
+    import yaml
+
+    from uavplan.fleet.cli import main
+    from uavplan.fleet.mission import load_mission
+
+    state = tmp_path / "st"
+    with Ledger(state) as ledger:  # AF-1 and PK-1 worn, AF-2 / PK-2 a little, AF-3 / PK-3 new
+        for k, wear in enumerate((0.3, 0.05, 0.0)):
+            d = Damage.from_dict({c: wear for c in COMPONENTS})
+            ledger.commit([Record(run_id=f"r{k}", serial=f"AF-{k + 1}", airframe="table1", source="flight", site="s",
+                                  vehicle="v", mission_hash="h", damage=d, flight_time_s=1.0, arm_cycles=1.0,
+                                  electrical_energy_j=1.0, depth_of_discharge=0.1, f5=1.0, pack=f"PK-{k + 1}",
+                                  battery_degradation=wear)])
+    run = run_folder(tmp_path, [("uav1", 0.05, 80.0), ("uav2", 0.8, 1300.0)])
+    mission = tmp_path / "m.yaml"
+    doc = yaml.safe_load((ROOT / "missions" / "paper.yaml").read_text())
+    doc["vehicles"].append({**doc["vehicles"][0], "id": "uav2"})
+    mission.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "day.yaml"
+    assert main(["aging", "--assign", str(run), "--state", str(state), "--mission", str(mission), "--write",
+                 str(out), "--json"]) == 0
+    rows = {r["vehicle"]: r for r in json.loads(capsys.readouterr().out)["assignment"]}
+    assert rows["uav2"]["airframe"] == "AF-3" and rows["uav2"]["pack"] == "PK-3"  # the deep one: the newest
+    assert rows["uav1"]["airframe"] == "AF-2" and rows["uav1"]["pack"] == "PK-2"  # the worn ones stay home
+    m = load_mission(out)
+    assert [(v.serial, v.pack) for v in m.vehicles] == [("AF-2", "PK-2"), ("AF-3", "PK-3")]
+    assert main(["aging", "--assign", str(run), "--airframes", "AF-1", "--state", str(state)]) == 2
+    assert "2 missions need as many airframes and packs" in capsys.readouterr().err
+
+
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]

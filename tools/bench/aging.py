@@ -10,8 +10,6 @@ cost of f5 in the swarm.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import os
 import statistics
@@ -97,18 +95,14 @@ def deep_run(base: Path, out: Path, dods: dict[str, float]) -> Path:
 
 def forecast_json(run_dir: Path, temperature_c: float, days: float = 365.0, flights_per_day: float = 6.0
                   ) -> dict[str, Any]:
-    """``uavplan-fleet aging --forecast RUN_DIR --json`` (in process), parsed."""
-    from uavplan.fleet.cli import main as cli
+    """What ``uavplan-fleet aging --forecast RUN_DIR --json`` prints (its own functions, in process), for packs
+    and airframes new (an empty ledger)."""
+    from uavplan.fleet.cli.aging import forecast, run_missions
+    from uavplan.fleet.ledger import Ledger
 
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        code = cli(["aging", "--forecast", str(run_dir), "--days", str(days), "--flights-per-day",
-                    str(flights_per_day), "--temperature-c", str(temperature_c), "--state",
-                    str(run_dir.parent / "state-none"), "--json"])
-    if code != 0:
-        raise SystemExit(f"aging --forecast {run_dir} exited {code}")
-    out: dict[str, Any] = json.loads(buf.getvalue())
-    return out
+    with Ledger(run_dir.parent / "state-none", create=False) as ledger:
+        return forecast(run_missions(run_dir), ledger, days=days, flights_per_day=flights_per_day,
+                        temperature_c=temperature_c, rest_soc=None)
 
 
 def blast_year(dod: float, flight_time_s: float, temperature_c: float, flights_per_day: float = 6.0) -> Array:
