@@ -15,7 +15,7 @@ from .obstacles import ObstacleSpec
 from .rules import check_mission
 from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec
 from .site import EnvironmentSpec, SiteSpec
-from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, PackSpec, VehicleSpec
+from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, PackSpec, VehicleSpec, check_packs
 from .yamlmap import YamlDocument, format_loc
 
 if TYPE_CHECKING:
@@ -74,6 +74,11 @@ class Mission(BaseModel):
         if v != FORMAT_VERSION:
             raise ValueError(f"must be {FORMAT_VERSION} (the only mission format so far), got {v}")
         return v
+
+    @model_validator(mode="after")
+    def _packs(self) -> Self:
+        check_packs(self.packs, self.vehicles)
+        return self
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:

@@ -36,15 +36,6 @@ def check_mission(m: Mission) -> None:
     unique("airframes", "name", names, "airframe name")
     unique("vehicles", "id", [v.id for v in m.vehicles], "vehicle id")
     unique("obstacles", "name", [o.name for o in m.obstacles], "obstacle name")
-    unique("packs", "serial", [p.serial for p in m.packs], "pack serial")
-    flown = [(i, v.pack) for i, v in enumerate(m.vehicles) if v.pack is not None]
-    first_pack: dict[str, int] = {}
-    for i, pk in flown:  # a pack is in one airframe at a time
-        if pk in first_pack:
-            errors.append((("vehicles", i, "pack"), f"pack {pk!r} is already flown by vehicles[{first_pack[pk]}] "
-                                                   f"in this mission: give each vehicle its own pack"))
-        else:
-            first_pack[pk] = i
 
     known = [BUILTIN_AIRFRAME, *names]
     users: dict[str, list[int]] = {}

@@ -4,6 +4,7 @@ aging coefficients, and each vehicle's start, via points, goal, limits and prefe
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 import math
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Self
 
@@ -245,3 +246,25 @@ class VehicleSpec(BaseModel):
         if errors:
             raise FieldErrors(errors)
         return self
+
+
+def check_packs(packs: Sequence[PackSpec], vehicles: Sequence[VehicleSpec]) -> None:
+    """Raise :class:`FieldErrors` if two ``packs`` share a serial or two vehicles fly one pack (a pack is in one
+    airframe at a time)."""
+    errors: list[tuple[Loc, str]] = []
+    first: dict[str, int] = {}
+    for i, p in enumerate(packs):
+        if p.serial in first:
+            errors.append((("packs", i, "serial"), f"duplicate pack serial {p.serial!r} (first used by "
+                                                   f"packs[{first[p.serial]}])"))
+        first.setdefault(p.serial, i)
+    flown: dict[str, int] = {}
+    for i, v in enumerate(vehicles):
+        if v.pack is None:
+            continue
+        if v.pack in flown:
+            errors.append((("vehicles", i, "pack"), f"pack {v.pack!r} is already flown by vehicles[{flown[v.pack]}] "
+                                                   f"in this mission: give each vehicle its own pack"))
+        flown.setdefault(v.pack, i)
+    if errors:
+        raise FieldErrors(errors)
