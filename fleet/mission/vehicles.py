@@ -4,8 +4,8 @@ aging coefficients, and each vehicle's start, via points, goal, limits and prefe
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
