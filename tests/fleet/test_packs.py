@@ -219,3 +219,43 @@ def test_assign_gives_the_heavy_mission_to_the_least_worn_and_writes_a_mission_t
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_plan_commit_records_the_mission_files_pack_and_its_storage(tmp_path, capsys):
+    import yaml
+
+    from uavplan.errors import MissionError
+    from uavplan.fleet.cli import main
+    from uavplan.fleet.mission import load_mission
+
+    doc = yaml.safe_load((ROOT / "missions" / "paper.yaml").read_text())
+    doc["planner"].update(particles=24, subproblems=4, iterations=30)
+    doc["packs"] = [{"serial": "PK-9", "chemistry": "lmo", "storage_soc": 0.55, "storage_temperature_c": 12.0}]
+    doc["vehicles"][0].update(serial="AF-9", pack="PK-9")
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    state = tmp_path / "st"
+    assert main(["plan", str(path), "-o", str(tmp_path / "out"), "--no-publish", "--commit", "--state",
+                 str(state)]) == 0, capsys.readouterr().err
+    with Ledger(state) as ledger:
+        (rec,) = ledger.history()
+        assert (rec["serial"], rec["pack"], rec["rest_soc"], rec["rest_temperature_c"]) == ("AF-9", "PK-9", 0.55, 12.0)
+        st = ledger.pack_state("PK-9")
+        assert st.chemistry == "lmo" and st.airframe == "AF-9" and st.flight_degradation > 0
+    # the LMO pack's flight is scored with Xu's LMO coefficients: its f_d is the closed form's
+    summary = __import__("json").loads((tmp_path / "out" / "summary.json").read_text())
+    inc = summary["vehicles"][0]["aging_increment"]
+    lmo = AgingParameters.for_chemistry("lmo")
+    from uavplan.aging import calendar_degradation, cycle_degradation, environment_factors
+    from uavplan.fleet.mission import adapter
+
+    m = load_mission(path)
+    s_t = environment_factors(adapter.environment(m.environment), lmo)["battery_temperature"]
+    dod = inc["depth_of_discharge"]
+    expected = (cycle_degradation(dod, 1 - dod / 2, 25.0, lmo) + calendar_degradation(inc["flight_time_s"],
+                                                                                     1 - dod / 2, 25.0, lmo)) * s_t
+    np.testing.assert_allclose(inc["battery_degradation"], expected, rtol=1e-9)
+    doc["vehicles"].append({**doc["vehicles"][0], "id": "uav2", "serial": "AF-10"})
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(MissionError, match=r"vehicles\[1\]\.pack: pack 'PK-9' is already flown by vehicles\[0\]"):
+        load_mission(path)
