@@ -177,7 +177,7 @@ BATTERY_CHEMISTRIES: dict[str, dict[str, float]] = {
     # at 35 degC (2.15 Ah cell). Re-expressed in Xu et al.'s form by least squares (tools/bench/aging.py prints
     # the fit): alpha_sei, beta_sei, k_t on the calendar curve at 25 degC, 50 % SoC over two years together with
     # the cycle curves at depths 5-100 % (window centred on 50 % SoC) up to 35 % loss (RMS 0.37 %, largest
-    # 1.5 % of capacity); S_delta fitted to the per-cycle rates over those depths (within 17 %); k_T from the
+    # 1.5 % of capacity); S_delta fitted to the per-cycle rates over those depths (within 16 %); k_T from the
     # activation energy E_a / R = 6976 K; k_sigma from alpha's open-circuit voltage dependence (within 11 % over
     # SoC 0.1-1). LiPo drone packs are LCO / NMC cathodes on graphite: no public fit of LiPo packs in Xu's form
     # exists that we know of, so this is the default.

@@ -3,7 +3,7 @@
 round-robin, life used per component and mission, the swarm's f5 surrogate against the exact figure, and the
 cost of f5 in the swarm.
 
-    python -m tools.bench aging [--sections blast,fleet,missions,swarm] [--seeds 5]
+    python -m tools.bench aging [--sections fit,blast,fleet,missions,swarm] [--seeds 5]
         [--missions missions/site.yaml missions/paper.yaml]
 """
 
@@ -139,7 +139,9 @@ def blast_comparison(site: Path, work: Path) -> None:
     print("| mission | temperature | months | uavplan fade % | BLAST-Lite median [min - max] % | inside |")
     print("|---|---|---|---|---|---|")
     inside, twelve = [], {}
-    for label, run in (("site uav1 (DoD 4.9 %)", site), ("deep (DoD 80 %)", deep)):
+    dod1 = json.loads((site / "summary.json").read_text())["vehicles"][0]["aging_increment"]["depth_of_discharge"]
+    labels = (f"site uav1 (DoD {100 * dod1:.1f} %)", "deep (DoD 80 %)")
+    for label, run in zip(labels, (site, deep), strict=True):
         for temp in (25.0, 35.0):
             fc = forecast_json(run, temp)
             pk = fc["packs"][0]
@@ -155,7 +157,7 @@ def blast_comparison(site: Path, work: Path) -> None:
                 print(f"| {label} | {temp:g} C | {mo} | {ours:.2f} | {np.median(col):.2f} [{col.min():.2f} - "
                       f"{col.max():.2f}] | {'yes' if ok else 'no'} |")
     print(f"\n12-month fade inside BLAST-Lite's spread: {sum(inside)} of {len(inside)} cases")
-    for label in ("site uav1 (DoD 4.9 %)", "deep (DoD 80 %)"):
+    for label in labels:
         o25, m25 = twelve[(label, 25.0)]
         o35, m35 = twelve[(label, 35.0)]
         print(f"temperature sensitivity 25 -> 35 C, {label}: uavplan x {o35 / o25:.2f}, BLAST-Lite median "
@@ -172,6 +174,64 @@ def blast_comparison(site: Path, work: Path) -> None:
           f"{order_theirs}: {'same order' if order_ours == order_theirs else 'different order'}")
     print("  " + ", ".join(f"{v['id']}: DoD {100 * v['aging_increment']['depth_of_discharge']:.2f} %, uavplan "
                            f"{o:.2f} %, BLAST-Lite {t:.2f} %" for v, o, t in zip(vs, ours, theirs, strict=True)))
+
+
+def nmc_fit() -> None:
+    """Re-derive the NMC coefficients (``uavplan.aging.BATTERY_CHEMISTRIES["nmc"]``): Schmalstieg et al. 2014's
+    Sanyo UR18650E fit (its OCV table as BLAST-Lite carries it) re-expressed in Xu et al.'s form by least
+    squares, printed beside the shipped values."""
+    from scipy.optimize import least_squares
+
+    from uavplan import blast
+    from uavplan.aging import BATTERY_CHEMISTRIES
+
+    if not blast.available():
+        print("BLAST-Lite is not installed: the NMC fit (it reads the cell's OCV table from it) is skipped")
+        return
+    volt = blast.model_class("Nmc111_Gr_Sanyo2Ah_Battery")().calc_voltage
+    t_ref, ea_r = 298.15, 6976.0
+
+    def fade(f: Array, a: float, b: float) -> Array:
+        return np.asarray(1 - a * np.exp(-b * f) - (1 - a) * np.exp(-f))
+
+    alpha = (7.543 * volt(0.5) - 23.75) * 1e6 * np.exp(-ea_r / t_ref)  # per day^0.75, 25 C, 50 % SoC
+    t_cal = np.linspace(0, 2 * 365, 60)[1:]
+    depths = np.array([0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 1.0])
+    curves = []
+    for d in depths:  # cycle loss beta sqrt(Ah) at 35 C, window centred on 50 % SoC, up to 35 % loss
+        v_rms = np.sqrt(np.mean(volt(np.linspace(0.5 - d / 2, 0.5 + d / 2, 201)) ** 2))
+        beta = 7.348e-3 * (v_rms - 3.667) ** 2 + 7.6e-4 + 4.081e-3 * d
+        q = np.linspace(0, (0.35 / beta) ** 2, 40)[1:]
+        curves.append((q / (2 * 2.15 * d), beta * np.sqrt(q)))
+
+    def residual(th: Array) -> Array:
+        a, b, kt = th[0], np.exp(th[1]), np.exp(th[2])
+        r = [fade(kt * t_cal * 86400, a, b) - alpha * t_cal**0.75]
+        r += [fade(np.exp(c) * n, a, b) - loss for (n, loss), c in zip(curves, th[3:], strict=True)]
+        return np.concatenate(r)
+
+    th0 = np.r_[0.06, np.log(121.0), np.log(1.15e-10), np.log(1e-4 * depths**2)]
+    fit = least_squares(residual, th0, bounds=(np.r_[0, 0, -40, [-30] * depths.size],
+                                               np.r_[0.5, 10, -10, [0] * depths.size]))
+    a, b, kt = fit.x[0], float(np.exp(fit.x[1])), float(np.exp(fit.x[2]))
+    per_cycle = np.exp(fit.x[3:]) / np.exp(ea_r * (1 / t_ref - 1 / 308.15))  # at 25 C
+
+    def sd(k: Array) -> Array:
+        return np.asarray(np.log(1 / (k[0] * depths ** k[1] + k[2])) - np.log(per_cycle))
+
+    s_fit = least_squares(sd, [1e4, -1.8, -5e3], x_scale=[1e4, 1, 1e3])
+    sig = np.linspace(0.1, 1.0, 91)
+    ratio = np.log((7.543 * volt(sig) - 23.75) / (7.543 * volt(0.5) - 23.75))
+    k_soc = float(np.sum((sig - 0.5) * ratio) / np.sum((sig - 0.5) ** 2))
+    shipped = BATTERY_CHEMISTRIES["nmc"]
+    print("\n## NMC coefficients: Schmalstieg et al. 2014 in Xu et al.'s form (least squares)\n")
+    print(f"fade curves: RMS {100 * np.sqrt(np.mean(fit.fun**2)):.2f} %, largest {100 * np.abs(fit.fun).max():.2f} % "
+          f"of capacity; S_delta within {100 * np.abs(np.expm1(sd(s_fit.x))).max():.0f} %; k_sigma within "
+          f"{100 * np.abs(np.expm1(k_soc * (sig - 0.5) - ratio)).max():.0f} %")
+    for name, value in (("battery_alpha_sei", a), ("battery_beta_sei", b), ("battery_calendar_per_s", kt),
+                        ("battery_kd1", s_fit.x[0]), ("battery_kd2", s_fit.x[1]), ("battery_kd3", s_fit.x[2]),
+                        ("battery_k_soc", k_soc), ("battery_k_temperature", ea_r / t_ref**2)):
+        print(f"  {name:24s} fitted {value: .4g}   shipped {shipped[name]: .4g}")
 
 
 # ---- a fleet-year: assignment by wear against round-robin -----------------------------------------------------------
@@ -265,12 +325,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=5, help="seeds of the paper mission for surrogate vs exact")
     ap.add_argument("--missions", nargs="*", default=[str(ROOT / "missions" / "site.yaml"),
                                                       str(ROOT / "missions" / "paper.yaml")])
-    ap.add_argument("--sections", default="blast,fleet,missions,swarm",
-                    help="comma-separated: blast (the year against BLAST-Lite), fleet (assignment by wear), "
+    ap.add_argument("--sections", default="fit,blast,fleet,missions,swarm",
+                    help="comma-separated: fit (the NMC coefficients re-derived), blast (the year against "
+                         "BLAST-Lite), fleet (assignment by wear), "
                          "missions (life per component), swarm (surrogate and cost of f5)")
     args = ap.parse_args(argv)
     os.environ.setdefault("UAVPLAN_STATE_DIR", tempfile.mkdtemp())  # a fresh airframe, whatever the ledger says
     sections = set(args.sections.split(","))
+    if "fit" in sections:
+        nmc_fit()
     if sections & {"blast", "fleet"}:
         work = Path(tempfile.mkdtemp(prefix="uavplan-aging-"))
         runs = {name: plan_run(ROOT / "missions" / f"{name}.yaml", work / name) for name in ("site", "paper")}
