@@ -27,6 +27,7 @@ from uavplan.io.zenoh_io import PlanPublisher
 from .archive import write_run_archive
 from .flights import FlightPlan
 from .ledger import Ledger, Record, state_dir
+from .mission import adapter
 from .publish import publish_run
 from .run import Delivery, FleetRun
 from .summary import FleetSummary
@@ -175,7 +176,7 @@ def ledger_records(run: FleetRun, source: str = "plan") -> list[Record]:
         out.append(Record.from_assessment(
             a.to_dict(), run_id=run.run_id, serial=run.identities[task.id],
             airframe=run.mission.vehicle(task.id).airframe, source=source, site=run.result.site, vehicle=task.id,
-            mission_hash=run.mission.content_hash()))
+            mission_hash=run.mission.content_hash(), **adapter.pack_record(run.mission, task.id)))  # type: ignore[arg-type]
     return out
 
 

@@ -54,7 +54,7 @@ def vehicle_tasks(mission: Mission, site: Site, *, seed: int, wear: dict[str, Da
     tasks = []
     for i, v in enumerate(mission.vehicles):
         serial = mission.identity(v.id)
-        params = adapter.aging_parameters(mission, v.airframe)
+        params = adapter.aging_parameters(mission, v.airframe, v.id)
         check_serviceable(wear.get(v.id, Damage()), params, serial)
         worn = wear.get(v.id, Damage()).quantised(WEAR_STEP)
         airframe = derate(adapter.airframe(mission, v.airframe), worn, params, serial=serial)

@@ -16,7 +16,7 @@ from .obstacles import ObstacleSpec
 from .rules import check_mission
 from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec
 from .site import EnvironmentSpec, SiteSpec
-from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, VehicleSpec
+from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, PackSpec, VehicleSpec, check_packs
 from .yamlmap import YamlDocument, format_loc
 
 if TYPE_CHECKING:
@@ -45,6 +45,8 @@ class Mission(BaseModel):
     """Airframes besides the built-in 'table1'."""
     obstacles: tuple[ObstacleSpec, ...] = ()
     """Static obstacles."""
+    packs: tuple[PackSpec, ...] = ()
+    """Battery packs with their own serials (chemistry, battery model, storage); optional."""
     vehicles: tuple[VehicleSpec, ...] = Field(min_length=1)
     """The vehicles, at least one."""
     planner: PlannerSpec = PlannerSpec()
@@ -75,6 +77,11 @@ class Mission(BaseModel):
         return v
 
     @model_validator(mode="after")
+    def _packs(self) -> Self:
+        check_packs(self.packs, self.vehicles)
+        return self
+
+    @model_validator(mode="after")
     def _consistent(self) -> Self:
         check_mission(site=self.site, airframes=self.airframes, vehicles=self.vehicles, obstacles=self.obstacles)
         return self
@@ -92,6 +99,11 @@ class Mission(BaseModel):
             if a.name == name:
                 return a
         raise MissionError(f"unknown airframe {name!r} (defined: {', '.join(self.airframe_names)})")
+
+    def pack_spec(self, vehicle_id: str) -> PackSpec | None:
+        """The ``packs`` entry of the pack this vehicle flies, or None."""
+        serial = self.vehicle(vehicle_id).pack
+        return next((p for p in self.packs if p.serial == serial), None)
 
     def vehicle(self, vehicle_id: str) -> VehicleSpec:
         for v in self.vehicles:
