@@ -15,6 +15,7 @@ Two path models, both linear maps from the knot values to derivatives on a grid 
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -227,6 +228,52 @@ class AdaptiveTimeLaw(TimeLaw):
     @property
     def peak_rate(self) -> float:
         return float(self.derivatives(np.linspace(0.0, 1.0, 2001))[1].max())
+
+
+@dataclass(frozen=True, eq=False)
+class SplineTimeLaw(TimeLaw):
+    """Rest-to-rest law tabulated as a uniform quintic B-spline s(tau) (what :mod:`uavplan.retime` builds).
+
+    ``rates`` are the B-spline coefficients of ds/dtau, a degree-4 spline on knots ``1 / (len(rates) + 4)``
+    apart that starts at tau = 0 and ends at tau = 1; s is its integral, so s, ds/dtau and its derivatives up
+    to the fourth (snap) are analytic, s is C^4, and every derivative from the first to the fourth is zero at
+    both ends (the spline's support is exactly [0, 1]). The rates are scaled so that s(1) = 1. Picklable: only
+    the coefficients are stored.
+
+    Parameters
+    ----------
+    rates : (L,) array, non-negative, not all zero.
+    """
+
+    rates: Array
+    name: str = "retimed"
+    rest_to_rest: bool = True
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.rates, float).ravel()
+        if r.size < 1 or not np.all(np.isfinite(r)) or np.any(r < 0) or not r.sum() > 0:
+            raise ParameterError("The 'rates' parameter of SplineTimeLaw must be finite, non-negative numbers with a "
+                                 f"positive sum. Got {r.size} values (min {r.min() if r.size else None}) instead.")
+        q = 1.0 / (r.size + 4)
+        object.__setattr__(self, "rates", r / (q * r.sum()))  # each degree-4 basis function integrates to q
+
+    @functools.cached_property
+    def _spline(self) -> scipy.interpolate.BSpline:
+        n = self.rates.size
+        knots = np.arange(-4, n + 9) / (n + 4)  # 4 zero coefficients either side: the base interval is [0, 1]
+        coef = np.concatenate([np.zeros(4), self.rates, np.zeros(4)])
+        return scipy.interpolate.BSpline(knots, coef, 4).antiderivative()
+
+    def derivatives(self, tau: ArrayLike) -> Array:
+        t = np.clip(np.asarray(tau, float), 0.0, 1.0)
+        sp = self._spline
+        out = np.stack([sp(t, nu=k) for k in range(N_ORDERS)])
+        out[0] = np.clip(out[0] - float(sp(0.0)), 0.0, 1.0)
+        return out
+
+    @property
+    def peak_rate(self) -> float:
+        return float(self.rates.max())  # a B-spline lies within the hull of its coefficients: a tight bound
 
 
 def _batched_interp(x: Array, xp: Array, fp: Array) -> Array:

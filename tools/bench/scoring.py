@@ -4,8 +4,8 @@ Certification: :func:`uavplan.certify.certify` for speed, rotor torques, flight 
 (every 5 ms, finer if needed for the clearance step), with FCL (python-fcl) on the original geometry as its
 clearance check, at the resolution's clearance step (a quarter of the safety radius, at most 5 cm): the
 fleet's certificate.
-Scoring: the five objectives of :class:`uavplan.objectives.Evaluator` (so f5 is whatever aging model the
-problem carries) on a 1000-sample grid of the trajectory itself, whatever produced it.
+Scoring: :class:`uavplan.scoring.TrajectoryScorer`, the five objectives of :class:`uavplan.objectives.Evaluator`
+(so f5 is whatever aging model the problem carries) on a 1000-sample grid of the trajectory itself.
 """
 
 from __future__ import annotations
@@ -18,10 +18,9 @@ from numpy.typing import NDArray
 
 from uavplan.certify import certify
 from uavplan.fleet.collision import FCLClearance, FCLWorld
-from uavplan.objectives import Evaluation, Evaluator
 from uavplan.problem import MissionProblem
 from uavplan.resolution import Resolution
-from uavplan.trajectory import CruiseTimeLaw, SVRPath
+from uavplan.scoring import TrajectoryScorer  # noqa: F401 - the bench's scorer is the core's
 
 Array = NDArray[np.float64]
 RESOLUTION = Resolution(dt_s=5e-3)
@@ -36,29 +35,6 @@ def shared_certificate(traj: Any, problem: MissionProblem, fcl_world: FCLWorld) 
                                                                            cert.max_rotor_torque_nm],
             "boundary_position_error_m": cert.boundary_position_error_m,
             "boundary_velocity_error_mps": cert.boundary_velocity_error_mps, "shaft_energy_j": cert.shaft_energy_j}
-
-
-class TrajectoryScorer(Evaluator):
-    """uavplan's Evaluator, fed with the derivatives of given trajectories instead of decision vectors."""
-
-    def __init__(self, problem: MissionProblem, n_samples: int = 1000) -> None:
-        super().__init__(problem, SVRPath(3), CruiseTimeLaw(), n_waypoints=3, n_samples=n_samples,
-                         clearance_margin_m=0.0, limit_margin=0.0)
-        self._trajs: list[Any] = []
-
-    def derivatives(self, x: Any) -> tuple[Array, Array]:
-        idx = np.atleast_2d(np.asarray(x))[:, 0].astype(int)
-        out = np.empty((5, 4, idx.size, self.tau.size))
-        t_f = np.empty(idx.size)
-        for b, i in enumerate(idx):
-            tr = self._trajs[i]
-            t_f[b] = tr.t_f
-            out[:, :, b, :] = np.moveaxis(tr.derivatives(self.tau * tr.t_f), 2, 1)
-        return out, t_f
-
-    def score(self, trajectories: list[Any]) -> Evaluation:
-        self._trajs = list(trajectories)
-        return self.evaluate(np.arange(len(self._trajs), dtype=float)[:, None])
 
 
 def hypervolume(points: Array, ref: float = 1.1) -> float:

@@ -1,0 +1,280 @@
+"""Time-optimal retiming of a planned path: the same positions, flown as fast as the airframe allows.
+
+The selected plan F(t) = P(s(t / t_f)) keeps its path P and gets a new time law, in three steps:
+
+1. **Time-optimal parametrisation (TOPP)** in the arc length sigma of P under the per-axis speed limits and a
+   tangential acceleration limit a(sigma): with u = (d sigma / dt)^2, the speed limits are u <= U(sigma) and
+   the acceleration limit |du / d sigma| <= 2 a(sigma). The largest u meeting both (which flies in the least
+   time) is min(A(sigma) + min_{sigma' <= sigma} (U - A), B(sigma) + min_{sigma' >= sigma} (U - B)), A and B the
+   integrals of 2a from either end, U = 0 at both ends: two running minima, exact on the grid, no loop.
+2. **Flyable**: ds/dt of that profile, tabulated every ``step_s`` as a piecewise-constant spline, convolved with
+   a triangle of half-width w (two boxes: snap piecewise constant where the profile's acceleration jumps, as
+   the minimum-time optimal control problem's is) and two short boxes, is a degree-4 uniform B-spline whose
+   coefficients are moving averages of the samples (a box convolution of a uniform B-spline raises its degree
+   by one). Its integral, :class:`uavplan.trajectory.SplineTimeLaw`, is C^4 and rests exactly at both ends
+   (velocity, acceleration, jerk and snap zero). w and the acceleration limit come from the airframe's room
+   for snap (rotor torque against angular acceleration) and for thrust: with bang-bang acceleration a, the
+   triangle's snap is a / w^2 and a ramp to speed v costs v / a + 2 w, minimised over a.
+3. **Into the rotor-torque limits**: :func:`uavplan.screening.screen` (every 10 ms, with bounds between samples)
+   finds where speed or rotor torque would leave its limits; the profile there (the stretch of the path that
+   the smoothing window mixes into those instants) gets a lower speed and acceleration limit, by the excess
+   ratio's root, and steps 1-2 run again, until the screen passes (at most ``max_passes``).
+
+The path, hence every position it passes through, is unchanged: clearance, flight volume and geofence hold as
+they did. The caller certifies the result densely (:func:`uavplan.certify.certify`) and keeps the original when
+it does not pass or is not faster.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import Interval, check_params
+from .airframe import Airframe
+from .flatness import state_components
+from .problem import MissionProblem
+from .screening import DT_S, Screening, screen
+from .trajectory import N_ORDERS, SplineTimeLaw, Trajectory, compose
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RetimeSettings:
+    """How :func:`retime` works.
+
+    Parameters
+    ----------
+    step_s : float, default 0.01. Knot spacing of the new time law (s).
+    grid : int, default 801. Points of the path parameter the speed limits are tabulated on.
+    max_passes : int, default 16. Repair passes before giving up (the original plan stays).
+    screen_dt_s : float, default 0.01. Step of the screening grid (s).
+    speed_margin : float, default 2e-3. Share of the speed limits the profile keeps free.
+    snap_share : float, default 0.9. Share of the airframe's room for snap the first profile plans with.
+    crackle_s : float, default 0.04. Width of the short box that makes snap continuous (s).
+    speed_exponent : float, default 0.1. Where the rotor torques leave their room by a ratio e, the repair lowers
+        the acceleration limit by 1 / e and the speed limit by e^-speed_exponent.
+    kernels : pairs of factors (on w, on a) of the kernels tried, default ((1, 1), (0.75, 0.675)): the
+        straight ramp's optimum, which suits long routes, and a narrower kernel with a gentler acceleration,
+        which suits short routes whose turns break the ramps up; the fastest that passes is kept.
+    """
+
+    step_s: float = 0.01
+    grid: int = 801
+    max_passes: int = 16
+    screen_dt_s: float = DT_S
+    speed_margin: float = 2e-3
+    snap_share: float = 0.9
+    crackle_s: float = 0.04
+    speed_exponent: float = 0.1
+    kernels: tuple[tuple[float, float], ...] = ((1.0, 1.0), (0.75, 0.675))
+
+    _constraints: ClassVar[dict[str, Interval]] = {
+        "step_s": Interval(float, 0.0, 0.1, closed="right"), "grid": Interval(int, 16, 100000),
+        "max_passes": Interval(int, 1, 1000), "screen_dt_s": Interval(float, 0.0, 0.1, closed="right"),
+        "speed_margin": Interval(float, 0.0, 0.5), "snap_share": Interval(float, 0.0, 1.0, closed="right"),
+        "crackle_s": Interval(float, 0.0, 1.0),
+        "speed_exponent": Interval(float, 0.0, 1.0)}
+
+    def __post_init__(self) -> None:
+        check_params("RetimeSettings", {k: getattr(self, k) for k in self._constraints}, self._constraints)
+
+
+@dataclass(frozen=True)
+class Retiming:
+    """What :func:`retime` did: the new trajectory (None when no profile passed the screen), the profile's
+    figures and the last screen."""
+
+    trajectory: Trajectory | None
+    t_f_before_s: float
+    t_f_s: float
+    topp_t_f_s: float
+    passes: int
+    half_width_s: float
+    accel_mps2: float
+    screening: Screening | None = field(default=None, repr=False)
+    note: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.trajectory is not None
+
+
+def snap_room(airframe: Airframe, direction: Array, accel_mps2: Array) -> Array:
+    """Largest snap (m/s^4) along the unit vectors ``direction`` (..., 3) that keeps every rotor's torque within
+    [0, tau_max] while the vehicle accelerates at ``accel_mps2`` (...,) along the same direction (zero jerk,
+    yaw 0; rotor torques are linear in snap at fixed acceleration and jerk)."""
+    d = np.asarray(direction, float)
+    a = np.asarray(accel_mps2, float)[..., None] * d
+    zero = np.zeros(a.shape[:-1])
+
+    def torques(snap: Array) -> Array:
+        st = state_components((a[..., 0], a[..., 1], a[..., 2]), (zero, zero, zero),
+                              (snap[..., 0], snap[..., 1], snap[..., 2]), zero, zero, zero, airframe)
+        return np.stack(st.rotor_thrusts_n, axis=-1) * airframe.torque_ratio_m
+
+    base = torques(np.zeros_like(a))
+    per = np.abs(torques(d) - base).max(axis=-1)  # the other sign mirrors the pairs of rotors
+    room = np.minimum(airframe.tau_max_nm - base.max(axis=-1), base.min(axis=-1))
+    return np.maximum(room, 0.0) / np.maximum(per, 1e-12)
+
+
+def _kernel(v_mps: float, room: tuple[Array, Array], share: float) -> tuple[float, float]:
+    """(w s, a m/s^2): the triangle's half-width and the acceleration limit for a ramp to speed ``v_mps``.
+
+    A bang-bang acceleration a held for v / a = 2 w, convolved with the triangle of half-width w, is the
+    minimum-time ramp under a snap bound S (snap +S, -S, -S, +S for w each, v = 2 S w^3): so w = (v / 2 S)^(1/3)
+    and a = v / 2 w, with S the airframe's room for snap at that acceleration (``room``: accelerations (K,) and
+    the snap room at each (K,)), times ``share``. Two rounds settle a."""
+    acc, snap = room
+    a = float(acc[0])
+    w = 0.5
+    for _ in range(3):
+        s_room = share * float(np.interp(a, acc, snap))
+        w = (v_mps / (2.0 * max(s_room, 1e-6))) ** (1.0 / 3.0)
+        a = v_mps / (2.0 * w)
+    return w, a
+
+
+class _Profile:
+    """The path tabulated on its parameter, and the time laws built on it (steps 1 and 2)."""
+
+    def __init__(self, traj: Trajectory, problem: MissionProblem, settings: RetimeSettings) -> None:
+        self.settings = settings
+        s = np.linspace(0.0, 1.0, settings.grid)
+        d = traj.path.evaluate(np.asarray(traj.values, float)[None], s, orders=N_ORDERS)[:, :, 0, :]  # (5, 4, G)
+        ds = np.linalg.norm(d[1, :3], axis=0)
+        self.s = s
+        self.sigma = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(s))])
+        self.length_m = float(self.sigma[-1])
+        tangent = d[1, :3] / np.maximum(ds, 1e-12)
+        v = np.asarray(problem.v_max_mps, float)[:, None] * (1.0 - settings.speed_margin)
+        self.rate = np.min(v / np.maximum(np.abs(tangent), 1e-12), axis=0)  # m/s along the path
+        self.tangent = tangent.T
+        if self.length_m > 1e-6:
+            self.rate = np.minimum(self.rate, self._turn_rate(d, ds, problem.airframe, settings.snap_share))
+
+    def _turn_rate(self, d: Array, ds: Array, airframe: Airframe, share: float) -> Array:
+        """(G,) the largest constant speed (m/s) at which each point of the path keeps the rotor torques within
+        ``share`` of their room: the flat outputs of flight at speed v are v^k d^k P / d sigma^k, by the chain
+        rule on s(sigma) (its derivatives by differences on the grid), and the torques' excursion grows with v."""
+        law = np.zeros((N_ORDERS, self.s.size))
+        law[0] = self.s
+        law[1] = 1.0 / np.maximum(ds, 1e-12)
+        for k in range(2, N_ORDERS):
+            law[k] = np.gradient(law[k - 1], self.sigma)
+        geo = compose(d[:, :, None, :], law, np.ones(1))[:, :, 0, :]  # (5, 4, G): derivatives in sigma
+        hover = airframe.hover_torque_nm
+        lo, hi = np.zeros(self.s.size), np.full(self.s.size, 30.0)
+
+        def ratio(v: Array) -> Array:
+            vk = v[None, :] ** np.arange(N_ORDERS)[:, None]
+            f = geo * vk[:, None, :]
+            c = state_components(tuple(f[2, :3]), tuple(f[3, :3]), tuple(f[4, :3]), f[0, 3], f[1, 3], f[2, 3],
+                                 airframe)  # type: ignore[arg-type]
+            tau = np.stack(c.rotor_thrusts_n) * airframe.torque_ratio_m
+            return np.maximum((tau.max(axis=0) - hover) / (airframe.tau_max_nm - hover),
+                              (hover - tau.min(axis=0)) / hover)
+
+        for _ in range(24):  # bisection on every point at once
+            mid = 0.5 * (lo + hi)
+            ok = ratio(mid) <= share
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        return lo
+
+    def law(self, phi: Array, alpha: Array, accel_mps2: float, half_width_s: float) -> tuple[Array, Array, Array]:
+        """(rates of the SplineTimeLaw, TOPP times (G,) s, TOPP sigma (G,)) with the speed limits scaled by phi
+        (G,) and the acceleration limit by alpha (G,)."""
+        u_max = (self.rate * phi) ** 2
+        u_max[[0, -1]] = 0.0
+        acc2 = 2.0 * accel_mps2 * alpha
+        dsig = np.diff(self.sigma)
+        step = 0.5 * (acc2[1:] + acc2[:-1]) * dsig
+        fwd = np.concatenate([[0.0], np.cumsum(step)])
+        bwd = fwd[-1] - fwd
+        u = np.minimum(fwd + np.minimum.accumulate(u_max - fwd),
+                       bwd + np.minimum.accumulate((u_max - bwd)[::-1])[::-1])
+        root = np.sqrt(np.maximum(u, 0.0))
+        dt = 2.0 * dsig / np.maximum(root[1:] + root[:-1], 1e-12)  # exact for u linear in sigma
+        t = np.concatenate([[0.0], np.cumsum(dt)])
+        h0 = self.settings.step_s
+        n = max(int(math.ceil(t[-1] / h0)), 8)
+        h = t[-1] / n
+        # within a cell u is linear in sigma: constant acceleration, sigma quadratic in t (exact, not sampled)
+        tj = np.linspace(0.0, t[-1], n + 1)
+        k = np.clip(np.searchsorted(t, tj, side="right") - 1, 0, t.size - 2)
+        acc = (u[k + 1] - u[k]) / np.maximum(2.0 * dsig[k], 1e-300)
+        tau = tj - t[k]
+        sig = np.clip(self.sigma[k] + root[k] * tau + 0.5 * acc * tau * tau, self.sigma[k], self.sigma[k + 1])
+        s_t = np.interp(sig, self.sigma, self.s)
+        rates = np.diff(s_t) / h  # a piecewise-constant ds/dt with exactly the right integral
+        m1 = max(int(round(half_width_s / h)), 1)
+        m3 = max(int(round(self.settings.crackle_s / h)), 1)
+        for m in (m1, m1, m3):  # each box raises the spline's degree by one; the fourth box is one step wide
+            rates = np.convolve(rates, np.full(m, 1.0 / m))
+        return rates, t, self.sigma
+
+
+def _repair(prof: _Profile, traj: Trajectory, problem: MissionProblem, cfg: RetimeSettings, w: float,
+            a0: float) -> Retiming:
+    """Steps 1-3 for one kernel (half-width w s, acceleration limit a0 m/s^2): the first law that passes the
+    screen, or none after ``cfg.max_passes``."""
+    t0 = float(traj.t_f)
+    phi = np.ones(prof.s.size)
+    alpha = np.ones(prof.s.size)
+    scr: Screening | None = None
+    for npass in range(1, cfg.max_passes + 1):
+        rates, t_topp, sig_topp = prof.law(phi, alpha, a0, w)
+        n = rates.size
+        q = t_topp[-1] / max(int(math.ceil(t_topp[-1] / cfg.step_s)), 8)
+        cand = Trajectory(traj.path, SplineTimeLaw(rates), traj.values, (n + 4) * q)
+        scr = screen(cand, problem, dt_s=cfg.screen_dt_s, positions=False)
+        if scr.ok:
+            return Retiming(cand, t0, cand.t_f, float(t_topp[-1]), npass, w, a0, scr)
+        # lower the limits where the smoothing window reads the profile for each failing interval
+        bad = np.flatnonzero((scr.speed_ratio > 1.0) | (scr.torque_ratio > 1.0))
+        over_v = np.maximum(scr.speed_ratio[bad], 1.0)
+        over_t = np.maximum(scr.torque_ratio[bad], 1.0)
+        mid = 0.5 * (scr.t_s[bad] + scr.t_s[bad + 1])
+        span = cand.t_f - t_topp[-1]  # the smoothing window's length
+        lo = np.interp(mid - span - q, t_topp, sig_topp)
+        hi = np.interp(mid + q, t_topp, sig_topp)
+        cover = (prof.sigma[None, :] >= lo[:, None]) & (prof.sigma[None, :] <= hi[:, None])  # (bad, G)
+
+        def lowest(f: Array, cover: Array = cover) -> Array:
+            return np.where(cover, f[:, None], 1.0).min(axis=0)
+
+        # snap grows with the acceleration's jumps (lower the acceleration limit) and, in turns, with the speed
+        alpha = alpha * lowest(0.99 / over_t)
+        phi = phi * lowest(np.minimum(0.998 / over_v, over_t ** -cfg.speed_exponent))
+    why = "; ".join(scr.reasons) if scr is not None else ""
+    return Retiming(None, t0, t0, math.nan, cfg.max_passes, w, a0, scr,
+                    note=f"no profile passed the screen in {cfg.max_passes} passes ({why})")
+
+
+def retime(traj: Trajectory, problem: MissionProblem, settings: RetimeSettings | None = None) -> Retiming:
+    """Retime ``traj`` along its own path to the airframe's limits (see the module docstring): the fastest of
+    the kernels ``settings.kernels`` that passes the screen. Screened, not certified: certify it before use."""
+    cfg = settings or RetimeSettings()
+    prof = _Profile(traj, problem, cfg)
+    t0 = float(traj.t_f)
+    if not prof.length_m > 1e-6:
+        return Retiming(None, t0, t0, math.nan, 0, math.nan, math.nan, note="path of zero length")
+    af = problem.airframe
+    # the airframe's room for snap at a range of accelerations, along the path's worst direction for it
+    acc = np.linspace(0.5, 12.0, 47)
+    dirs = prof.tangent[:: max(prof.tangent.shape[0] // 64, 1)]
+    room = snap_room(af, np.repeat(dirs[None], acc.size, 0), np.repeat(acc[:, None], dirs.shape[0], 1)).min(axis=1)
+    cruise = float(np.percentile(prof.rate, 75))
+    w0, a0 = _kernel(cruise, (acc, room), cfg.snap_share)
+    tries = [_repair(prof, traj, problem, cfg, w0 * fw, a0 * fa) for fw, fa in cfg.kernels]
+    done = [r for r in tries if r.ok]
+    if not done:
+        return tries[0]
+    best = min(done, key=lambda r: r.t_f_s)
+    return replace(best, passes=sum(r.passes for r in tries))
