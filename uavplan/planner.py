@@ -25,6 +25,7 @@ from .objectives import VIOLATIONS, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
 from .pso import DecompositionPSO, History, MaxIterations, SwarmOutcome, Termination
 from .resolution import Resolution
+from .retime import Retiming, retimed_choice
 from .seeding import SeedRoutes, resample_polyline, seed_routes
 from .trajectory import AdaptiveLaws, BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
 
@@ -53,6 +54,9 @@ class PlannerSettings:
     search_scale : float, default 1.0. How far the waypoints' search box reaches beyond the route, the seed
         routes and the obstacles near them (:meth:`MissionProblem.waypoint_bounds`); larger widens the search.
     resolution : how finely the selected plan is certified (:class:`uavplan.resolution.Resolution`).
+    retime : bool, default True. Retime the selected member along its own path to the airframe's limits
+        (:func:`uavplan.retime.retimed_choice`: the fastest certified law, or a stretch of it that the
+        weighting prefers); the certified original is kept when that is better or does not certify.
     """
 
     method: str = "svr"
@@ -67,6 +71,7 @@ class PlannerSettings:
     limit_margin: float = 0.01
     resolution: Resolution = field(default_factory=Resolution)
     search_scale: float = 1.0
+    retime: bool = True
 
     _constraints: ClassVar[dict[str, Interval | Options]] = {
         "method": Options(("svr", "bspline")), "time_law": Options(TIME_LAWS),
@@ -75,7 +80,8 @@ class PlannerSettings:
         "svr_epsilon": Interval(float, 0.0, None, closed="left"),
         "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
         "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
-        "limit_margin": Interval(float, 0.0, 0.5), "search_scale": Interval(float, 0.0, 1000.0, closed="right")}
+        "limit_margin": Interval(float, 0.0, 0.5), "search_scale": Interval(float, 0.0, 1000.0, closed="right"),
+        "retime": Options((True, False))}
 
     def __post_init__(self) -> None:
         # n_samples None: chosen from the route by swarm_sampling
@@ -127,6 +133,8 @@ class Solution:
     trajectory: Trajectory
     weights: tuple[float, ...] | None = None
     certificate: Certificate | None = None
+    retiming: Retiming | None = None
+    """How the member was retimed (:mod:`uavplan.retime`), or None for the swarm's own time law."""
 
     @property
     def feasible(self) -> bool:
@@ -168,6 +176,8 @@ class PlanResult:
     """(A, n) decision vectors of the external non-dominated archive (see :attr:`archive`)."""
     _evaluator: Evaluator | None = field(default=None, repr=False, compare=False)
     _archive: list[Solution] | None = field(default=None, repr=False, compare=False)
+    _retimed: dict[tuple[int, tuple[float, ...]], Solution | None] = field(default_factory=dict, repr=False,
+                                                                          compare=False)
 
     @property
     def archive(self) -> list[Solution]:
@@ -183,7 +193,8 @@ class PlanResult:
 
     def select(self, weighting: Weighting | None = None, *, certified: bool = True) -> Solution:
         """The Pareto-set member best for ``weighting`` (default: the problem's), feasible first; with
-        ``certified`` the first in that order that passes the dense certification. Raises InfeasibleError."""
+        ``certified`` the first in that order that passes the dense certification, retimed when the settings
+        ask it (:attr:`PlannerSettings.retime`). Raises InfeasibleError."""
         lam = np.asarray((weighting or self.problem.weighting).preference)
         dec = self.decomposition
         norm = Normaliser(len(OBJECTIVES))
@@ -198,6 +209,14 @@ class PlanResult:
                 break
             if not certified:
                 return sol
+            if self.settings["planner"].get("retime", False):
+                key = (int(i), tuple(float(v) for v in lam))
+                if key not in self._retimed:
+                    self._retimed[key] = retimed_choice(
+                        sol, self.problem, dec, norm.ideal, norm.nadir, lam,
+                        Resolution(**self.settings["planner"]["resolution"]))
+                if self._retimed[key] is not None:
+                    return self._retimed[key]  # type: ignore[return-value]
             if sol.certificate is None:
                 sol = _with_certificate(sol, self.problem, Resolution(**self.settings["planner"]["resolution"]))
                 self.pareto_set[i] = sol

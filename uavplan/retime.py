@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +40,11 @@ from .flatness import state_components
 from .problem import MissionProblem
 from .screening import DT_S, Screening, screen
 from .trajectory import N_ORDERS, SplineTimeLaw, Trajectory, compose
+
+if TYPE_CHECKING:
+    from .decomposition import WorstCaseDecomposition
+    from .planner import Solution
+    from .resolution import Resolution
 
 Array = NDArray[np.float64]
 
@@ -278,3 +283,45 @@ def retime(traj: Trajectory, problem: MissionProblem, settings: RetimeSettings |
         return tries[0]
     best = min(done, key=lambda r: r.t_f_s)
     return replace(best, passes=sum(r.passes for r in tries))
+
+
+SCORE_SAMPLES = 400
+"""Samples of the uniform grid on which the retimed candidates and the original are scored alike."""
+
+
+def retimed_choice(sol: Solution, problem: MissionProblem, decomposition: WorstCaseDecomposition,
+                   ideal: Array, nadir: Array, preference: Array, resolution: Resolution,
+                   settings: RetimeSettings | None = None) -> Solution | None:
+    """The selected member ``sol`` retimed (:func:`retime`), as a certified :class:`uavplan.planner.Solution`
+    with its objectives recomputed, or None when the original should stay.
+
+    The retimed plan and the original are scored on one grid (:class:`uavplan.scoring.TrajectoryScorer`) and
+    compared by the worst-case decomposition g for ``preference`` under the run's normalisation (its ideal
+    point and nadir moved to cover both): the retimed plan flies faster and usually on less energy, but
+    harsher and with more rotor wear, and a weighting that values those may keep the original. The retimed
+    plan, when better, is certified densely; when it is not better or fails the certificate, None (the caller
+    certifies the original as before)."""
+    from .certify import certify
+    from .decomposition import Normaliser
+    from .scoring import TrajectoryScorer
+
+    orig = sol.trajectory
+    rt = retime(orig, problem, settings)
+    if rt.trajectory is None or not rt.t_f_s < orig.t_f:
+        return None
+    fast = rt.trajectory
+    ev = TrajectoryScorer(problem, n_samples=SCORE_SAMPLES).score([orig, fast])
+    norm = Normaliser(ev.objectives.shape[1])
+    norm.ideal = np.minimum(np.asarray(ideal, float), ev.objectives.min(axis=0))
+    norm.nadir = np.maximum(np.asarray(nadir, float), ev.objectives.max(axis=0))  # the span covers both
+    g = decomposition(norm(ev.objectives), preference)
+    if not g[1] < g[0]:
+        return None
+    cert = certify(fast, problem, resolution=resolution)
+    if not cert.ok:
+        return None
+    names = list(sol.objectives)
+    return replace(sol, trajectory=fast, objectives={k: float(ev.objectives[1, j]) for j, k in enumerate(names)},
+                   violation=0.0, violation_parts={k: 0.0 for k in sol.violation_parts},
+                   body_torque_integral=float(ev.body_torque_integral[1]), shaft_energy_j=float(ev.shaft_energy_j[1]),
+                   certificate=cert, retiming=replace(rt, screening=None))

@@ -138,7 +138,7 @@ def test_swarm_derivatives_equal_the_exact_trajectories(rng):
 @pytest.fixture(scope="module")
 def time_weighted_paper():
     prob = paper_problem(Weighting(preference=(0.0, 0.0, 1.0, 0.0, 0.0)))  # t_f alone
-    return prob, minimize(prob, seed=1)
+    return prob, minimize(prob, seed=1, planner=PlannerSettings(retime=False))  # the swarm's own law
 
 
 def test_time_weighted_plan_flies_at_a_limit_and_within_all_of_them(time_weighted_paper):
