@@ -47,6 +47,8 @@ if TYPE_CHECKING:
     from .resolution import Resolution
 
 Array = NDArray[np.float64]
+TURN_STRIDE = 4
+"""The turn speed limit is computed on every 4th point of the path's grid."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +59,7 @@ class RetimeSettings:
     ----------
     step_s : float, default 0.01. Knot spacing of the new time law (s).
     grid : int, default 801. Points of the path parameter the speed limits are tabulated on.
-    max_passes : int, default 16. Repair passes before giving up (the original plan stays).
+    max_passes : int, default 12. Repair passes before giving up (the original plan stays).
     screen_dt_s : float, default 0.01. Step of the screening grid (s).
     speed_margin : float, default 2e-3. Share of the speed limits the profile keeps free.
     snap_share : float, default 0.9. Share of the airframe's room for snap the first profile plans with.
@@ -67,24 +69,27 @@ class RetimeSettings:
     kernels : pairs of factors (on w, on a) of the kernels tried, default ((1, 1), (0.75, 0.675)): the
         straight ramp's optimum, which suits long routes, and a narrower kernel with a gentler acceleration,
         which suits short routes whose turns break the ramps up; the fastest that passes is kept.
+    grow_passes : int, default 3. Passes after the first law that passes the screen which raise the
+        acceleration limit where the rotor torques keep room.
     """
 
     step_s: float = 0.01
     grid: int = 801
-    max_passes: int = 16
+    max_passes: int = 12
     screen_dt_s: float = DT_S
     speed_margin: float = 2e-3
     snap_share: float = 0.9
     crackle_s: float = 0.04
     speed_exponent: float = 0.1
     kernels: tuple[tuple[float, float], ...] = ((1.0, 1.0), (0.75, 0.675))
+    grow_passes: int = 3
 
     _constraints: ClassVar[dict[str, Interval]] = {
         "step_s": Interval(float, 0.0, 0.1, closed="right"), "grid": Interval(int, 16, 100000),
         "max_passes": Interval(int, 1, 1000), "screen_dt_s": Interval(float, 0.0, 0.1, closed="right"),
         "speed_margin": Interval(float, 0.0, 0.5), "snap_share": Interval(float, 0.0, 1.0, closed="right"),
         "crackle_s": Interval(float, 0.0, 1.0),
-        "speed_exponent": Interval(float, 0.0, 1.0)}
+        "speed_exponent": Interval(float, 0.0, 1.0), "grow_passes": Interval(int, 0, 1000)}
 
     def __post_init__(self) -> None:
         check_params("RetimeSettings", {k: getattr(self, k) for k in self._constraints}, self._constraints)
@@ -162,10 +167,15 @@ class _Profile:
         self.rate = np.min(v / np.maximum(np.abs(tangent), 1e-12), axis=0)  # m/s along the path
         self.tangent = tangent.T
         if self.length_m > 1e-6:
-            self.rate = np.minimum(self.rate, self._turn_rate(d, ds, problem.airframe, settings.snap_share))
+            # on every TURN_STRIDE-th point, each taking the lower of its own and its neighbours' figures
+            every = np.unique(np.r_[np.arange(0, s.size, TURN_STRIDE), s.size - 1])
+            turn = self._turn_rate(d, ds, problem.airframe, settings.snap_share, float(np.max(self.rate)), every)
+            turn = np.minimum(turn, np.minimum(np.r_[turn[1:], turn[-1]], np.r_[turn[0], turn[:-1]]))
+            self.rate = np.minimum(self.rate, np.interp(self.sigma, self.sigma[every], turn))
 
-    def _turn_rate(self, d: Array, ds: Array, airframe: Airframe, share: float) -> Array:
-        """(G,) the largest constant speed (m/s) at which each point of the path keeps the rotor torques within
+    def _turn_rate(self, d: Array, ds: Array, airframe: Airframe, share: float, top: float,
+                   at: NDArray[np.intp]) -> Array:
+        """The largest constant speed (m/s) at which each point ``at`` of the path keeps the rotor torques within
         ``share`` of their room: the flat outputs of flight at speed v are v^k d^k P / d sigma^k, by the chain
         rule on s(sigma) (its derivatives by differences on the grid), and the torques' excursion grows with v."""
         law = np.zeros((N_ORDERS, self.s.size))
@@ -175,7 +185,8 @@ class _Profile:
             law[k] = np.gradient(law[k - 1], self.sigma)
         geo = compose(d[:, :, None, :], law, np.ones(1))[:, :, 0, :]  # (5, 4, G): derivatives in sigma
         hover = airframe.hover_torque_nm
-        lo, hi = np.zeros(self.s.size), np.full(self.s.size, 30.0)
+        geo = geo[:, :, at]
+        lo, hi = np.zeros(at.size), np.full(at.size, 1.05 * top)
 
         def ratio(v: Array) -> Array:
             vk = v[None, :] ** np.arange(N_ORDERS)[:, None]
@@ -186,7 +197,7 @@ class _Profile:
             return np.maximum((tau.max(axis=0) - hover) / (airframe.tau_max_nm - hover),
                               (hover - tau.min(axis=0)) / hover)
 
-        for _ in range(24):  # bisection on every point at once
+        for _ in range(14):  # bisection on every point at once (to 1e-4 of the top speed)
             mid = 0.5 * (lo + hi)
             ok = ratio(mid) <= share
             lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
@@ -225,14 +236,40 @@ class _Profile:
         return rates, t, self.sigma
 
 
+def _range_reduce(values: Array, lo: NDArray[np.intp], hi: NDArray[np.intp], op: np.ufunc) -> Array:
+    """op (np.minimum or np.maximum) of values[lo_k .. hi_k] (inclusive) for every k, by a sparse table (log2 n
+    levels of pairwise reductions, two lookups per range); an empty range (hi < lo) gives values[lo]."""
+    table = [values]
+    span = 1
+    while 2 * span <= values.size:
+        prev = table[-1]
+        table.append(op(prev[:-span], prev[span:]))
+        span *= 2
+    hi = np.maximum(hi, lo)
+    level = np.floor(np.log2(hi - lo + 1)).astype(np.intp)
+    out = np.empty(lo.size)
+    for k in np.unique(level):  # at most log2 n levels
+        m = level == k
+        out[m] = op(table[k][lo[m]], table[k][hi[m] - (1 << k) + 1])
+    return out
+
+
 def _repair(prof: _Profile, traj: Trajectory, problem: MissionProblem, cfg: RetimeSettings, w: float,
             a0: float) -> Retiming:
-    """Steps 1-3 for one kernel (half-width w s, acceleration limit a0 m/s^2): the first law that passes the
-    screen, or none after ``cfg.max_passes``."""
+    """Steps 1-3 for one kernel (half-width w s, acceleration limit a0 m/s^2): the fastest law that passes the
+    screen within ``cfg.max_passes``, or none.
+
+    Each pass maps every screened interval to the stretch of the path that the smoothing window reads for it
+    (its TOPP time minus the window's length, to its own time). Where an interval fails, the acceleration
+    limit there drops by the torque ratio and the speed limit by its root (``speed_exponent``) or by the speed
+    ratio; once a law passes, ``grow_passes`` passes raise the acceleration limit where every interval that
+    reads a point keeps room (by 0.97 / ratio, at most 25 % a pass), keeping the fastest law that passes."""
     t0 = float(traj.t_f)
     phi = np.ones(prof.s.size)
     alpha = np.ones(prof.s.size)
     scr: Screening | None = None
+    best: Retiming | None = None
+    grown = 0
     for npass in range(1, cfg.max_passes + 1):
         rates, t_topp, sig_topp = prof.law(phi, alpha, a0, w)
         n = rates.size
@@ -240,23 +277,35 @@ def _repair(prof: _Profile, traj: Trajectory, problem: MissionProblem, cfg: Reti
         cand = Trajectory(traj.path, SplineTimeLaw(rates), traj.values, (n + 4) * q)
         scr = screen(cand, problem, dt_s=cfg.screen_dt_s, positions=False)
         if scr.ok:
-            return Retiming(cand, t0, cand.t_f, float(t_topp[-1]), npass, w, a0, scr)
-        # lower the limits where the smoothing window reads the profile for each failing interval
-        bad = np.flatnonzero((scr.speed_ratio > 1.0) | (scr.torque_ratio > 1.0))
-        over_v = np.maximum(scr.speed_ratio[bad], 1.0)
-        over_t = np.maximum(scr.torque_ratio[bad], 1.0)
-        mid = 0.5 * (scr.t_s[bad] + scr.t_s[bad + 1])
+            gain = 1.0 if best is None else 1.0 - cand.t_f / best.t_f_s
+            if best is None or gain > 0:
+                best = Retiming(cand, t0, cand.t_f, float(t_topp[-1]), npass, w, a0, scr)
+            if grown >= cfg.grow_passes or gain < 3e-3:  # grown enough, or the last growth gained little
+                break
+        # the intervals whose window reads each grid point: a contiguous range (windows move forward in time)
+        mid = 0.5 * (scr.t_s[:-1] + scr.t_s[1:])
         span = cand.t_f - t_topp[-1]  # the smoothing window's length
-        lo = np.interp(mid - span - q, t_topp, sig_topp)
-        hi = np.interp(mid + q, t_topp, sig_topp)
-        cover = (prof.sigma[None, :] >= lo[:, None]) & (prof.sigma[None, :] <= hi[:, None])  # (bad, G)
-
-        def lowest(f: Array, cover: Array = cover) -> Array:
-            return np.where(cover, f[:, None], 1.0).min(axis=0)
-
+        lo_sig = np.interp(mid - span - q, t_topp, sig_topp)
+        hi_sig = np.interp(mid + q, t_topp, sig_topp)
+        first = np.minimum(np.searchsorted(hi_sig, prof.sigma, side="left"), mid.size - 1)
+        last = np.maximum(np.searchsorted(lo_sig, prof.sigma, side="right") - 1, 0)
+        if scr.ok:  # grow where there is room
+            grown += 1
+            room_t = _range_reduce(scr.torque_ratio, first, last, np.maximum)
+            room_v = _range_reduce(scr.speed_ratio, first, last, np.maximum)
+            alpha = alpha * np.clip(0.97 / np.maximum(room_t, 1e-9), 1.0, 1.25)
+            phi = np.minimum(phi * np.clip(0.999 / np.maximum(room_v, 1e-9), 1.0, 1.05), 1.0)
+            continue
+        over_v = np.maximum(scr.speed_ratio, 1.0)
+        over_t = np.maximum(scr.torque_ratio, 1.0)
         # snap grows with the acceleration's jumps (lower the acceleration limit) and, in turns, with the speed
-        alpha = alpha * lowest(0.99 / over_t)
-        phi = phi * lowest(np.minimum(0.998 / over_v, over_t ** -cfg.speed_exponent))
+        f_a = np.where(over_t > 1.0, 0.99 / over_t, 1.0)
+        f_v = np.where((over_v > 1.0) | (over_t > 1.0), np.minimum(np.where(over_v > 1.0, 0.998 / over_v, 1.0),
+                                                                   over_t ** -cfg.speed_exponent), 1.0)
+        alpha = alpha * _range_reduce(f_a, first, last, np.minimum)
+        phi = phi * _range_reduce(f_v, first, last, np.minimum)
+    if best is not None:
+        return replace(best, passes=npass)
     why = "; ".join(scr.reasons) if scr is not None else ""
     return Retiming(None, t0, t0, math.nan, cfg.max_passes, w, a0, scr,
                     note=f"no profile passed the screen in {cfg.max_passes} passes ({why})")
@@ -272,8 +321,8 @@ def retime(traj: Trajectory, problem: MissionProblem, settings: RetimeSettings |
         return Retiming(None, t0, t0, math.nan, 0, math.nan, math.nan, note="path of zero length")
     af = problem.airframe
     # the airframe's room for snap at a range of accelerations, along the path's worst direction for it
-    acc = np.linspace(0.5, 12.0, 47)
-    dirs = prof.tangent[:: max(prof.tangent.shape[0] // 64, 1)]
+    acc = np.linspace(0.5, 12.0, 24)
+    dirs = prof.tangent[:: max(prof.tangent.shape[0] // 24, 1)]
     room = snap_room(af, np.repeat(dirs[None], acc.size, 0), np.repeat(acc[:, None], dirs.shape[0], 1)).min(axis=1)
     cruise = float(np.percentile(prof.rate, 75))
     w0, a0 = _kernel(cruise, (acc, room), cfg.snap_share)

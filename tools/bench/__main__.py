@@ -14,6 +14,7 @@
     flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
     serve     the planner service under 50 concurrent clients (good, malformed, oversized, escaping, slow), SIGTERM
     limits    peak memory and wall time of a plan at the mission limits, and the error just beyond each
+    timeopt   time-weighted t_f against the minimum-time OCP at default settings (suite and a time-only mission file)
     faults    a fuzz and fault run of uavplan-fleet: cases tried, clear errors, tracebacks, hangs, partial outputs
 """
 
@@ -26,7 +27,7 @@ from importlib import import_module
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
                "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash",
                "flown": "flown", "serve": "serveload", "faults": "faults", "limits": "limits",
-               "separation": "separation"}
+               "separation": "separation", "timeopt": "timeopt"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:

@@ -1,0 +1,158 @@
+"""``python -m tools.bench timeopt``: time-weighted t_f against the physical limit, at default settings.
+
+    python -m tools.bench timeopt [--seeds 3] [--problems paper,corridor,site00,...] [--ocp] [--mission]
+                                  [--limits FILE] [--json FILE]
+
+Per problem and seed: ``minimize(problem, seed=s)`` with every default (retiming included), then the
+time-weighted selection (0.96 on t_f, as in the peers benchmark) judged by the shared certificate (FCL
+clearance on the original geometry) and divided by the problem's certified minimum-time OCP t_f*. The limits
+are read from ``--limits`` (default tools/bench/results/ocp_limits.json, the OCP runs of the peers benchmark:
+they do not depend on the planner's version, only on the problem); ``--ocp`` solves them again (CasADi + IPOPT,
+up to 120 s each, warm-started from seed 0's time-weighted plan) and writes them back. ``--mission`` also plans
+the paper scenario and the corridor from a mission file with a time-only preference and the default planner
+settings (``uavplan-fleet plan``, one vehicle, seeds 0..n-1) and compares its t_f with the same limits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from uavplan import Weighting, minimize
+from uavplan.fleet.collision import FCLWorld
+from uavplan.obstacles import Sphere, VerticalCylinder
+from uavplan.problem import MissionProblem
+
+from . import ocp, suite
+from .scoring import shared_certificate
+
+LIMITS = Path(__file__).parent / "results" / "ocp_limits.json"
+OCP_PROBLEMS = ("paper", "corridor", "site00", "site04", "site12", "site13")
+"""The problems on which the peers benchmark's OCP certified (site05 and site06 converged, did not certify)."""
+
+
+def bench_problem(name: str) -> suite.BenchProblem:
+    named = {"paper": suite.paper, "corridor": suite.corridor}
+    return named[name]() if name in named else suite.generated(int(name.removeprefix("site")))
+
+
+def mission_document(problem: MissionProblem, seed: int) -> dict[str, Any]:
+    """A one-vehicle mission file of ``problem`` (cylinders and spheres) with a time-only preference and the
+    default planner settings."""
+    obstacles: list[dict[str, Any]] = []
+    for o in problem.world.obstacles:
+        if isinstance(o, VerticalCylinder):
+            obstacles.append({"name": o.name, "cylinder": {"center_xy_m": list(o.center_xy_m),
+                                                           "radius_m": o.radius_m}})
+        elif isinstance(o, Sphere):
+            obstacles.append({"name": o.name, "sphere": {"center_m": list(o.center_m), "radius_m": o.radius_m}})
+        else:
+            raise ValueError(f"{problem.name}: obstacle {o.name!r} is not a cylinder or a sphere")
+    return {"version": 1,
+            "site": {"name": problem.name, "origin": {"latitude_deg": 46.6, "longitude_deg": 14.2,
+                                                      "altitude_amsl_m": 446.0},
+                     "bounds": {"min_enu_m": list(problem.world.bounds_min_m),
+                                "max_enu_m": list(problem.world.bounds_max_m)}},
+            "obstacles": obstacles,
+            "vehicles": [{"id": "uav1", "start": {"position_m": list(problem.start[:3]), "yaw_deg": 0.0},
+                          "goal": {"position_m": list(problem.goal[:3]), "yaw_deg": 0.0},
+                          "safety_radius_m": problem.safety_radius_m, "fixed_altitude": problem.fixed_altitude,
+                          "weighting": {"preference": {"length": 0, "harshness": 0, "time": 1, "energy": 0,
+                                                       "aging": 0}}}],
+            "planner": {"seed": seed}}
+
+
+def plan_mission(doc: dict[str, Any]) -> dict[str, Any]:
+    """``uavplan-fleet plan`` on ``doc`` in a scratch folder: (certified, t_f s, CPU s of the child)."""
+    with tempfile.TemporaryDirectory(prefix="uavplan-timeopt-") as tmp:
+        path = Path(tmp) / "mission.json"
+        path.write_text(json.dumps(doc))
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(path), "-o",
+                               str(Path(tmp) / "out"), "--no-publish"], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        summ = Path(tmp) / "out" / "summary.json"
+        if proc.returncode != 0 or not summ.exists():
+            return {"certified": False, "t_f_s": None, "wall_s": wall, "error": proc.stderr.strip()[-300:]}
+        v = json.loads(summ.read_text())["vehicles"][0]
+        return {"certified": bool(v["certified"]), "t_f_s": v["t_f_s"], "wall_s": wall}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m tools.bench timeopt", description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--problems", default=",".join(OCP_PROBLEMS))
+    ap.add_argument("--ocp", action="store_true", help="solve the OCP again and store its certified t_f")
+    ap.add_argument("--mission", action="store_true", help="also plan paper and corridor from a mission file "
+                                                           "with a time-only preference")
+    ap.add_argument("--limits", type=Path, default=LIMITS)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    limits: dict[str, float] = json.loads(args.limits.read_text()) if args.limits.exists() else {}
+    names = args.problems.split(",")
+    seeds = list(range(args.seeds))
+    minimize(suite.paper().problem, seed=0)  # warm imports and caches
+    rows: dict[str, Any] = {}
+    for name in names:
+        bp = bench_problem(name)
+        prob = bp.problem
+        fw = FCLWorld(prob.world)
+        runs = []
+        for seed in seeds:
+            c0 = time.process_time()
+            res = minimize(prob, seed=seed)
+            cpu = time.process_time() - c0
+            tw = res.select(Weighting.favouring("time"))
+            cert = shared_certificate(tw.trajectory, prob, fw)
+            runs.append({"seed": seed, "t_f_s": tw.trajectory.t_f, "certified": cert["ok"],
+                         "retimed": tw.retiming is not None, "swarm_t_f_s": None if tw.retiming is None
+                         else tw.retiming.t_f_before_s, "plan_cpu_s": cpu, "_traj": tw.trajectory})
+        if args.ocp and ocp.supported(prob) is None:
+            warm = next(r["_traj"] for r in runs if r["certified"])
+            o = ocp.solve(prob, warm, certifier=lambda tr: (lambda c: (c["ok"], c["reasons"]))(
+                shared_certificate(tr, prob, fw)))
+            print(f"{name}: OCP {o.status}, t_f* {o.t_f_optimum_s:.4f} s, certified {o.certified} "
+                  f"(x {o.stretch}) in {o.wall_s:.1f} s", flush=True)
+            if o.certified:
+                limits[name] = o.t_f_s
+                args.limits.write_text(json.dumps(limits, indent=1, sort_keys=True))
+        lim = limits.get(name)
+        for r in runs:
+            r.pop("_traj")
+            r["ratio"] = r["t_f_s"] / lim if lim and r["certified"] else None
+        ratios = [r["ratio"] for r in runs if r["ratio"] is not None]
+        rows[name] = {"limit_s": lim, "runs": runs, "median_ratio": statistics.median(ratios) if ratios else None,
+                      "max_ratio": max(ratios) if ratios else None}
+        tfs = ", ".join(f"{r['t_f_s']:.3f}{'' if r['certified'] else ' (not certified)'}" for r in runs)
+        swarm = ", ".join(f"{r['swarm_t_f_s']:.3f}" if r["swarm_t_f_s"] else "-" for r in runs)
+        med = rows[name]["median_ratio"]
+        print(f"{name:9s} limit {lim if lim else float('nan'):.3f} s | time-weighted t_f {tfs} (swarm's own law: "
+              f"{swarm}) | ratio median {med if med else float('nan'):.4f}, max "
+              f"{rows[name]['max_ratio'] if ratios else float('nan'):.4f}", flush=True)
+    if args.mission:
+        for name in ("paper", "corridor"):
+            prob = bench_problem(name).problem
+            lim = limits.get(name)
+            mrows = []
+            for seed in seeds:
+                out = plan_mission(mission_document(prob, seed))
+                out["ratio"] = out["t_f_s"] / lim if lim and out["certified"] and out["t_f_s"] else None
+                mrows.append(out)
+            rows[f"mission:{name}"] = {"limit_s": lim, "runs": mrows}
+            print(f"mission file, time-only preference, {name}: t_f "
+                  + ", ".join(f"{r['t_f_s']:.3f}" if r["t_f_s"] else f"failed ({r.get('error')})" for r in mrows)
+                  + " | ratios " + ", ".join(f"{r['ratio']:.4f}" if r["ratio"] else "-" for r in mrows), flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
