@@ -39,7 +39,7 @@ from .airframe import Airframe
 from .flatness import state_components
 from .problem import MissionProblem
 from .screening import DT_S, Screening, screen
-from .trajectory import N_ORDERS, SplineTimeLaw, Trajectory, compose
+from .trajectory import N_ORDERS, PathModel, SplineTimeLaw, Trajectory, compose
 
 if TYPE_CHECKING:
     from .decomposition import WorstCaseDecomposition
@@ -151,73 +151,100 @@ def _kernel(v_mps: float, room: tuple[Array, Array], share: float) -> tuple[floa
     return w, a
 
 
+def path_rates(path: PathModel, values: Array, problem: MissionProblem, grid: int, *, speed_margin: float,
+               snap_share: float, stride: int = TURN_STRIDE) -> tuple[Array, Array, Array]:
+    """Arc length (B, G) m, the largest speed along the path (B, G) m/s and the unit tangents (B, G, 3) of B paths
+    (knot values (B, n, 4)) on G even points of the path parameter.
+
+    The speed is the lower of the per-axis limits (v_max_i / |tangent_i|, less ``speed_margin``) and the turn
+    limit: the largest constant speed at which the rotor torques keep within ``snap_share`` of their room, the
+    flat outputs of flight at speed v being v^k d^k P / d sigma^k (the chain rule on s(sigma), whose
+    derivatives are taken by differences on the grid), found by bisection on every ``stride``-th point at once,
+    each taking the lowest of its own and its neighbours' figures."""
+    s = np.linspace(0.0, 1.0, grid)
+    d = path.evaluate(np.asarray(values, float), s, orders=N_ORDERS)  # (5, 4, B, G)
+    ds = np.linalg.norm(d[1, :3], axis=0)  # (B, G)
+    sigma = np.concatenate([np.zeros((ds.shape[0], 1)), np.cumsum(0.5 * (ds[:, 1:] + ds[:, :-1]) * np.diff(s),
+                                                                  axis=1)], axis=1)
+    tangent = np.moveaxis(d[1, :3] / np.maximum(ds, 1e-12), 0, -1)  # (B, G, 3)
+    v = np.asarray(problem.v_max_mps, float) * (1.0 - speed_margin)
+    rate = np.min(v / np.maximum(np.abs(tangent), 1e-12), axis=-1)
+    if not np.all(sigma[:, -1] > 1e-6):
+        return sigma, rate, tangent
+    af = problem.airframe
+    law = np.zeros((N_ORDERS,) + ds.shape)
+    law[0] = s
+    law[1] = 1.0 / np.maximum(ds, 1e-12)
+    for k in range(2, N_ORDERS):  # d/dsigma by differences on each row's own (uneven) arc lengths
+        f = law[k - 1]
+        g = np.empty_like(f)
+        g[:, 1:-1] = (f[:, 2:] - f[:, :-2]) / (sigma[:, 2:] - sigma[:, :-2])
+        g[:, 0] = (f[:, 1] - f[:, 0]) / (sigma[:, 1] - sigma[:, 0])
+        g[:, -1] = (f[:, -1] - f[:, -2]) / (sigma[:, -1] - sigma[:, -2])
+        law[k] = g
+    at = np.unique(np.r_[np.arange(0, grid, stride), grid - 1])
+    geo = compose(d[..., at], law[..., at], np.ones(ds.shape[0]))  # (5, 4, B, G'): derivatives in sigma
+    hover = af.hover_torque_nm
+    lo = np.zeros((ds.shape[0], at.size))
+    hi = np.full_like(lo, 1.05 * float(rate.max()))
+    powers = np.arange(N_ORDERS, dtype=float)[:, None, None, None]
+
+    def ratio(speed: Array) -> Array:
+        f = geo * speed[None, None] ** powers
+        c = state_components(tuple(f[2, :3]), tuple(f[3, :3]), tuple(f[4, :3]), f[0, 3], f[1, 3], f[2, 3],
+                             af)  # type: ignore[arg-type]
+        tau = np.stack(c.rotor_thrusts_n) * af.torque_ratio_m
+        return np.maximum((tau.max(axis=0) - hover) / (af.tau_max_nm - hover), (hover - tau.min(axis=0)) / hover)
+
+    for _ in range(14):  # bisection on every point at once (to 1e-4 of the top speed)
+        mid = 0.5 * (lo + hi)
+        ok = ratio(mid) <= snap_share
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    turn = np.minimum(lo, np.minimum(np.concatenate([lo[:, 1:], lo[:, -1:]], axis=1),
+                                     np.concatenate([lo[:, :1], lo[:, :-1]], axis=1)))
+    for b in range(ds.shape[0]):  # one interpolation per path
+        rate[b] = np.minimum(rate[b], np.interp(sigma[b], sigma[b, at], turn[b]))
+    return sigma, rate, tangent
+
+
+def topp_times(sigma: Array, rate: Array, accel: Array) -> tuple[Array, Array]:
+    """The time-optimal profile of B paths (arc lengths sigma (B, G) m, speed limits rate (B, G) m/s, tangential
+    acceleration limits accel (B, G) m/s^2; at rest at both ends): u = (d sigma / dt)^2 (B, G) and the times at
+    the grid points (B, G) s. The largest u with u <= rate^2 and |du / d sigma| <= 2 accel is the lower of two
+    running minima, forwards and backwards (see the module docstring)."""
+    u_max = rate**2
+    u_max[:, [0, -1]] = 0.0
+    acc2 = 2.0 * accel
+    dsig = np.diff(sigma, axis=1)
+    step = 0.5 * (acc2[:, 1:] + acc2[:, :-1]) * dsig
+    fwd = np.concatenate([np.zeros((sigma.shape[0], 1)), np.cumsum(step, axis=1)], axis=1)
+    bwd = fwd[:, -1:] - fwd
+    u = np.minimum(fwd + np.minimum.accumulate(u_max - fwd, axis=1),
+                   bwd + np.minimum.accumulate((u_max - bwd)[:, ::-1], axis=1)[:, ::-1])
+    u = np.maximum(u, 0.0)
+    root = np.sqrt(u)
+    dt = 2.0 * dsig / np.maximum(root[:, 1:] + root[:, :-1], 1e-12)  # exact for u linear in sigma
+    return u, np.concatenate([np.zeros((sigma.shape[0], 1)), np.cumsum(dt, axis=1)], axis=1)
+
+
 class _Profile:
     """The path tabulated on its parameter, and the time laws built on it (steps 1 and 2)."""
 
     def __init__(self, traj: Trajectory, problem: MissionProblem, settings: RetimeSettings) -> None:
         self.settings = settings
-        s = np.linspace(0.0, 1.0, settings.grid)
-        d = traj.path.evaluate(np.asarray(traj.values, float)[None], s, orders=N_ORDERS)[:, :, 0, :]  # (5, 4, G)
-        ds = np.linalg.norm(d[1, :3], axis=0)
-        self.s = s
-        self.sigma = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(s))])
+        self.s = np.linspace(0.0, 1.0, settings.grid)
+        sigma, rate, tangent = path_rates(traj.path, np.asarray(traj.values, float)[None], problem, settings.grid,
+                                          speed_margin=settings.speed_margin, snap_share=settings.snap_share)
+        self.sigma, self.rate, self.tangent = sigma[0], rate[0], tangent[0]
         self.length_m = float(self.sigma[-1])
-        tangent = d[1, :3] / np.maximum(ds, 1e-12)
-        v = np.asarray(problem.v_max_mps, float)[:, None] * (1.0 - settings.speed_margin)
-        self.rate = np.min(v / np.maximum(np.abs(tangent), 1e-12), axis=0)  # m/s along the path
-        self.tangent = tangent.T
-        if self.length_m > 1e-6:
-            # on every TURN_STRIDE-th point, each taking the lower of its own and its neighbours' figures
-            every = np.unique(np.r_[np.arange(0, s.size, TURN_STRIDE), s.size - 1])
-            turn = self._turn_rate(d, ds, problem.airframe, settings.snap_share, float(np.max(self.rate)), every)
-            turn = np.minimum(turn, np.minimum(np.r_[turn[1:], turn[-1]], np.r_[turn[0], turn[:-1]]))
-            self.rate = np.minimum(self.rate, np.interp(self.sigma, self.sigma[every], turn))
-
-    def _turn_rate(self, d: Array, ds: Array, airframe: Airframe, share: float, top: float,
-                   at: NDArray[np.intp]) -> Array:
-        """The largest constant speed (m/s) at which each point ``at`` of the path keeps the rotor torques within
-        ``share`` of their room: the flat outputs of flight at speed v are v^k d^k P / d sigma^k, by the chain
-        rule on s(sigma) (its derivatives by differences on the grid), and the torques' excursion grows with v."""
-        law = np.zeros((N_ORDERS, self.s.size))
-        law[0] = self.s
-        law[1] = 1.0 / np.maximum(ds, 1e-12)
-        for k in range(2, N_ORDERS):
-            law[k] = np.gradient(law[k - 1], self.sigma)
-        geo = compose(d[:, :, None, :], law, np.ones(1))[:, :, 0, :]  # (5, 4, G): derivatives in sigma
-        hover = airframe.hover_torque_nm
-        geo = geo[:, :, at]
-        lo, hi = np.zeros(at.size), np.full(at.size, 1.05 * top)
-
-        def ratio(v: Array) -> Array:
-            vk = v[None, :] ** np.arange(N_ORDERS)[:, None]
-            f = geo * vk[:, None, :]
-            c = state_components(tuple(f[2, :3]), tuple(f[3, :3]), tuple(f[4, :3]), f[0, 3], f[1, 3], f[2, 3],
-                                 airframe)  # type: ignore[arg-type]
-            tau = np.stack(c.rotor_thrusts_n) * airframe.torque_ratio_m
-            return np.maximum((tau.max(axis=0) - hover) / (airframe.tau_max_nm - hover),
-                              (hover - tau.min(axis=0)) / hover)
-
-        for _ in range(14):  # bisection on every point at once (to 1e-4 of the top speed)
-            mid = 0.5 * (lo + hi)
-            ok = ratio(mid) <= share
-            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-        return lo
 
     def law(self, phi: Array, alpha: Array, accel_mps2: float, half_width_s: float) -> tuple[Array, Array, Array]:
         """(rates of the SplineTimeLaw, TOPP times (G,) s, TOPP sigma (G,)) with the speed limits scaled by phi
         (G,) and the acceleration limit by alpha (G,)."""
-        u_max = (self.rate * phi) ** 2
-        u_max[[0, -1]] = 0.0
-        acc2 = 2.0 * accel_mps2 * alpha
+        u2, t2 = topp_times(self.sigma[None], (self.rate * phi)[None], (accel_mps2 * alpha)[None])
+        u, t = u2[0], t2[0]
+        root = np.sqrt(u)
         dsig = np.diff(self.sigma)
-        step = 0.5 * (acc2[1:] + acc2[:-1]) * dsig
-        fwd = np.concatenate([[0.0], np.cumsum(step)])
-        bwd = fwd[-1] - fwd
-        u = np.minimum(fwd + np.minimum.accumulate(u_max - fwd),
-                       bwd + np.minimum.accumulate((u_max - bwd)[::-1])[::-1])
-        root = np.sqrt(np.maximum(u, 0.0))
-        dt = 2.0 * dsig / np.maximum(root[1:] + root[:-1], 1e-12)  # exact for u linear in sigma
-        t = np.concatenate([[0.0], np.cumsum(dt)])
         h0 = self.settings.step_s
         n = max(int(math.ceil(t[-1] / h0)), 8)
         h = t[-1] / n
@@ -344,33 +371,51 @@ def retimed_choice(sol: Solution, problem: MissionProblem, decomposition: WorstC
     """The selected member ``sol`` retimed (:func:`retime`), as a certified :class:`uavplan.planner.Solution`
     with its objectives recomputed, or None when the original should stay.
 
-    The retimed plan and the original are scored on one grid (:class:`uavplan.scoring.TrajectoryScorer`) and
+    The retimed plans and the original are scored on one grid (:class:`uavplan.scoring.TrajectoryScorer`) and
     compared by the worst-case decomposition g for ``preference`` under the run's normalisation (its ideal
-    point and nadir moved to cover both): the retimed plan flies faster and usually on less energy, but
-    harsher and with more rotor wear, and a weighting that values those may keep the original. The retimed
-    plan, when better, is certified densely; when it is not better or fails the certificate, None (the caller
-    certifies the original as before)."""
+    point and nadir moved to cover them): a retimed plan flies faster and usually on less energy, but harsher
+    and with more rotor wear, and a weighting that values those may keep the original. A quick retiming (the
+    first kernel, no growth) is compared first, and only when it wins does the full one run (every kernel,
+    growth) and the better of the two by g count. The winner is certified densely; when the original wins or
+    the winner fails the certificate, None (the caller certifies the original as before)."""
     from .certify import certify
     from .decomposition import Normaliser
+    from .objectives import Evaluation
     from .scoring import TrajectoryScorer
 
     orig = sol.trajectory
-    rt = retime(orig, problem, settings)
-    if rt.trajectory is None or not rt.t_f_s < orig.t_f:
+    cfg = settings or RetimeSettings()
+    scorer = TrajectoryScorer(problem, n_samples=SCORE_SAMPLES)
+
+    def g_of(trajs: list[Trajectory]) -> tuple[Array, Evaluation]:
+        ev = scorer.score(trajs)
+        norm = Normaliser(ev.objectives.shape[1])
+        norm.ideal = np.minimum(np.asarray(ideal, float), ev.objectives.min(axis=0))
+        norm.nadir = np.maximum(np.asarray(nadir, float), ev.objectives.max(axis=0))  # the span covers all
+        return decomposition(norm(ev.objectives), preference), ev
+
+    # a quick retiming first (one kernel, no growth): when even that does not beat the original, stop there
+    quick = retime(orig, problem, replace(cfg, kernels=cfg.kernels[:1], grow_passes=0))
+    if quick.trajectory is None or not quick.t_f_s < orig.t_f:
         return None
-    fast = rt.trajectory
-    ev = TrajectoryScorer(problem, n_samples=SCORE_SAMPLES).score([orig, fast])
-    norm = Normaliser(ev.objectives.shape[1])
-    norm.ideal = np.minimum(np.asarray(ideal, float), ev.objectives.min(axis=0))
-    norm.nadir = np.maximum(np.asarray(nadir, float), ev.objectives.max(axis=0))  # the span covers both
-    g = decomposition(norm(ev.objectives), preference)
+    g, _ = g_of([orig, quick.trajectory])
     if not g[1] < g[0]:
         return None
+    full = retime(orig, problem, cfg)
+    options = [quick] + ([full] if full.trajectory is not None and full.t_f_s < quick.t_f_s else [])
+    g, ev = g_of([orig] + [r.trajectory for r in options])  # type: ignore[misc]
+    best = int(np.argmin(g))
+    if best == 0:
+        return None
+    rt = options[best - 1]
+    fast = rt.trajectory
+    assert fast is not None
     cert = certify(fast, problem, resolution=resolution)
     if not cert.ok:
         return None
     names = list(sol.objectives)
-    return replace(sol, trajectory=fast, objectives={k: float(ev.objectives[1, j]) for j, k in enumerate(names)},
+    return replace(sol, trajectory=fast, objectives={k: float(ev.objectives[best, j]) for j, k in enumerate(names)},
                    violation=0.0, violation_parts={k: 0.0 for k in sol.violation_parts},
-                   body_torque_integral=float(ev.body_torque_integral[1]), shaft_energy_j=float(ev.shaft_energy_j[1]),
-                   certificate=cert, retiming=replace(rt, screening=None))
+                   body_torque_integral=float(ev.body_torque_integral[best]),
+                   shaft_energy_j=float(ev.shaft_energy_j[best]), certificate=cert,
+                   retiming=replace(rt, screening=None))

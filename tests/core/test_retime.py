@@ -10,7 +10,7 @@ import pytest
 from uavplan import DecompositionPSO, MaxIterations, MissionProblem, PlannerSettings, Weighting, World, minimize
 from uavplan.certify import certify
 from uavplan.errors import ParameterError
-from uavplan.retime import RetimeSettings, _Profile, retime, snap_room
+from uavplan.retime import RetimeSettings, _Profile, retime, snap_room, topp_times
 from uavplan.scenarios import paper_problem
 from uavplan.screening import screen
 from uavplan.trajectory import CruiseTimeLaw, SplineTimeLaw, SVRPath, Trajectory
@@ -58,28 +58,29 @@ def test_spline_law_rejects_negative_or_empty_rates():
 
 def test_topp_profile_is_the_sequential_forward_backward_integration():
     """The running-minimum form of the time-optimal profile equals the classic sequential sweep (u_k+1 =
-    min(U_k+1, u_k + 2 a d sigma) forwards, then backwards), computed here by a plain loop."""
+    min(U_k+1, u_k + 2 a d sigma) forwards, then backwards), computed here by a plain loop, and its times are
+    the integral of d sigma / sqrt(u) (exact per cell for u linear in sigma: checked on a 50 x finer grid)."""
     p, tr = straight(12.0)
     prof = _Profile(tr, p, RetimeSettings(grid=201))
     rng = np.random.default_rng(4)
-    phi = rng.uniform(0.5, 1.0, prof.s.size)
-    alpha = rng.uniform(0.3, 1.0, prof.s.size)
-    prof.law(phi, alpha, 2.0, 0.3)  # runs on the same inputs as below
-    u_max = (prof.rate * phi) ** 2
+    rate = prof.rate * rng.uniform(0.5, 1.0, prof.s.size)
+    accel = 2.0 * rng.uniform(0.3, 1.0, prof.s.size)
+    u, t = topp_times(prof.sigma[None], rate[None], accel[None])
+    u_max = rate**2
     u_max[[0, -1]] = 0.0
-    acc2 = 2.0 * 2.0 * alpha
-    step = 0.5 * (acc2[1:] + acc2[:-1]) * np.diff(prof.sigma)
-    fwd = u_max.copy()
-    for k in range(1, fwd.size):
-        fwd[k] = min(fwd[k], fwd[k - 1] + step[k - 1])
-    both = fwd.copy()
+    step = 0.5 * (2 * accel[1:] + 2 * accel[:-1]) * np.diff(prof.sigma)
+    both = u_max.copy()
+    for k in range(1, both.size):
+        both[k] = min(both[k], both[k - 1] + step[k - 1])
     for k in range(both.size - 2, -1, -1):
         both[k] = min(both[k], both[k + 1] + step[k])
-    cum = np.concatenate([[0.0], np.cumsum(step)])
-    back = cum[-1] - cum
-    ours = np.minimum(cum + np.minimum.accumulate(u_max - cum),
-                      back + np.minimum.accumulate((u_max - back)[::-1])[::-1])
-    np.testing.assert_allclose(ours, both, atol=1e-12)
+    np.testing.assert_allclose(u[0], both, atol=1e-12)
+    sig = prof.sigma
+    fine = np.linspace(sig[1], sig[-2], 200 * sig.size)  # the first and last cells hold the (integrable) poles
+    mid = 0.5 * (fine[1:] + fine[:-1])
+    approx = np.sum(np.diff(fine) / np.sqrt(np.interp(mid, sig, u[0])))
+    exact = t[0, -2] - t[0, 1]
+    assert approx == pytest.approx(exact, rel=1e-4)
 
 
 def test_straight_leg_is_retimed_close_to_the_snap_limited_minimum():

@@ -116,8 +116,12 @@ def main(argv: list[str] | None = None) -> int:
                          else tw.retiming.t_f_before_s, "plan_cpu_s": cpu, "_traj": tw.trajectory})
         if args.ocp and ocp.supported(prob) is None:
             warm = next(r["_traj"] for r in runs if r["certified"])
-            o = ocp.solve(prob, warm, certifier=lambda tr: (lambda c: (c["ok"], c["reasons"]))(
-                shared_certificate(tr, prob, fw)))
+
+            def judge(tr: Any, prob: MissionProblem = prob, fw: FCLWorld = fw) -> tuple[bool, list[str]]:
+                c = shared_certificate(tr, prob, fw)
+                return c["ok"], c["reasons"]
+
+            o = ocp.solve(prob, warm, certifier=judge)
             print(f"{name}: OCP {o.status}, t_f* {o.t_f_optimum_s:.4f} s, certified {o.certified} "
                   f"(x {o.stretch}) in {o.wall_s:.1f} s", flush=True)
             if o.certified:
