@@ -117,7 +117,7 @@ def primitives(m: Mission) -> tuple[Obstacle, ...]:
 
 def planner_settings(spec: PlannerSpec, resolution: Resolution | None = None) -> PlannerSettings:
     return PlannerSettings(method=spec.method, time_law=spec.time_law, n_waypoints=spec.waypoints,
-                           resolution=Resolution() if resolution is None else resolution)
+                           resolution=Resolution() if resolution is None else resolution, retime=spec.retime)
 
 
 def algorithm(spec: PlannerSpec) -> DecompositionPSO:

@@ -35,6 +35,9 @@ class PlannerSpec(BaseModel):
     a fixed 30 % of t_f speeding up and slowing down; 'linear': paper-faithful SVR in time."""
     waypoints: Int = ranged(PlannerSettings, "n_waypoints", 3)
     """Intermediate waypoints N, in [1, 50]."""
+    retime: bool = True
+    """Retime the selected plan along its own path to the airframe's limits when the vehicle's preference
+    favours it (the certified original stays otherwise)."""
 
     @model_validator(mode="after")
     def _fits(self) -> Self:

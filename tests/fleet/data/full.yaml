@@ -56,7 +56,8 @@ vehicles:
     start: {position_m: [5, 0, 2]}
     goal: {position_m: [-30, 30, 5], yaw_deg: -90, yaw_turn: counterclockwise}
     mavlink_system_id: 12
-planner: {particles: 24, iterations: 10, subproblems: 4, seed: 7, method: bspline, time_law: linear, waypoints: 4}
+planner: {particles: 24, iterations: 10, subproblems: 4, seed: 7, method: bspline, time_law: linear, waypoints: 4,
+          retime: false}
 deconfliction: {separation_margin_m: 0.8, max_rounds: 5}
 outputs:
   dir: out/harbour
