@@ -69,3 +69,22 @@ def test_results_do_not_depend_on_worker_count():
     for vid in ("a", "b"):
         np.testing.assert_array_equal(one.plans[vid].trajectory.values, two.plans[vid].trajectory.values)
         assert one.plans[vid].trajectory.t_f == two.plans[vid].trajectory.t_f
+
+
+def test_time_favouring_plans_are_retimed_and_deconflicted_as_retimed():
+    """With a time preference each vehicle's minimize returns its retimed plan, and deconfliction works on those:
+    every plan in the fleet result flies the retimed law (a tabulated spline), is certified, and the pair keeps
+    its separation on a grid of our own."""
+    from dataclasses import replace
+
+    from uavplan import Weighting
+
+    world, specs = _head_on()
+    fast = Weighting.favouring("time")
+    specs = [replace(s, problem=replace(s.problem, weighting=fast)) for s in specs]
+    res = plan_fleet(build_site(world), specs, separation_margin_m=0.5, max_rounds=3)
+    assert res.success and all(p.certified for p in res.plans.values())
+    assert {p.trajectory.time_law.name for p in res.plans.values()} == {"retimed"}
+    pa, pb = res.plans["a"].trajectory, res.plans["b"].trajectory
+    t = np.linspace(0.0, max(pa.t_f, pb.t_f), 20000)
+    assert np.linalg.norm(pa.positions(t) - pb.positions(t), axis=-1).min() >= 0.3 + 0.3 + 0.5 - 1e-9

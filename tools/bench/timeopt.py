@@ -1,7 +1,7 @@
 """``python -m tools.bench timeopt``: time-weighted t_f against the physical limit, at default settings.
 
     python -m tools.bench timeopt [--seeds 3] [--problems paper,corridor,site00,...] [--ocp] [--mission]
-                                  [--limits FILE] [--json FILE]
+                                  [--limits FILE] [--ompl RESULTS_JSON] [--json FILE]
 
 Per problem and seed: ``minimize(problem, seed=s)`` with every default (retiming included), then the
 time-weighted selection (0.96 on t_f, as in the peers benchmark) judged by the shared certificate (FCL
@@ -11,6 +11,10 @@ they do not depend on the planner's version, only on the problem); ``--ocp`` sol
 up to 120 s each, warm-started from seed 0's time-weighted plan) and writes them back. ``--mission`` also plans
 the paper scenario and the corridor from a mission file with a time-only preference and the default planner
 settings (``uavplan-fleet plan``, one vehicle, seeds 0..n-1) and compares its t_f with the same limits.
+``--ompl`` compares the default (and the time-weighted) selection's t_f and energy, scored by the peers
+benchmark's scorer, with the OMPL RRT* and BIT* + minimum-snap runs stored in a peers ``results.json``
+(per-problem medians over the certified runs; those runs do not depend on this planner but for the budget of
+the "median" variants, uavplan's median plan time, which the retiming changes by a few per cent).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from uavplan.obstacles import Sphere, VerticalCylinder
 from uavplan.problem import MissionProblem
 
 from . import ocp, suite
-from .scoring import shared_certificate
+from .scoring import TrajectoryScorer, shared_certificate
 
 LIMITS = Path(__file__).parent / "results" / "ocp_limits.json"
 OCP_PROBLEMS = ("paper", "corridor", "site00", "site04", "site12", "site13")
@@ -85,6 +89,41 @@ def plan_mission(doc: dict[str, Any]) -> dict[str, Any]:
         return {"certified": bool(v["certified"]), "t_f_s": v["t_f_s"], "wall_s": wall}
 
 
+PEERS = {"rrtstar_med": "RRT* (median budget)", "bitstar_med": "BIT* (median budget)", "rrtstar_1s": "RRT* (1 s)",
+         "bitstar_1s": "BIT* (1 s)"}
+
+
+def compare_ompl(rows: dict[str, Any], peers: dict[str, Any]) -> None:
+    """Print, per OMPL peer, on how many problems uavplan's median t_f and energy are each at most the peer's."""
+    stored = {p["name"]: p for p in peers["problems"]}
+    for sel in ("default", "time-weighted"):
+        ours: dict[str, tuple[float, float]] = {}
+        for name, row in rows.items():
+            if name.startswith("mission:") or name not in stored:
+                continue
+            if sel == "default":
+                pts = [(r["default"]["t_f_s"], r["default"]["energy"]) for r in row["runs"]
+                       if r["default"]["certified"]]
+            else:
+                pts = [(r["t_f_s"], r["time_weighted_energy"]) for r in row["runs"] if r["certified"]]
+            if pts:
+                ours[name] = (statistics.median(p[0] for p in pts), statistics.median(p[1] for p in pts))
+        for key, label in PEERS.items():
+            wins_t = wins_e = both = n = 0
+            for name, (t, e) in ours.items():
+                cert = [r for r in stored[name]["runs"].get(key, []) if r.get("certified")]
+                if not cert:
+                    continue
+                pt = statistics.median(r["objectives"]["time"] for r in cert)
+                pe = statistics.median(r["objectives"]["energy"] for r in cert)
+                n += 1
+                wins_t += t <= pt
+                wins_e += e <= pe
+                both += t <= pt and e <= pe
+            print(f"{sel} selection vs {label} + minimum snap: t_f <= peer on {wins_t}/{n}, energy <= peer on "
+                  f"{wins_e}/{n}, both on {both}/{n}", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tools.bench timeopt", description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
@@ -93,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mission", action="store_true", help="also plan paper and corridor from a mission file "
                                                            "with a time-only preference")
     ap.add_argument("--limits", type=Path, default=LIMITS)
+    ap.add_argument("--ompl", type=Path, default=None, metavar="RESULTS_JSON",
+                    help="compare t_f and energy with the OMPL + minimum-snap runs of a peers results.json")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     limits: dict[str, float] = json.loads(args.limits.read_text()) if args.limits.exists() else {}
@@ -111,7 +152,13 @@ def main(argv: list[str] | None = None) -> int:
             cpu = time.process_time() - c0
             tw = res.select(Weighting.favouring("time"))
             cert = shared_certificate(tw.trajectory, prob, fw)
+            sel = res.select()  # the default selection (already made by minimize)
+            ev = TrajectoryScorer(prob).score([sel.trajectory, tw.trajectory])
             runs.append({"seed": seed, "t_f_s": tw.trajectory.t_f, "certified": cert["ok"],
+                         "default": {"certified": shared_certificate(sel.trajectory, prob, fw)["ok"],
+                                     "t_f_s": float(ev.objectives[0, 2]), "energy": float(ev.objectives[0, 3]),
+                                     "retimed": sel.retiming is not None},
+                         "time_weighted_energy": float(ev.objectives[1, 3]),
                          "retimed": tw.retiming is not None, "swarm_t_f_s": None if tw.retiming is None
                          else tw.retiming.t_f_before_s, "plan_cpu_s": cpu, "_traj": tw.trajectory})
         if args.ocp and ocp.supported(prob) is None:
@@ -153,6 +200,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mission file, time-only preference, {name}: t_f "
                   + ", ".join(f"{r['t_f_s']:.3f}" if r["t_f_s"] else f"failed ({r.get('error')})" for r in mrows)
                   + " | ratios " + ", ".join(f"{r['ratio']:.4f}" if r["ratio"] else "-" for r in mrows), flush=True)
+    if args.ompl:
+        compare_ompl(rows, json.loads(args.ompl.read_text()))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0
