@@ -21,10 +21,11 @@ from .certificate import Certificate, certify
 from .decomposition import Normaliser, WorstCaseDecomposition, subproblem_weights
 from .errors import InfeasibleError, ParameterError
 from .front import NondominatedArchive
-from .objectives import Evaluator
+from .objectives import Evaluation, Evaluator
 from .problem import OBJECTIVES, MissionProblem, Weighting
 from .pso import DecompositionPSO, History, MaxIterations, SwarmOutcome, Termination
 from .resolution import Resolution
+from .retime import SCORE_SAMPLES, RetimeSettings, Retiming, retime
 from .seeding import SeedRoutes, resample_polyline, seed_routes
 from .trajectory import AdaptiveLaws, BSplinePath, CruiseTimeLaw, LinearTimeLaw, PathModel, TimeLaw, Trajectory
 
@@ -53,6 +54,9 @@ class PlannerSettings:
     search_scale : float, default 1.0. How far the waypoints' search box reaches beyond the route, the seed
         routes and the obstacles near them (:meth:`MissionProblem.waypoint_bounds`); larger widens the search.
     resolution : how finely the selected plan is certified (:class:`uavplan.resolution.Resolution`).
+    retime : bool, default True. Retime the selected member along its own path to the airframe's limits
+        (:func:`uavplan.planner.retimed_choice`: the fastest certified law, or a stretch of it that the
+        weighting prefers); the certified original is kept when that is better or does not certify.
     """
 
     method: str = "svr"
@@ -67,6 +71,7 @@ class PlannerSettings:
     limit_margin: float = 0.01
     resolution: Resolution = field(default_factory=Resolution)
     search_scale: float = 1.0
+    retime: bool = True
 
     _constraints: ClassVar[dict[str, Interval | Options]] = {
         "method": Options(("svr", "bspline")), "time_law": Options(TIME_LAWS),
@@ -75,7 +80,8 @@ class PlannerSettings:
         "svr_epsilon": Interval(float, 0.0, None, closed="left"),
         "svr_sigma_rel": Interval(float, 0.0, 10.0, closed="right"),
         "n_samples": Interval(int, 8, 100000), "clearance_margin_m": Interval(float, 0.0, None),
-        "limit_margin": Interval(float, 0.0, 0.5), "search_scale": Interval(float, 0.0, 1000.0, closed="right")}
+        "limit_margin": Interval(float, 0.0, 0.5), "search_scale": Interval(float, 0.0, 1000.0, closed="right"),
+        "retime": Options((True, False))}
 
     def __post_init__(self) -> None:
         # n_samples None: chosen from the route by swarm_sampling
@@ -127,6 +133,8 @@ class Solution:
     trajectory: Trajectory
     weights: tuple[float, ...] | None = None
     certificate: Certificate | None = None
+    retiming: Retiming | None = None
+    """How the member was retimed (:mod:`uavplan.retime`), or None for the swarm's own time law."""
 
     @property
     def feasible(self) -> bool:
@@ -169,6 +177,8 @@ class PlanResult:
     """(A, n) decision vectors of the external non-dominated archive (see :attr:`archive`)."""
     _evaluator: Evaluator | None = field(default=None, repr=False, compare=False)
     _archive: list[Solution] | None = field(default=None, repr=False, compare=False)
+    _retimed: dict[tuple[int, tuple[float, ...]], Solution | None] = field(default_factory=dict, repr=False,
+                                                                          compare=False)
 
     @property
     def archive(self) -> list[Solution]:
@@ -184,7 +194,8 @@ class PlanResult:
 
     def select(self, weighting: Weighting | None = None, *, certified: bool = True) -> Solution:
         """The Pareto-set member best for ``weighting`` (default: the problem's), feasible first; with
-        ``certified`` the first in that order that passes the dense certification. Raises InfeasibleError."""
+        ``certified`` the first in that order that passes the dense certification, retimed when the settings
+        ask it (:attr:`PlannerSettings.retime`). Raises InfeasibleError."""
         lam = np.asarray((weighting or self.problem.weighting).preference)
         dec = self.decomposition
         norm = Normaliser(len(OBJECTIVES))
@@ -199,6 +210,14 @@ class PlanResult:
                 break
             if not certified:
                 return sol
+            if self.settings["planner"].get("retime", False):
+                key = (int(i), tuple(float(v) for v in lam))
+                if key not in self._retimed:
+                    self._retimed[key] = retimed_choice(
+                        sol, self.problem, dec, norm.ideal, norm.nadir, lam,
+                        Resolution(**self.settings["planner"]["resolution"]))
+                if self._retimed[key] is not None:
+                    return self._retimed[key]  # type: ignore[return-value]
             if sol.certificate is None:
                 sol = _with_certificate(sol, self.problem, Resolution(**self.settings["planner"]["resolution"]))
                 self.pareto_set[i] = sol
@@ -458,3 +477,56 @@ def minimize(problem: MissionProblem, algorithm: DecompositionPSO | None = None,
     result.timings_s = {"setup": t1 - t0, "seeding": t2 - t1, "swarm": t3 - t2, "swarm_evaluation": swarm_eval,
                         "selection_certification": t4 - t3}
     return result
+
+
+def retimed_choice(sol: Solution, problem: MissionProblem, decomposition: WorstCaseDecomposition,
+                   ideal: Array, nadir: Array, preference: Array, resolution: Resolution,
+                   settings: RetimeSettings | None = None) -> Solution | None:
+    """The selected member ``sol`` retimed (:func:`uavplan.retime.retime`), as a certified :class:`Solution` with its
+    objectives recomputed, or None when the original should stay.
+
+    The retimed plans and the original are scored on one grid (:class:`uavplan.scoring.TrajectoryScorer`) and
+    compared by the worst-case decomposition g for ``preference`` under the run's normalisation (its ideal
+    point and nadir moved to cover them): a retimed plan flies faster and usually on less energy, but harsher
+    and with more rotor wear, and a weighting that values those may keep the original. A quick retiming (the
+    first kernel, no growth) is compared first, and only when it wins does the full one run (every kernel,
+    growth) and the better of the two by g count. The winner is certified densely; when the original wins or
+    the winner fails the certificate, None (the caller certifies the original as before)."""
+    from .scoring import TrajectoryScorer
+
+    orig = sol.trajectory
+    cfg = settings or RetimeSettings()
+    scorer = TrajectoryScorer(problem, n_samples=SCORE_SAMPLES)
+
+    def g_of(trajs: list[Trajectory]) -> tuple[Array, Evaluation]:
+        ev = scorer.score(trajs)
+        norm = Normaliser(ev.objectives.shape[1])
+        norm.ideal = np.minimum(np.asarray(ideal, float), ev.objectives.min(axis=0))
+        norm.nadir = np.maximum(np.asarray(nadir, float), ev.objectives.max(axis=0))  # the span covers all
+        return decomposition(norm(ev.objectives), preference), ev
+
+    # a quick retiming first (one kernel, no growth): when even that does not beat the original, stop there
+    quick = retime(orig, problem, replace(cfg, kernels=cfg.kernels[:1], grow_passes=0))
+    if quick.trajectory is None or not quick.t_f_s < orig.t_f:
+        return None
+    g, _ = g_of([orig, quick.trajectory])
+    if not g[1] < g[0]:
+        return None
+    full = retime(orig, problem, cfg)
+    options = [quick] + ([full] if full.trajectory is not None and full.t_f_s < quick.t_f_s else [])
+    g, ev = g_of([orig] + [r.trajectory for r in options])  # type: ignore[misc]
+    best = int(np.argmin(g))
+    if best == 0:
+        return None
+    rt = options[best - 1]
+    fast = rt.trajectory
+    assert fast is not None
+    cert = certify(fast, problem, resolution=resolution)
+    if not cert.ok:
+        return None
+    names = list(sol.objectives)
+    return replace(sol, trajectory=fast, objectives={k: float(ev.objectives[best, j]) for j, k in enumerate(names)},
+                   violation=0.0, violation_parts={k: 0.0 for k in sol.violation_parts},
+                   body_torque_integral=float(ev.body_torque_integral[best]),
+                   shaft_energy_j=float(ev.shaft_energy_j[best]), certificate=cert,
+                   retiming=replace(rt, screening=None))

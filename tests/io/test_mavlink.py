@@ -222,7 +222,7 @@ def test_mission_files_read_back_as_the_mission(exported):
     assert delay.params[:4] == pytest.approx((10.0 - 2.5, -1.0, -1.0, -1.0))
     # and the nominal flight of what the file says passes the waypoints at the plan's times
     path = fly(back, MODEL, launch_s=-10.0)
-    np.testing.assert_allclose(path.waypoint_times_s, times, atol=0.02)
+    np.testing.assert_allclose(path.waypoint_times_s, times, atol=0.05)  # the ramps at each speed change
 
 
 def test_plan_imports_with_mavsdk(exported):
