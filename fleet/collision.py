@@ -40,6 +40,12 @@ def _fcl_object(o: Obstacle, z_span: tuple[float, float]) -> fcl.CollisionObject
     raise MissionError(f"obstacle {o.name!r}: no FCL geometry for {type(o).__name__}")
 
 
+BOUND_SLACK_M = 1e-6
+"""Taken off the world's signed distance before it bounds FCL's from below (round-off between the two)."""
+NEAREST_BATCH = 64
+"""Points measured by FCL at a time in :meth:`FCLWorld.nearest`."""
+
+
 class FCLWorld:
     """The static obstacles as FCL objects in a broad-phase manager, for exact clearance certification."""
 
@@ -73,15 +79,34 @@ class FCLWorld:
             out[i] = max(float(data.result.min_distance), 0.0)
         return out
 
+    def nearest(self, points: Array) -> tuple[int, float]:
+        """The point (index) nearest to an obstacle surface and its exact distance (m), as FCL measures every
+        point, with FCL asked only where it can matter: the world's signed distance (exact for primitives, a
+        lower bound for the mesh surrogates, which never report more clearance than there is) bounds every point
+        from below, and the points are measured in increasing order of that bound until it exceeds the smallest
+        exact distance found."""
+        bound = self.world.signed_distances(points).min(axis=1) - BOUND_SLACK_M
+        order = np.argsort(bound, kind="stable")
+        best_i, best = int(order[0]), math.inf
+        for c0 in range(0, order.size, NEAREST_BATCH):
+            idx = order[c0:c0 + NEAREST_BATCH]
+            if bound[idx[0]] >= best:
+                break
+            idx = idx[bound[idx] < best]
+            d = self.distances(points[idx])
+            k = int(np.argmin(d))
+            if d[k] < best:
+                best_i, best = int(idx[k]), float(d[k])
+        return best_i, best
+
     def clearance(self, points: Array, safety_radius_m: float) -> CheckResult:
-        """Exact minimum over points (N, 3) of (distance to the nearest obstacle surface) - safety_radius_m; a
-        point inside a solid counts as -inf (and names that obstacle)."""
+        """Exact minimum over points (N, 3) of (distance to the nearest obstacle surface) - safety_radius_m (FCL,
+        :meth:`nearest`); a point inside a solid counts as -inf (and names that obstacle)."""
         n = points.shape[0]
         if not self.objects:
             return CheckResult(CLEARANCE, True, math.inf, n_samples=n)
-        d = self.distances(points) - safety_radius_m
-        best_i = int(np.argmin(d))
-        best = float(d[best_i])
+        best_i, nearest = self.nearest(points)
+        best = nearest - safety_radius_m
         probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
         probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample
         per = [fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult()) for obj in self.objects]

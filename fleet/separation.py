@@ -253,13 +253,150 @@ class Flight:
     window_s: float = 0.0
 
 
+SHIFT_BLOCK = 16
+"""Samples per block of the as-flown separation's broad phase (:func:`flown_separation`)."""
+_FINE_CHUNK = 8_192
+"""Block pairs checked sample by sample at once (each (SHIFT_BLOCK, SHIFT_BLOCK, 3) floats)."""
+
+
+def _block_boxes(pos: NDArray[np.float64], block: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per vehicle and block of ``block`` consecutive samples, the box of its positions: (V, NB, 3) twice (the
+    last block padded with the last sample)."""
+    v, t, _ = pos.shape
+    nb = -(-t // block)
+    padded = np.concatenate([pos, np.repeat(pos[:, -1:], nb * block - t, axis=1)], axis=1) if nb * block > t else pos
+    b = padded.reshape(v, nb, block, 3)
+    return b.min(axis=2), b.max(axis=2)
+
+
+def _dilate(lo: NDArray[np.float64], hi: NDArray[np.float64], reach: NDArray[np.intp]
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each vehicle's block boxes (V, NB, 3) grown over ``reach[v]`` blocks either side: the box of everywhere it
+    is within that many blocks of each block."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    out_lo, out_hi = lo.copy(), hi.copy()
+    for k in np.unique(reach):
+        if k <= 0:
+            continue
+        rows = np.flatnonzero(reach == k)
+        out_lo[rows] = minimum_filter1d(lo[rows], size=2 * int(k) + 1, axis=1, mode="nearest")
+        out_hi[rows] = maximum_filter1d(hi[rows], size=2 * int(k) + 1, axis=1, mode="nearest")
+    return out_lo, out_hi
+
+
+@dataclass(frozen=True)
+class ShiftedMinima:
+    """Pairs (i < j) of flights that come within their separation + ``pad_m`` at some pair of instants within
+    their relative timing window, with the exact smallest centre distance there (m); pairs not listed stay
+    further apart than that at every such pair of instants."""
+
+    i: NDArray[np.intp]
+    j: NDArray[np.intp]
+    distance_m: NDArray[np.float64]
+    pad_m: float
+    candidates: int
+    """Block pairs the broad phase handed to the sample-by-sample check."""
+
+
+def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.intp], reach_samples: NDArray[np.intp],
+                   need_m: NDArray[np.float64], pad_m: float, *, block: int = SHIFT_BLOCK) -> ShiftedMinima:
+    """For every pair (i < j) of the V flights sampled on one grid (``pos`` (V, T, 3) m): the smallest
+    |pos[i, t] - pos[j, t']| over the samples t of ``core`` and t' with |t - t'| <= shifts[i, j], exactly, for
+    every pair where it is at most need_m[i, j] + pad_m.
+
+    ``reach_samples[v]``: how far (samples) vehicle v may run early or late; shifts[i, j] <= reach[i] + reach[j]
+    must hold. The broad phase: each vehicle's box per block of ``block`` samples, grown over its own reach (for
+    two instants within the window there is an instant within each vehicle's reach of its own), and over half of
+    its largest separation + pad in space; vehicles whose grown boxes overlap in a block are candidates. Each
+    candidate's blocks of i (within its reach) and of j (within the pair's shift) whose plain boxes come within
+    need + pad are then checked sample by sample. Vectorised over pairs and blocks."""
+    v, t_total, _ = pos.shape
+    lo, hi = _block_boxes(pos, block)
+    nb = lo.shape[1]
+    reach_b = -(-np.asarray(reach_samples, np.intp) // block)
+    dlo, dhi = _dilate(lo, hi, reach_b)
+    half = 0.5 * need_m.max(axis=1) + 0.5 * pad_m + 1e-9  # >= half of every pair's need + pad, per vehicle
+    # 1. candidate (i, j, block) triples: the dilated boxes, grown in space, overlap in that block. One broad phase
+    # for every block at once: block b's boxes are moved b strides along x, beyond reach of every other block's
+    glo, ghi = dlo - half[:, None, None], dhi + half[:, None, None]
+    stride = float(ghi[..., 0].max() - glo[..., 0].min()) * 2.0 + 1.0
+    shift = (stride * np.arange(nb))[None, :]
+    glo[..., 0] += shift
+    ghi[..., 0] += shift
+    # boxes in block-major order: index = b * V + vehicle
+    a, c = box_pairs(np.swapaxes(glo, 0, 1).reshape(-1, 3), np.swapaxes(ghi, 0, 1).reshape(-1, 3))
+    empty = ShiftedMinima(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0), pad_m, 0)
+    same = a // v == c // v  # the stride keeps blocks apart; a pair across blocks would be an arithmetic slip
+    a, c = a[same], c[same]
+    if a.size == 0:
+        return empty
+    b_c = (a // v).astype(np.intp)
+    i_c, j_c = np.minimum(a % v, c % v).astype(np.intp), np.maximum(a % v, c % v).astype(np.intp)
+    # 2. i's blocks within its reach of each candidate block (the instant t lies there), unique per pair
+    ri = reach_b[i_c]
+    span = int(ri.max()) if ri.size else 0
+    off = np.arange(-span, span + 1)
+    bi = b_c[:, None] + off[None, :]
+    keep = (np.abs(off)[None, :] <= ri[:, None]) & (bi >= 0) & (bi < nb)
+    rows = np.repeat(np.arange(i_c.size), keep.sum(axis=1))
+    key = np.unique(((i_c[rows].astype(np.int64) * v + j_c[rows]) * nb) + bi[keep])
+    pi, pj, pbi = (key // nb) // v, (key // nb) % v, key % nb
+    # only blocks that hold core samples of i
+    c0, c1 = core.start or 0, core.stop if core.stop is not None else t_total
+    in_core = ((pbi + 1) * block > c0) & (pbi * block < c1)
+    pi, pj, pbi = pi[in_core], pj[in_core], pbi[in_core]
+    # 3. j's blocks within the pair's shift of each of i's blocks, whose plain boxes come within need + pad
+    sh = shifts[pi, pj]
+    rj = -(-sh // block) + 1
+    span = int(rj.max()) if rj.size else 0
+    off = np.arange(-span, span + 1)
+    bj = pbi[:, None] + off[None, :]
+    keep = (np.abs(off)[None, :] <= rj[:, None]) & (bj >= 0) & (bj < nb)
+    rows = np.repeat(np.arange(pi.size), keep.sum(axis=1))
+    qi, qj, qbi, qbj = pi[rows], pj[rows], pbi[rows], bj[keep]
+    gap = np.maximum(lo[qj, qbj] - hi[qi, qbi], lo[qi, qbi] - hi[qj, qbj]).max(axis=1)  # Chebyshev box gap
+    near = gap <= need_m[qi, qj] + pad_m
+    qi, qj, qbi, qbj = qi[near], qj[near], qbi[near], qbj[near]
+    if qi.size == 0:
+        return empty
+    # 4. sample by sample: every (t, t') of the two blocks with t in the core and |t - t'| within the shift
+    steps = np.arange(block)
+    best = np.full(qi.size, np.inf)
+    for s0 in range(0, qi.size, _FINE_CHUNK):
+        sl = slice(s0, s0 + _FINE_CHUNK)
+        ti = qbi[sl, None] * block + steps[None, :]  # (N, B)
+        tj = qbj[sl, None] * block + steps[None, :]
+        ok_i = (ti >= c0) & (ti < c1)
+        ok_j = tj < t_total
+        ti_c, tj_c = np.minimum(ti, t_total - 1), np.minimum(tj, t_total - 1)
+        a = pos[qi[sl, None], ti_c]  # (N, B, 3)
+        b = pos[qj[sl, None], tj_c]
+        d = np.linalg.norm(a[:, :, None, :] - b[:, None, :, :], axis=-1)  # (N, B, B)
+        valid = ok_i[:, :, None] & ok_j[:, None, :] & (
+            np.abs(ti[:, :, None] - tj[:, None, :]) <= shifts[qi[sl], qj[sl]][:, None, None])
+        best[sl] = np.where(valid, d, np.inf).min(axis=(1, 2))
+    # per pair, the smallest over its block pairs
+    pair = qi.astype(np.int64) * v + qj
+    order = np.lexsort((best, pair))
+    pair, best = pair[order], best[order]
+    first = np.ones(pair.size, bool)
+    first[1:] = pair[1:] != pair[:-1]
+    pair, best = pair[first], best[first]
+    ii, jj = (pair // v).astype(np.intp), (pair % v).astype(np.intp)
+    close = best <= need_m[ii, jj] + pad_m
+    return ShiftedMinima(ii[close], jj[close], best[close], pad_m, int(qi.size))
+
+
 def flown_separation(flights: Sequence[Flight], margin_m: float, resolution: Resolution, *, t0_s: float,
                      t1_s: float) -> SeparationReport:
     """Separation of flights over the mission clock [t0_s, t1_s]: every pair must keep its centres
     r_i + r_j + margin + allowance_i + allowance_j apart at every instant, whatever the relative time shift
     within window_i + window_j (each vehicle may run early or late by its window). Exact sphere arithmetic on
     the separation grid of ``resolution``; shifts on the same grid (between two shifts a vehicle moves no more
-    than between two samples)."""
+    than between two samples). The pairs and instants that can come close are found by a space-time broad phase
+    over blocks of samples (:func:`shifted_minima`); if no pair comes within PAD_M of its separation the pad grows
+    until one does, so the fleet's smallest margin is always exact."""
     if len(flights) < 2:
         return SeparationReport(math.inf, None, ())
     probe = np.linspace(t0_s, t1_s, 800)
@@ -270,24 +407,24 @@ def flown_separation(flights: Sequence[Flight], margin_m: float, resolution: Res
     n = int(math.ceil((t1_s - t0_s) / dt)) + 1
     ts = t0_s + dt * np.arange(-pad, n + pad)
     pos = np.stack([f.motion.positions(ts) for f in flights])  # (V, T, 3)
-    core = slice(pad, pad + n)
-    lo, hi = pos.min(axis=1), pos.max(axis=1)
-    best, best_pair, conflicts = math.inf, None, []
-    for i in range(len(flights)):
-        for j in range(i + 1, len(flights)):
-            a, b = flights[i], flights[j]
-            need = a.radius_m + b.radius_m + margin_m + a.allowance_m + b.allowance_m
-            gap = float(np.max(np.maximum(lo[j] - hi[i], lo[i] - hi[j])))
-            if gap > need and gap - need > best:
-                continue
-            k_max = int(math.ceil((a.window_s + b.window_s) / dt))
-            d_min = math.inf
-            for k in range(-k_max, k_max + 1):
-                d = np.linalg.norm(pos[i, core] - pos[j, pad + k:pad + k + n], axis=-1)
-                d_min = min(d_min, float(d.min()))
-            m = d_min - need
-            if m < best:
-                best, best_pair = m, (a.id, b.id)
-            if m < 0:
-                conflicts.append(Conflict(i, j, m))
-    return SeparationReport(best, best_pair, tuple(conflicts))
+    r = np.array([f.radius_m for f in flights])
+    a = np.array([f.allowance_m for f in flights])
+    w = np.array([f.window_s for f in flights])
+    # the pair's required distance and shift range, in the exact arithmetic of the pairwise definition
+    need = (((r[:, None] + r[None, :]) + margin_m) + a[:, None]) + a[None, :]
+    shifts = np.ceil((w[:, None] + w[None, :]) / dt).astype(np.intp)
+    reach = np.ceil(w / dt).astype(np.intp) + 1  # ceil((w_i + w_j) / dt) <= reach_i + reach_j
+    grow = PAD_M
+    while True:
+        found = shifted_minima(pos, slice(pad, pad + n), shifts, reach, need, grow)
+        if found.i.size or not np.isfinite(grow):
+            break
+        grow = grow * 8.0 if grow < 1e6 else math.inf  # nobody near: grow the pad until the closest pair shows up
+    if found.i.size == 0:
+        return SeparationReport(math.inf, None, ())
+    margin = found.distance_m - need[found.i, found.j]
+    k = int(np.lexsort((found.j, found.i, margin))[0])
+    bad = np.flatnonzero(margin < 0)
+    bad = bad[np.lexsort((found.j[bad], found.i[bad]))]
+    conflicts = tuple(Conflict(int(found.i[c]), int(found.j[c]), float(margin[c])) for c in bad)
+    return SeparationReport(float(margin[k]), (flights[int(found.i[k])].id, flights[int(found.j[k])].id), conflicts)

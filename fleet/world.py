@@ -166,6 +166,14 @@ class MeshObstacle(Obstacle):
         out[inside] = c
         return out
 
+    def penetration_box_m(self, need_m: float) -> tuple[Array, Array]:
+        """The surrogate grid's box (beyond it distances are at least band_m) when need_m < band_m: inside it the
+        grid may report up to its error less than the true distance."""
+        if need_m >= self.band_m:
+            return super().penetration_box_m(need_m)
+        lo = np.asarray(self._origin, float)
+        return lo, lo + (np.asarray(self._grid.shape) - 1) * self.pitch_m
+
     def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float) -> tuple[Array, Array]:
         """Only points inside the grid can be within need_m (< band_m) of the mesh: interpolate those alone."""
         if need_m >= self.band_m:

@@ -43,7 +43,8 @@ class Obstacles(Constraint):
     def prepare(self, problem: MissionProblem, clearance_margin_m: float, limit_margin: float) -> Any:
         r, m = problem.safety_radius_m, clearance_margin_m
         # samples closer than this keep the chord between two of them clear (see planner.swarm_sampling)
-        return problem.world.scales_m + r, 2.0 * np.sqrt(2.0 * r * m + m * m)
+        boxes = {}  # the obstacles' penetration boxes by the clearance they are asked (computed once each)
+        return problem.world.scales_m + r, 2.0 * np.sqrt(2.0 * r * m + m * m), boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         prob, pos = s.problem, s.positions
@@ -51,23 +52,42 @@ class Obstacles(Constraint):
         if not prob.world.obstacles:
             s.figures["min_clearance_m"] = np.full(s.size, np.inf)
             return out
-        scales, ds_max = prepared
-        need = prob.safety_radius_m + s.clearance_margin_m
-        min_sd = np.full(s.size, np.inf)
-        col = out[:, 0]
-        for o, scale in zip(prob.world.obstacles, scales, strict=True):
-            pen, o_min = o.penetration_xyz(*pos, need)
-            col += pen.mean(axis=-1) / scale
-            np.minimum(min_sd, o_min, out=min_sd)
+        scales, ds_max, box_cache = prepared
+        r = prob.safety_radius_m
+        need = r + s.clearance_margin_m
         # a candidate whose samples lie further apart than the sampling rule assumed (a fast adaptive law, a
         # detour longer than the rule's route) needs the larger clearance that keeps its chords clear
         step = np.sqrt(np.diff(pos[0]) ** 2 + np.diff(pos[1]) ** 2 + np.diff(pos[2]) ** 2).max(axis=-1)
         wide = step > ds_max
+        need_b = r + np.maximum(s.clearance_margin_m, np.sqrt(r * r + 0.25 * step * step) - r)
+        # an obstacle whose penetration box (beyond it every point keeps more than the largest clearance asked)
+        # does not meet a candidate's own box adds nothing to that candidate's penalty: only the others are
+        # measured, candidate by candidate
+        # (the reach rounded up to the next cm: a box for more clearance than asked only measures more obstacles)
+        reach = max(need, math.ceil(float(need_b[wide].max(initial=0.0)) * 100.0) / 100.0)
+        boxes = box_cache.get(reach)
+        if boxes is None:
+            boxes = box_cache[reach] = np.array([np.stack(o.penetration_box_m(reach))
+                                                 for o in prob.world.obstacles])  # (O, 2, 3)
+        c_lo = np.stack([p.min(axis=-1) for p in pos], axis=-1)  # (B, 3) each candidate's box
+        c_hi = np.stack([p.max(axis=-1) for p in pos], axis=-1)
+        near = np.all((boxes[None, :, 0] <= c_hi[:, None]) & (c_lo[:, None] <= boxes[None, :, 1]), axis=-1)  # (B, O)
+        min_sd = np.full(s.size, np.inf)
+        col = out[:, 0]
+        for k in np.flatnonzero(near.any(axis=0)):
+            o, scale = prob.world.obstacles[k], scales[k]
+            rows = near[:, k]
+            if rows.all():
+                pen, o_min = o.penetration_xyz(*pos, need)
+                col += pen.mean(axis=-1) / scale
+                np.minimum(min_sd, o_min, out=min_sd)
+            else:
+                pen, o_min = o.penetration_xyz(pos[0][rows], pos[1][rows], pos[2][rows], need)
+                col[rows] += pen.mean(axis=-1) / scale
+                min_sd[rows] = np.minimum(min_sd[rows], o_min)
         if np.any(wide):
-            r = prob.safety_radius_m
-            need_b = r + np.maximum(s.clearance_margin_m, np.sqrt(r * r + 0.25 * step * step) - r)
             col += np.where(wide, np.maximum(need_b - min_sd, 0.0), 0.0) / float(np.min(scales))
-        s.figures["min_clearance_m"] = min_sd - prob.safety_radius_m
+        s.figures["min_clearance_m"] = min_sd - r  # inf where no obstacle comes within reach of the candidate
         return out
 
     def check(self, trace: DenseTrace) -> CheckResult:

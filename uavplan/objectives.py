@@ -16,8 +16,11 @@ from numpy.typing import ArrayLike, NDArray
 from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
 from .flatness import state_components
+from .kernels import AVAILABLE as _COMPILED
+from .kernels import law_and_path
 from .problem import OBJECTIVES, MissionProblem, SwarmSamples
 from .trajectory import (
+    _FALLING,
     AdaptiveLaws,
     AdaptiveTimeLaw,
     PathModel,
@@ -25,6 +28,7 @@ from .trajectory import (
     TimeLaw,
     Trajectory,
     WarpFitter,
+    _warp_monomials,
     adaptive_derivatives,
     apply_weights,
     compose,
@@ -262,6 +266,9 @@ class Evaluator:
             first += len(c.columns)
         self.evaluations = 0
         self.eval_time_s = 0.0
+        self.compiled = _COMPILED
+        """Evaluate the adaptive laws and tabulated paths with the compiled kernel (:mod:`uavplan.kernels`); False:
+        the NumPy reference (the same figures to round-off)."""
 
     @property
     def t_f_floor_s(self) -> float:
@@ -309,21 +316,36 @@ class Evaluator:
         coef = self._fitter.fit(d1, d2, self.problem.v_max_mps, np.full(k.size, self.time_law.lateral_acc_mps2),
                                 lv[:, 1])
         tau_d, w_d = self._dynamics_grid(rho)
-        law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
 
-        def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
-            if not tabulate:
-                return self.path.evaluate_at(vals, s, orders)
-            p = np.zeros((orders, d, b, s.shape[1]))
+        def placed(pd: Array) -> Array:  # (orders, B, M, Dv) of the varying axes -> (orders, 4, B, M)
+            p = np.zeros((pd.shape[0], d, b, pd.shape[2]))
             p[0] = vals[:, 0, :].T[:, :, None]
-            p[:, vary] = np.moveaxis(hermite_rows(table[:orders + 1], s, orders), 3, 1)
+            p[:, vary] = np.moveaxis(pd, 3, 1)
             return p
 
-        p = path_at(law[0], 5)
-        if self._positions_on_dynamics_grid:
-            pos = p[0, :3]
+        if tabulate and self.compiled:  # one compiled pass: law, warp and path (uavplan.kernels)
+            mono = _warp_monomials(coef)
+            falling = np.ascontiguousarray(_FALLING[:, :mono.shape[1]])
+            law, pd = law_and_path(tau_d, rho, mono, falling, table, 5)
+            p = placed(pd)
+            if self._positions_on_dynamics_grid:
+                pos = p[0, :3]
+            else:
+                tau_p = np.ascontiguousarray(np.broadcast_to(self.tau, (b, self.tau.size)))
+                pos = placed(law_and_path(tau_p, rho, mono, falling, table, 1)[1])[0, :3]
         else:
-            pos = path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
+            law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
+
+            def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
+                if not tabulate:
+                    return self.path.evaluate_at(vals, s, orders)
+                return placed(hermite_rows(table[:orders + 1], s, orders))
+
+            p = path_at(law[0], 5)
+            if self._positions_on_dynamics_grid:
+                pos = p[0, :3]
+            else:
+                pos = path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
         # the duration at which the sampled speed touches the (tightened) limit on its worst axis; a hair
         # longer so that k = 1 is not a violation by round-off
         rate = np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]  # (3, B, M) at t_f = 1 s

@@ -69,6 +69,13 @@ class Obstacle(ABC):
         (the default: an obstacle that does not know its extent)."""
         return np.full(3, -np.inf), np.full(3, np.inf)
 
+    def penetration_box_m(self, need_m: float) -> tuple[Array, Array]:
+        """A box outside of which :meth:`penetration_xyz` is exactly 0 for ``need_m`` and every point's distance is
+        more than ``need_m``: the bounding box grown by ``need_m`` for an exact distance (the default); larger
+        for a surrogate that may report less distance than there is."""
+        lo, hi = self.aabb_m
+        return lo - need_m, hi + need_m
+
     @abstractmethod
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         """The obstacle's horizontal section at altitude z_m as a shapely (multi)polygon, or None.

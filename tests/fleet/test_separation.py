@@ -115,3 +115,80 @@ def test_far_apart_fleet_reports_its_exact_minimum():
     rep = separation(plans, 0.5, FLEET_RESOLUTION)
     assert rep.conflicts == () and rep.closest == ("a", "b")
     assert rep.min_margin_m == pytest.approx(50.0 - 1.1, abs=1e-9)
+
+
+# ---- as flown: every relative time shift within the timing windows ------------------------------------------------
+
+class _Line:
+    """A straight flight from a to b over [0, t_f] at constant speed, held at its ends outside (a Motion)."""
+
+    def __init__(self, a, b, t_f: float) -> None:
+        self.a, self.b, self.t_f = np.asarray(a, float), np.asarray(b, float), float(t_f)
+
+    def positions(self, t_s):
+        u = np.clip(np.asarray(t_s, float) / self.t_f, 0.0, 1.0)[..., None]
+        return self.a + u * (self.b - self.a)
+
+    def derivatives(self, t_s):
+        t = np.asarray(t_s, float)
+        out = np.zeros((2, t.size, 4))
+        out[0, :, :3] = self.positions(t)
+        inside = (t > 0) & (t < self.t_f)
+        out[1, inside, :3] = (self.b - self.a) / self.t_f
+        return out
+
+
+def _exact_flown(flights, margin_m, resolution, t0_s, t1_s):
+    """The definition, pair by pair and shift by shift (the loop the certificate used before its broad phase)."""
+    probe = np.linspace(t0_s, t1_s, 800)
+    fastest = max(float(np.max(np.linalg.norm(f.motion.derivatives(probe)[1, :, :3], axis=-1))) for f in flights)
+    dt = resolution.separation_dt_s(min(f.radius_m for f in flights), fastest)
+    pad = int(math.ceil(2 * max(f.window_s for f in flights) / dt))
+    n = int(math.ceil((t1_s - t0_s) / dt)) + 1
+    pos = np.stack([f.motion.positions(t0_s + dt * np.arange(-pad, n + pad)) for f in flights])
+    best, pair, conflicts = math.inf, None, []
+    for i in range(len(flights)):
+        for j in range(i + 1, len(flights)):
+            a, b = flights[i], flights[j]
+            need = a.radius_m + b.radius_m + margin_m + a.allowance_m + b.allowance_m
+            k_max = int(math.ceil((a.window_s + b.window_s) / dt))
+            d_min = min(float(np.linalg.norm(pos[i, pad:pad + n] - pos[j, pad + k:pad + k + n], axis=-1).min())
+                        for k in range(-k_max, k_max + 1))
+            if d_min - need < best:
+                best, pair = d_min - need, (a.id, b.id)
+            if d_min - need < 0:
+                conflicts.append((i, j, d_min - need))
+    return best, pair, conflicts
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_flown_separation_equals_the_exact_loop_over_every_shift(seed):
+    """Crossing and head-on straight flights, some with timing windows (mission files) and some without
+    (setpoint streams): the same smallest margin, closest pair and conflicts, bit for bit."""
+    from uavplan.fleet.separation import Flight, flown_separation
+
+    rng = np.random.default_rng(seed)
+    flights = []
+    for k in range(14):
+        a = rng.uniform(-15, 15, 3) * (1, 1, 0.2) + (0, 0, 5)
+        b = rng.uniform(-15, 15, 3) * (1, 1, 0.2) + (0, 0, 5)
+        t_f = float(np.linalg.norm(b - a) / rng.uniform(1.0, 3.0))
+        window = float(rng.choice([0.0, 1.0, 0.4]))
+        flights.append(Flight(f"v{k}", _Line(a, b, t_f), float(rng.uniform(0.2, 0.4)),
+                              float(rng.uniform(0.0, 0.35)), window))
+    horizon = max(f.motion.t_f for f in flights)
+    got = flown_separation(flights, 0.5, FLEET_RESOLUTION, t0_s=-2.0, t1_s=horizon)
+    best, pair, conflicts = _exact_flown(flights, 0.5, FLEET_RESOLUTION, -2.0, horizon)
+    assert got.min_margin_m == best and got.closest == pair
+    assert [(c.i, c.j, c.shortfall_m) for c in got.conflicts] == conflicts
+    assert conflicts  # crossing routes at these speeds and windows do conflict: the check is exercised
+
+
+def test_flown_separation_of_a_far_apart_fleet_is_exact():
+    """Nobody within the broad phase's pad: it grows until the closest pair shows up, exactly."""
+    from uavplan.fleet.separation import Flight, flown_separation
+
+    flights = [Flight(f"v{k}", _Line((40.0 * k, 0, 5), (40.0 * k, 30, 5), 15.0), 0.3, 0.15, 1.0) for k in range(4)]
+    got = flown_separation(flights, 0.5, FLEET_RESOLUTION, t0_s=0.0, t1_s=15.0)
+    best, pair, _ = _exact_flown(flights, 0.5, FLEET_RESOLUTION, 0.0, 15.0)
+    assert got.min_margin_m == best and got.closest == pair and not got.conflicts

@@ -1,0 +1,32 @@
+"""Exact clearance by FCL, asked only where it can matter: the same figure as FCL on every point."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavplan.fleet.mission import load_mission
+from uavplan.fleet.site import site_of
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def site():
+    return site_of(load_mission(ROOT / "missions" / "site.yaml"))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_nearest_equals_fcl_on_every_point(site, seed):
+    """Random points across the bundled site (meshes and primitives, inside and outside them) and a random walk
+    that grazes them: the nearest point and its distance equal the minimum of FCL's distance at every point."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(site.world.bounds_min_m), np.asarray(site.world.bounds_max_m)
+    scattered = rng.uniform(lo, hi, (1500, 3))
+    walk = rng.uniform(lo, hi, 3) + np.cumsum(rng.normal(0.0, 0.3, (1500, 3)), axis=0)
+    for points in (scattered, np.clip(walk, lo, hi)):
+        every = site.fcl.distances(points)
+        i, d = site.fcl.nearest(points)
+        assert d == every.min() and every[i] == d
