@@ -38,6 +38,7 @@ def test_compiled_evaluation_equals_the_reference(case, rng):
         scale = np.maximum(np.abs(b).max(axis=0), 1e-12)
         np.testing.assert_allclose(a / scale, b / scale, atol=1e-9, rtol=0, err_msg=name)
     np.testing.assert_allclose(fast.violation, ref.violation, rtol=1e-9, atol=1e-12)
-    assert np.array_equal(fast.feasible, ref.feasible) or np.abs(ref.violation[fast.feasible != ref.feasible]).max() < 1e-12
+    flipped = fast.feasible != ref.feasible  # only a violation at round-off may change sides
+    assert not flipped.any() or np.abs(ref.violation[flipped]).max() < 1e-12
     # the trajectories the planner builds from the same vectors fly the same t_f
     np.testing.assert_allclose([t.t_f for t in ev.trajectories(x[:4])], fast.objectives[:4, 2], rtol=1e-12)
