@@ -43,7 +43,7 @@ class Obstacles(Constraint):
     def prepare(self, problem: MissionProblem, clearance_margin_m: float, limit_margin: float) -> Any:
         r, m = problem.safety_radius_m, clearance_margin_m
         # samples closer than this keep the chord between two of them clear (see planner.swarm_sampling)
-        boxes = {}  # the obstacles' penetration boxes by the clearance they are asked (computed once each)
+        boxes: dict[float, Array] = {}  # penetration boxes by the clearance asked, computed once each
         return problem.world.scales_m + r, 2.0 * np.sqrt(2.0 * r * m + m * m), boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
