@@ -16,11 +16,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import IO, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 import pymap3d
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from uavplan.autopilot import WaypointMission
 from uavplan.frames import Origin, enu_to_ned, yaw_enu_to_ned
@@ -192,6 +192,50 @@ class StreamInfo:
     counts: dict[str, int]
 
 
+_NUMPY_OF = {"B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4", "f": "<f4", "Q": "<u8",
+             "q": "<i8", "d": "<f8"}
+
+
+def mavlink2_frames(message: Any, fields: dict[str, ArrayLike], seq: ArrayLike, *, system_id: int,
+                    component_id: int) -> tuple[NDArray[np.uint8], NDArray[np.intp]]:
+    """MAVLink 2 frames (unsigned) of N messages of one pymavlink message class, built for all at once: rows
+    (N, 12 + payload) of bytes and each frame's length (N,); the same bytes as pymavlink's ``pack`` (the payload
+    in wire order, trailing zero bytes trimmed to at least one, CRC-16/MCRF4XX over the frame after its marker
+    and then the message's CRC extra byte). ``fields`` by name (scalars broadcast), ``seq`` (N,) mod 256."""
+    dtype = np.dtype([(name, _NUMPY_OF[chr(code)]) for name, code in
+                      zip(message.ordered_fieldnames, bytes(message.native_format)[1:], strict=True)])
+    seqs = np.asarray(seq, np.int64) % 256
+    n, width = seqs.size, dtype.itemsize
+    payload = np.zeros(n, dtype)
+    for name in message.ordered_fieldnames:
+        payload[name] = fields[name]
+    raw = payload.view(np.uint8).reshape(n, width)
+    nonzero = raw != 0
+    plen = np.where(nonzero.any(axis=1), width - np.argmax(nonzero[:, ::-1], axis=1), 1).astype(np.intp)
+    buf = np.zeros((n, 12 + width), np.uint8)
+    msg_id = int(message.id)
+    buf[:, 0] = 253
+    buf[:, 1] = plen
+    buf[:, 4] = seqs
+    buf[:, 5], buf[:, 6] = system_id, component_id
+    buf[:, 7], buf[:, 8], buf[:, 9] = msg_id & 0xFF, (msg_id >> 8) & 0xFF, msg_id >> 16
+    buf[:, 10:10 + width] = raw * (np.arange(width)[None, :] < plen[:, None])
+    crc = np.full(n, 0xFFFF, np.uint32)
+
+    def accumulate(byte: NDArray[np.uint32], active: NDArray[np.bool_] | bool) -> None:
+        tmp = (byte ^ (crc & 0xFF)) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        np.copyto(crc, ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF, where=active)
+
+    for col in range(1, 10 + width):  # header after the marker, then the (trimmed) payload
+        accumulate(buf[:, col].astype(np.uint32), col < 10 + plen)
+    accumulate(np.full(n, message.crc_extra, np.uint32), True)
+    rows = np.arange(n)
+    buf[rows, 10 + plen] = crc & 0xFF
+    buf[rows, 11 + plen] = crc >> 8
+    return buf, 12 + plen
+
+
 def write_setpoints(path: Path, traj: Trajectory, origin: Origin, *, start_at_us: int, target_system: int,
                     rate_hz: float = 50.0, preroll_s: float = 2.0, frame: SetpointFrame = "local_ned",
                     system_id: int = 255, component_id: int = 190, target_component: int = 1) -> StreamInfo:
@@ -204,7 +248,8 @@ def write_setpoints(path: Path, traj: Trajectory, origin: Origin, *, start_at_us
     acceleration and yaw as SET_POSITION_TARGET_LOCAL_NED (NED about the site origin) or, with
     ``frame="global"``, SET_POSITION_TARGET_GLOBAL_INT (WGS84, altitude relative to home), each followed by a
     GLOBAL_POSITION_INT with the same planned position (so that GIS tools such as mavtogpx.py read the track;
-    it is the reference, not a measurement). HEARTBEAT every second. Every target is ``target_system``."""
+    it is the reference, not a measurement). HEARTBEAT every second. Every target is ``target_system``. The
+    frames of the stream are built for all setpoints at once (:func:`mavlink2_frames`)."""
     from pymavlink.dialects.v20 import common as mavlink2
 
     mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
@@ -218,45 +263,78 @@ def write_setpoints(path: Path, traj: Trajectory, origin: Origin, *, start_at_us
     yaw = yaw_enu_to_ned(d[0, :, 3])
     lat, lon, alt = pymap3d.enu2geodetic(d[0, :, 0], d[0, :, 1], d[0, :, 2], origin.latitude_deg,
                                          origin.longitude_deg, origin.altitude_amsl_m)
-    counts: dict[str, int] = {}
     t0_us = start_at_us + int(round(t[0] * 1e6))
     lat0, lon0 = int(round(origin.latitude_deg * 1e7)), int(round(origin.longitude_deg * 1e7))
     alt0_mm = int(round(origin.altitude_amsl_m * 1e3))
-
-    def put(fh: IO[bytes], t_us: int, msg: Any) -> None:
-        fh.write(struct.pack(">Q", t_us) + msg.pack(mav))
-        counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
-
-    next_hb = t[0]
-    with atomic_write(path, "wb") as fh:
-        put(fh, t0_us, mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0))
-        put(fh, t0_us, mav.set_gps_global_origin_encode(target_system, lat0, lon0, alt0_mm, t0_us))
-        hl, hn, _ = pymap3d.enu2geodetic(d[0, 0, 0], d[0, 0, 1], 0.0, origin.latitude_deg, origin.longitude_deg,
-                                         origin.altitude_amsl_m)
-        put(fh, t0_us, mav.home_position_encode(int(round(hl * 1e7)), int(round(hn * 1e7)), alt0_mm,
-                                                float(p[0, 0]), float(p[0, 1]), 0.0, [1.0, 0.0, 0.0, 0.0],
-                                                0.0, 0.0, 0.0, t0_us))
-        next_hb += 1.0
-        for k in range(len(t)):
-            t_us = start_at_us + int(round(t[k] * 1e6))
-            boot_ms = int(round((t[k] - t[0]) * 1e3))
+    # the opening: heartbeat, the frame's origin and home, through pymavlink (three messages)
+    hl, hn, _ = pymap3d.enu2geodetic(d[0, 0, 0], d[0, 0, 1], 0.0, origin.latitude_deg, origin.longitude_deg,
+                                     origin.altitude_amsl_m)
+    opening = [mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0),
+               mav.set_gps_global_origin_encode(target_system, lat0, lon0, alt0_mm, t0_us),
+               mav.home_position_encode(int(round(hl * 1e7)), int(round(hn * 1e7)), alt0_mm, float(p[0, 0]),
+                                        float(p[0, 1]), 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t0_us)]
+    head = b""
+    for k, m in enumerate(opening):  # sequence numbers count every frame of the stream, as a sender's do
+        mav.seq = k
+        head += struct.pack(">Q", t0_us) + m.pack(mav)
+    # then per sample k: a heartbeat when a second has passed since the last one, the setpoint, its position
+    t_us = start_at_us + np.rint(t * 1e6).astype(np.int64)
+    boot_ms = np.rint((t - t[0]) * 1e3).astype(np.int64)
+    beats = np.zeros(t.size, bool)
+    due = t[0] + np.arange(1.0, math.floor(t[-1] - t[0] + 1e-9) + 1.0)  # one a second after the first
+    if rate_hz >= 1.0:  # a sample in every second: each heartbeat at the first sample on or after its time
+        beats[np.searchsorted(t, due - 1e-9, side="left")] = True
+    else:  # fewer samples than seconds: the next heartbeat comes a second after the last one sent
+        next_hb = t[0] + 1.0
+        for k in range(t.size):
             if t[k] >= next_hb - 1e-9:
-                put(fh, t_us, mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0))
+                beats[k] = True
                 next_hb += 1.0
-            pv = (*map(float, v[k]), *map(float, a[k]), float(yaw[k]), 0.0)
-            la, lo = int(round(lat[k] * 1e7)), int(round(lon[k] * 1e7))
-            if frame == "global":
-                put(fh, t_us, mav.set_position_target_global_int_encode(
-                    boot_ms, target_system, target_component, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                    TYPE_MASK_POS_VEL_ACC_YAW, la, lo, float(d[0, k, 2]), *pv))
-            else:
-                put(fh, t_us, mav.set_position_target_local_ned_encode(
-                    boot_ms, target_system, target_component, MAV_FRAME_LOCAL_NED, TYPE_MASK_POS_VEL_ACC_YAW,
-                    *map(float, p[k]), *pv))
-            hdg = int(round(math.degrees(yaw[k]) % 360.0 * 100)) % 36000
-            put(fh, t_us, mav.global_position_int_encode(
-                boot_ms, la, lo, int(round(alt[k] * 1e3)), int(round(d[0, k, 2] * 1e3)),
-                *(int(round(x * 100)) for x in v[k]), hdg))
+    per = 2 + beats.astype(np.int64)  # messages per sample
+    first = len(opening) + np.concatenate([[0], np.cumsum(per)[:-1]])  # sequence number of each sample's first
+    seq_hb, seq_sp = first[beats], first + beats
+    la, lo = np.rint(lat * 1e7).astype(np.int64), np.rint(lon * 1e7).astype(np.int64)
+    common = {"time_boot_ms": boot_ms, "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2], "afx": a[:, 0], "afy": a[:, 1],
+              "afz": a[:, 2], "yaw": yaw, "yaw_rate": 0.0, "type_mask": TYPE_MASK_POS_VEL_ACC_YAW,
+              "target_system": target_system, "target_component": target_component}
+    ids = {"system_id": system_id, "component_id": component_id}
+    if frame == "global":
+        sp_class = mavlink2.MAVLink_set_position_target_global_int_message
+        sp, sp_len = mavlink2_frames(sp_class, {**common, "lat_int": la, "lon_int": lo, "alt": d[0, :, 2],
+                                                "coordinate_frame": MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}, seq_sp, **ids)
+    else:
+        sp_class = mavlink2.MAVLink_set_position_target_local_ned_message
+        sp, sp_len = mavlink2_frames(sp_class, {**common, "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                                                "coordinate_frame": MAV_FRAME_LOCAL_NED}, seq_sp, **ids)
+    hdg = np.rint(np.degrees(yaw) % 360.0 * 100).astype(np.int64) % 36000
+    gp, gp_len = mavlink2_frames(mavlink2.MAVLink_global_position_int_message, {
+        "time_boot_ms": boot_ms, "lat": la, "lon": lo, "alt": np.rint(alt * 1e3).astype(np.int64),
+        "relative_alt": np.rint(d[0, :, 2] * 1e3).astype(np.int64), "vx": np.rint(v[:, 0] * 100).astype(np.int64),
+        "vy": np.rint(v[:, 1] * 100).astype(np.int64), "vz": np.rint(v[:, 2] * 100).astype(np.int64), "hdg": hdg},
+        seq_sp + 1, **ids)
+    hb, hb_len = mavlink2_frames(mavlink2.MAVLink_heartbeat_message, {
+        "custom_mode": 0, "type": mavlink2.MAV_TYPE_GCS, "autopilot": mavlink2.MAV_AUTOPILOT_INVALID,
+        "base_mode": 0, "system_status": 0, "mavlink_version": 3}, seq_hb, **ids)
+    # every record: its 8-byte big-endian time, then its frame; in the stream's order
+    width = 8 + max(sp.shape[1], gp.shape[1], hb.shape[1])
+    order = np.concatenate([seq_hb, seq_sp, seq_sp + 1]) - len(opening)
+    rows = np.zeros((order.size, width), np.uint8)
+    lengths = np.zeros(order.size, np.intp)
+    stamps = np.concatenate([t_us[beats], t_us, t_us])
+    rows[order, :8] = stamps.astype(">u8").view(np.uint8).reshape(-1, 8)
+    for frames, size, where in ((hb, hb_len, seq_hb), (sp, sp_len, seq_sp), (gp, gp_len, seq_sp + 1)):
+        idx = where - len(opening)
+        rows[idx, 8:8 + frames.shape[1]] = frames
+        lengths[idx] = 8 + size
+    body = rows[np.arange(width)[None, :] < lengths[:, None]].tobytes()
+    with atomic_write(path, "wb") as fh:
+        fh.write(head + body)
+    counts = {m.get_type(): 0 for m in opening}
+    for m in opening:
+        counts[m.get_type()] += 1
+    counts["HEARTBEAT"] += int(beats.sum())
+    counts[sp_class.msgname] = counts.get(sp_class.msgname, 0) + len(t)
+    counts["GLOBAL_POSITION_INT"] = len(t)
     return StreamInfo(first_us=t0_us, last_us=start_at_us + int(round(t[-1] * 1e6)), start_us=start_at_us,
                       target_system=target_system, frame=frame, setpoints=len(t), counts=counts)
 

@@ -15,7 +15,14 @@ from pymavlink import mavutil, mavwp
 from uavplan import DecompositionPSO, MaxIterations, minimize
 from uavplan.autopilot import AutopilotModel, fly, timed_mission
 from uavplan.frames import Origin, enu_to_ned, yaw_enu_to_ned
-from uavplan.io.mavlink import MissionStart, export_vehicle, mission_from_items, read_plan, read_waypoints
+from uavplan.io.mavlink import (
+    MissionStart,
+    export_vehicle,
+    mission_from_items,
+    read_plan,
+    read_waypoints,
+    write_setpoints,
+)
 from uavplan.scenarios import paper_problem
 from uavplan.waypoints import plan_waypoints
 
@@ -242,3 +249,33 @@ def test_frame_conversions_by_hand():
     # facing east in ENU (yaw 0) is heading 90 deg in NED; facing north (pi/2) is heading 0
     np.testing.assert_allclose(yaw_enu_to_ned(np.array([0.0, math.pi / 2, math.pi])),
                                [math.pi / 2, 0.0, -math.pi / 2], atol=1e-12)
+
+
+@pytest.mark.parametrize("frame", ["local_ned", "global"])
+@pytest.mark.parametrize("rate_hz", [50.0, 7.0, 0.5])
+def test_stream_frames_are_pymavlinks_own(exported, tmp_path, frame, rate_hz):
+    """Every frame of a stream (built for all setpoints at once) is the frame pymavlink packs for the message it
+    decodes to, with the stream's sequence numbers; heartbeats once a second, whatever the rate."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    _, traj, _ = exported
+    path = tmp_path / "s.tlog"
+    info = write_setpoints(path, traj, ORIGIN, start_at_us=int(START.timestamp()) * 1_000_000, target_system=7,
+                           rate_hz=rate_hz, frame=frame)
+    data = path.read_bytes()
+    mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    i, k, kinds, beats = 0, 0, {}, []
+    while i < len(data):
+        n = 8 + 12 + data[i + 9]
+        stamp, raw = struct.unpack(">Q", data[i:i + 8])[0], data[i + 8:i + n]
+        msg = mav.parse_char(bytearray(raw))  # checks the CRC as any reader does
+        assert msg is not None
+        mav.seq = k % 256
+        assert msg.pack(mav) == raw, (k, msg.get_type())
+        kinds[msg.get_type()] = kinds.get(msg.get_type(), 0) + 1
+        if msg.get_type() == "HEARTBEAT":
+            beats.append(stamp)
+        i, k = i + n, k + 1
+    assert kinds == info.counts and kinds["GLOBAL_POSITION_INT"] == info.setpoints
+    gaps = np.diff(beats) / 1e6
+    assert np.all(gaps >= 1.0 - 1e-6) and (rate_hz < 1.0 or np.all(gaps < 1.0 + 1.0 / rate_hz))
