@@ -2,7 +2,7 @@
 :class:`uavplan.io.archive.ArchiveWriter`.
 
 Channels: /scene (foxglove.SceneUpdate: meshes as triangle lists, primitives, planned paths as line strips),
-/tf (foxglove.FrameTransform map -> <vehicle> along the plan, 10 Hz), /<vehicle>/trajectory
+/tf (foxglove.FrameTransforms: map -> every vehicle along its plan, one message per instant, 10 Hz), /<vehicle>/trajectory
 (foxglove.PosesInFrame), /<vehicle>/location (foxglove.LocationFix, 1 Hz), /<vehicle>/objectives, /margins
 (10 Hz), /setpoints (10 Hz; the .tlog has the full rate), /pareto, /convergence, /plan (uavplan.Plan/1), /aging,
 and /fleet/summary. Frame: one root frame "map" (ENU, z up). Log times: the plan's flight time (t = 0 at
@@ -39,6 +39,26 @@ def _ns(epoch: int, t_s: float) -> int:
     return epoch + int(round(t_s * 1e9))
 
 
+CLEARANCE_EXACT_M = 2.0
+"""The margins channel's clearance is FCL's exact figure where the world's signed distance (a lower bound) is
+within this of the vehicle's safety radius; beyond, that lower bound."""
+
+
+def _clearance(run: FleetRun, pos: np.ndarray) -> np.ndarray:
+    """Distance to the nearest obstacle surface at each position (N, 3), m: FCL (exact, as certified) where the
+    world's signed distance is under CLEARANCE_EXACT_M plus the largest safety radius, else that lower bound."""
+    world = run.site.world
+    if not world.obstacles:
+        return np.full(pos.shape[0], np.inf)
+    bound = world.signed_distances(pos).min(axis=1)
+    reach = CLEARANCE_EXACT_M + max(t.problem.safety_radius_m for t in run.tasks)
+    near = bound < reach
+    out = np.maximum(bound, 0.0)
+    if near.any():
+        out[near] = run.site.fcl.distances(pos[near])
+    return out
+
+
 def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, committed: bool = False,
                       epoch_ns: int | None = None, chunk_size: int = 1 << 20, flights: FlightPlan | None = None
                       ) -> Path:
@@ -67,7 +87,7 @@ def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, commi
                 if (p := ob.resolved_path) is not None:
                     w.attach(f"meshes/{ob.name}{p.suffix}", "model/octet-stream", p.read_bytes(), epoch)
         paths: dict[str, np.ndarray] = {}
-        w.channel("/tf", "foxglove.FrameTransform")
+        tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # (t, ENU positions, yaw) per vehicle
         for task in run.tasks:
             vid, problem = task.id, task.problem
             plan, row = run.result.plans[vid], summary.vehicle(vid)
@@ -107,35 +127,47 @@ def write_run_archive(path: Path, run: FleetRun, summary: FleetSummary, *, commi
             d = traj.derivatives(t)
             pos, yaw = d[0, :, :3], d[0, :, 3]
             paths[vid] = pos
+            tracks[vid] = (t, pos, yaw)
             w.channel(topic + "trajectory", "foxglove.PosesInFrame")
             w.put(topic + "trajectory", epoch, foxglove.poses_in_frame(epoch, pos, yaw))
             tau = vehicle_state(traj.flat_outputs(t), problem.airframe).rotor_torques_nm
-            clear = run.site.fcl.distances(pos) - problem.safety_radius_m  # exact, as certified
+            clear = _clearance(run, pos) - problem.safety_radius_m
             w.channel(topic + "setpoints", "uavplan.Setpoint")
-            p_ned, v_ned, a_ned = enu_to_ned(pos), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3])
-            y_ned = yaw_enu_to_ned(yaw)
-            for k, tk in enumerate(t):
-                w.put(topic + "setpoints", _ns(epoch, tk), {
-                    "t_s": float(tk), "position_ned_m": [float(x) for x in p_ned[k]],
-                    "velocity_ned_mps": [float(x) for x in v_ned[k]],
-                    "acceleration_ned_mps2": [float(x) for x in a_ned[k]], "yaw_ned_rad": float(y_ned[k])})
+            p_ned, v_ned, a_ned = enu_to_ned(pos).tolist(), enu_to_ned(d[1, :, :3]).tolist(), \
+                enu_to_ned(d[2, :, :3]).tolist()
+            y_ned = yaw_enu_to_ned(yaw).tolist()
+            stamps = [_ns(epoch, tk) for tk in t.tolist()]
+            for k, tk in enumerate(t.tolist()):
+                w.put(topic + "setpoints", stamps[k], {
+                    "t_s": tk, "position_ned_m": p_ned[k], "velocity_ned_mps": v_ned[k],
+                    "acceleration_ned_mps2": a_ned[k], "yaw_ned_rad": y_ned[k]})
             w.channel(topic + "margins", "uavplan.Margins")
             v_max, tau_max = np.asarray(problem.v_max_mps), problem.airframe.tau_max_nm
-            for k, tk in enumerate(t):
-                tn = _ns(epoch, tk)
-                w.put("/tf", tn, foxglove.frame_transform(tn, vid, pos[k], float(yaw[k])))
-                w.put(topic + "margins", tn, {
-                    "t_s": float(tk), "velocity_mps": [float(x) for x in d[1, k, :3]],
-                    "rotor_torques_nm": [float(x) for x in tau[k]], "v_max_mps": list(problem.v_max_mps),
-                    "tau_max_nm": tau_max, "speed_margin_mps": float(np.min(v_max - np.abs(d[1, k, :3]))),
-                    "torque_margin_nm": float(min(tau[k].min(), tau_max - tau[k].max())),
-                    "clearance_m": float(min(clear[k], 1e6))})
+            speed_margin = np.min(v_max - np.abs(d[1, :, :3]), axis=1).tolist()
+            torque_margin = np.minimum(tau.min(axis=1), tau_max - tau.max(axis=1)).tolist()
+            vel, taus, clear_m = d[1, :, :3].tolist(), tau.tolist(), np.minimum(clear, 1e6).tolist()
+            for k, tk in enumerate(t.tolist()):
+                w.put(topic + "margins", stamps[k], {
+                    "t_s": tk, "velocity_mps": vel[k], "rotor_torques_nm": taus[k],
+                    "v_max_mps": list(problem.v_max_mps), "tau_max_nm": tau_max, "speed_margin_mps": speed_margin[k],
+                    "torque_margin_nm": torque_margin[k], "clearance_m": clear_m[k]})
             w.channel(topic + "location", "foxglove.LocationFix")
-            for k in range(0, len(t), 10):
-                lat, lon, alt = pymap3d.enu2geodetic(*pos[k], origin.latitude_deg, origin.longitude_deg,
-                                                     origin.altitude_amsl_m)
-                w.put(topic + "location", _ns(epoch, t[k]),
-                      foxglove.location_fix(_ns(epoch, t[k]), lat, lon, alt, float(yaw[k]), d[1, k, :3]))
+            every = slice(0, len(t), 10)
+            lat, lon, alt = pymap3d.enu2geodetic(pos[every, 0], pos[every, 1], pos[every, 2], origin.latitude_deg,
+                                                 origin.longitude_deg, origin.altitude_amsl_m)
+            for k, la, lo, al in zip(range(len(t))[every], np.atleast_1d(lat).tolist(), np.atleast_1d(lon).tolist(),
+                                     np.atleast_1d(alt).tolist(), strict=True):
+                w.put(topic + "location", stamps[k],
+                      foxglove.location_fix(stamps[k], la, lo, al, float(yaw[k]), d[1, k, :3]))
+        # the fleet's poses: one FrameTransforms message per instant, every vehicle in flight then
+        w.channel("/tf", "foxglove.FrameTransforms")
+        steps = max((len(tr[0]) for tr in tracks.values()), default=0)
+        for k in range(steps):
+            here = [vid for vid, tr in tracks.items() if k < len(tr[0])]
+            tk = float(tracks[here[0]][0][k])
+            tn = _ns(epoch, tk)
+            w.put("/tf", tn, foxglove.frame_transforms(tn, here, np.array([tracks[v][1][k] for v in here]),
+                                                       np.array([tracks[v][2][k] for v in here])))
         world = run.site.world
         lo, hi = world.bounds_min_m[2], world.bounds_max_m[2]
         span = (lo, hi) if math.isfinite(lo) and math.isfinite(hi) else (0.0, 10.0)

@@ -30,10 +30,12 @@ def _plan_samples(contents: ArchiveContents, vid: str) -> tuple[np.ndarray, np.n
     if f"/{vid}/plan" in contents.messages:
         s = np.asarray(contents.messages[f"/{vid}/plan"][0][1]["samples"], float)
         return s[:, 0], s[:, 1:4]
-    tf = [m for m in contents.messages.get("/tf", []) if m[1]["child_frame_id"] == vid]
+    # /tf: the fleet's FrameTransforms per instant (an archive of before holds one FrameTransform a vehicle)
+    tf = [(t, f) for t, m in contents.messages.get("/tf", []) for f in m.get("transforms", [m])
+          if f["child_frame_id"] == vid]
     t0 = tf[0][0]
-    return (np.array([(m[0] - t0) / 1e9 for m in tf]),
-            np.array([[m[1]["translation"][k] for k in "xyz"] for m in tf]))
+    return (np.array([(t - t0) / 1e9 for t, _ in tf]),
+            np.array([[f["translation"][k] for k in "xyz"] for _, f in tf]))
 
 
 def flight_report(contents: ArchiveContents, vid: str, flight: Path) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
+import orjson
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
@@ -88,8 +89,9 @@ class ArchiveWriter:
             self._channels[topic] = self._w.register_channel(topic, "json", self._schemas[schema], metadata=meta)
 
     def put(self, topic: str, t_ns: int, message: Any) -> None:
-        """One JSON message (no NaN) on a declared topic, logged and published at ``t_ns``."""
-        self.put_bytes(topic, t_ns, json.dumps(message, allow_nan=False).encode())
+        """One JSON message on a declared topic (orjson: NaN and infinities as null; NumPy arrays as lists),
+        logged and published at ``t_ns``."""
+        self.put_bytes(topic, t_ns, orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY))
 
     def put_bytes(self, topic: str, t_ns: int, data: bytes, publish_ns: int | None = None) -> None:
         """One message already encoded as JSON bytes, logged at ``t_ns`` and published at ``publish_ns``

@@ -25,7 +25,8 @@ MODEL_TRIANGLES = 20_000
 base64 in JSON) instead of a triangle list (some 200 bytes a triangle as JSON points)."""
 STL_MEDIA_TYPE = "model/stl"
 _STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
-SCHEMAS = ("foxglove.PosesInFrame", "foxglove.FrameTransform", "foxglove.SceneUpdate", "foxglove.LocationFix")
+SCHEMAS = ("foxglove.PosesInFrame", "foxglove.FrameTransform", "foxglove.FrameTransforms", "foxglove.SceneUpdate",
+           "foxglove.LocationFix")
 
 
 @runtime_checkable
@@ -146,6 +147,13 @@ def frame_transform(t_ns: int, child: str, position: Sequence[float], yaw_rad: f
     """foxglove.FrameTransform ``map`` -> ``child`` at ``position`` (ENU, m) rotated by ``yaw_rad``."""
     return {"timestamp": time_of(t_ns), "parent_frame_id": FRAME, "child_frame_id": child,
             "translation": dict(zip("xyz", map(float, position), strict=True)), "rotation": quat_yaw(yaw_rad)}
+
+
+def frame_transforms(t_ns: int, children: Sequence[str], positions: Array, yaw_rad: Array) -> dict[str, Any]:
+    """foxglove.FrameTransforms: ``map`` -> each child at the same instant (positions (n, 3) ENU m, yaw (n,) rad):
+    one message for the whole fleet where a FrameTransform a vehicle would make n."""
+    return {"transforms": [frame_transform(t_ns, c, p, float(y))
+                           for c, p, y in zip(children, positions.tolist(), yaw_rad.tolist(), strict=True)]}
 
 
 def location_fix(t_ns: int, lat_deg: float, lon_deg: float, alt_m: float, yaw_enu_rad: float,

@@ -43,13 +43,24 @@ def test_round_trip_with_an_independent_reader(tmp_path: Path) -> None:
         assert sum(1 for _ in make_reader(fh).iter_messages()) == 40
 
 
+def test_nan_is_null_in_json(tmp_path: Path) -> None:
+    """JSON has no NaN or infinity: a message that holds one stores null there (a reader never meets NaN)."""
+    path = tmp_path / "a.mcap"
+    with ArchiveWriter(path) as w:
+        w.schema("test.Point", SCHEMA)
+        w.channel("/a", "test.Point")
+        w.put("/a", 0, {"x": float("nan"), "y": float("inf")})
+    assert read_archive(path).messages["/a"][0][1] == {"x": None, "y": None}
+
+
 def test_a_failed_write_leaves_nothing(tmp_path: Path) -> None:
     path = tmp_path / "a.mcap"
-    with pytest.raises(ValueError, match="Out of range float"):
+    with pytest.raises(TypeError, match="not JSON serializable"):
         with ArchiveWriter(path) as w:
             w.schema("test.Point", SCHEMA)
             w.channel("/a", "test.Point")
-            w.put("/a", 0, {"x": float("nan")})  # JSON has no NaN
+            w.put("/a", 0, {"x": 1.0})
+            w.put("/a", 1, {"x": object()})  # no JSON for it: the write fails midway
     assert list(tmp_path.iterdir()) == []  # neither the archive nor its temporary file
 
 
