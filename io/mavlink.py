@@ -192,6 +192,38 @@ class StreamInfo:
     counts: dict[str, int]
 
 
+@dataclass(frozen=True)
+class SetpointSamples:
+    """A vehicle's setpoint stream as arrays: times ``t_s`` (n,) s on the mission clock (t = 0 at the plan's
+    start; the preroll before it holds the start pose), NED position (m), velocity (m/s), acceleration (m/s^2)
+    (n, 3) about the site origin and NED yaw (n,) rad; ``enu`` the plan's (5, n, 4) derivatives of ENU x, y, z,
+    yaw (zero rates during the preroll)."""
+
+    t_s: Array
+    position_ned_m: Array
+    velocity_ned_mps: Array
+    acceleration_ned_mps2: Array
+    yaw_ned_rad: Array
+    enu: Array
+
+    def times_us(self, start_at_us: int) -> NDArray[np.int64]:
+        """Record times (UTC, us since the epoch) with t = 0 at ``start_at_us``."""
+        return start_at_us + np.round(self.t_s * 1e6).astype(np.int64)
+
+
+def setpoint_samples(traj: Trajectory, *, rate_hz: float = 50.0, preroll_s: float = 2.0) -> SetpointSamples:
+    """The setpoints every stream of a plan carries (the .tlog, PX4's TrajectorySetpoint): ``preroll_s`` of the
+    start pose, then the plan from t = 0 to t_f at ``rate_hz``."""
+    n = int(math.floor(traj.t_f * rate_hz + 1e-9)) + 1
+    n_pre = int(math.ceil(preroll_s * rate_hz))
+    t = np.arange(-n_pre, n) / rate_hz
+    d = traj.derivatives(t)  # held at the start before t = 0
+    if n_pre:
+        d[1:, :n_pre] = 0.0
+    return SetpointSamples(t, enu_to_ned(d[0, :, :3]), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3]),
+                           yaw_enu_to_ned(d[0, :, 3]), d)
+
+
 def write_setpoints(path: Path, traj: Trajectory, origin: Origin, *, start_at_us: int, target_system: int,
                     rate_hz: float = 50.0, preroll_s: float = 2.0, frame: SetpointFrame = "local_ned",
                     system_id: int = 255, component_id: int = 190, target_component: int = 1) -> StreamInfo:
@@ -208,14 +240,8 @@ def write_setpoints(path: Path, traj: Trajectory, origin: Origin, *, start_at_us
     from pymavlink.dialects.v20 import common as mavlink2
 
     mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-    n = int(math.floor(traj.t_f * rate_hz + 1e-9)) + 1
-    n_pre = int(math.ceil(preroll_s * rate_hz))
-    t = np.arange(-n_pre, n) / rate_hz
-    d = traj.derivatives(t)  # held at the start before t = 0
-    if n_pre:
-        d[1:, :n_pre] = 0.0
-    p, v, a = enu_to_ned(d[0, :, :3]), enu_to_ned(d[1, :, :3]), enu_to_ned(d[2, :, :3])
-    yaw = yaw_enu_to_ned(d[0, :, 3])
+    s = setpoint_samples(traj, rate_hz=rate_hz, preroll_s=preroll_s)
+    t, d, p, v, a, yaw = s.t_s, s.enu, s.position_ned_m, s.velocity_ned_mps, s.acceleration_ned_mps2, s.yaw_ned_rad
     lat, lon, alt = pymap3d.enu2geodetic(d[0, :, 0], d[0, :, 1], d[0, :, 2], origin.latitude_deg,
                                          origin.longitude_deg, origin.altitude_amsl_m)
     counts: dict[str, int] = {}
@@ -261,23 +287,48 @@ def write_setpoints(path: Path, traj: Trajectory, origin: Origin, *, start_at_us
                       target_system=target_system, frame=frame, setpoints=len(t), counts=counts)
 
 
-def read_setpoints(path: Path) -> tuple[Array, Array, Array, Array]:
-    """A setpoint stream read back with pymavlink: record times (N,) s since the epoch, NED positions,
-    velocities and accelerations (N, 3) of its SET_POSITION_TARGET_LOCAL_NED messages (for a global stream:
-    the GLOBAL_POSITION_INT twins are not read; use the local stream)."""
+@dataclass(frozen=True)
+class SetpointRecords:
+    """The SET_POSITION_TARGET_LOCAL_NED messages of a setpoint stream: record times (UTC, us since the epoch,
+    int64 (n,)), NED positions, velocities, accelerations (n, 3) and yaw (n,) rad, and their target system."""
+
+    times_us: NDArray[np.int64]
+    position_ned_m: Array
+    velocity_ned_mps: Array
+    acceleration_ned_mps2: Array
+    yaw_ned_rad: Array
+    target_system: int
+
+
+def read_setpoint_records(path: Path) -> SetpointRecords:
+    """A local setpoint stream read back with pymavlink (for a global stream the GLOBAL_POSITION_INT twins are
+    not read; use the local stream)."""
     from pymavlink import mavutil
 
     if not (Path(path).is_file() and Path(path).suffix == ".tlog"):
         raise ValueError(f"{path}: must be an existing .tlog file")
     conn = mavutil.mavlink_connection(str(path))
-    rows = []
+    rows, times, systems = [], [], set()
     while (m := conn.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
-        rows.append((m._timestamp, m.x, m.y, m.z, m.vx, m.vy, m.vz, m.afx, m.afy, m.afz))
+        # the record prefix is whole us; pymavlink gives it as float seconds, exact to well below 1 us
+        times.append(int(round(m._timestamp * 1e6)))
+        rows.append((m.x, m.y, m.z, m.vx, m.vy, m.vz, m.afx, m.afy, m.afz, m.yaw))
+        systems.add(int(m.target_system))
     conn.close()
     if not rows:
         raise ValueError(f"{path}: no SET_POSITION_TARGET_LOCAL_NED messages")
+    if len(systems) != 1:
+        raise ValueError(f"{path}: setpoints for {len(systems)} target systems {sorted(systems)}, expected one")
     r = np.asarray(rows, float)
-    return r[:, 0], r[:, 1:4], r[:, 4:7], r[:, 7:10]
+    return SetpointRecords(np.asarray(times, np.int64), r[:, 0:3], r[:, 3:6], r[:, 6:9], r[:, 9], systems.pop())
+
+
+def read_setpoints(path: Path) -> tuple[Array, Array, Array, Array]:
+    """A setpoint stream read back with pymavlink: record times (N,) s since the epoch, NED positions,
+    velocities and accelerations (N, 3) of its SET_POSITION_TARGET_LOCAL_NED messages (for a global stream:
+    the GLOBAL_POSITION_INT twins are not read; use the local stream)."""
+    r = read_setpoint_records(path)
+    return r.times_us / 1e6, r.position_ned_m, r.velocity_ned_mps, r.acceleration_ned_mps2
 
 
 def export_vehicle(out_dir: Path, vehicle_id: str, traj: Trajectory, origin: Origin, *, start_at_us: int,
