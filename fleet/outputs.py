@@ -2,7 +2,8 @@
 into the staged run folder, and one write step.
 
 :data:`OUTPUTS` holds the built-in ones in delivery order: the MAVLink exports (setpoint streams and the mission
-files certified as flown), the MCAP archive, the Zenoh publication, and the aging ledger's record. The rules of a
+files certified as flown), the MCAP archive, the rosbag2 bag, the Zenoh publication, the plans as ROS 2 topics,
+and the aging ledger's record. The rules of a
 run folder (:func:`is_run_folder`: which folders a new run may replace) follow from the outputs' ``writes``, and
 the run's ``summary.json`` from their records. Staged outputs write into the staging folder before it is
 committed (all or nothing, :class:`uavplan.io.atomic.StagedFolder`); the ledger record comes after, once
@@ -28,6 +29,7 @@ from .archive import write_run_archive
 from .flights import FlightPlan
 from .ledger import Ledger, Record, state_dir
 from .publish import publish_run
+from .ros2 import BAG, Ros2Plans, settings_of, write_run_bag
 from .run import Delivery, FleetRun
 from .summary import FleetSummary
 
@@ -39,7 +41,8 @@ class DeliveryContext:
     run: the run being delivered (the flying vehicles only under ``--allow-partial``); summary and flights: its
     summary and exports as flown; folder: where to write (the staging folder of a staged output, the committed
     output folder after the commit; None without an output folder); publisher: the Zenoh publisher, or None;
-    commit: the run is recorded in the aging ledger of ``state``; delivered: what the outputs before delivered.
+    commit: the run is recorded in the aging ledger of ``state``; delivered: what the outputs before delivered;
+    ros2: the publisher of the plans as ROS 2 topics (on the Zenoh publisher's session), or None.
     """
 
     run: FleetRun
@@ -50,6 +53,7 @@ class DeliveryContext:
     commit: bool
     state: str | None
     delivered: Delivery
+    ros2: Ros2Plans | None = None
 
 
 class Output(ABC):
@@ -135,6 +139,43 @@ class Publication(Output):
         return {"published": pub.matched, "publication": pub.to_json()}
 
 
+class Rosbag2Bag(Output):
+    """The run as a rosbag2 bag in MCAP storage (``bag/``: plans, PX4 setpoint streams, /tf, the scene) for
+    ``ros2 bag play`` (:func:`uavplan.fleet.ros2.write_run_bag`); with the mission's ``outputs.ros2.bag`` or
+    ``enabled``."""
+
+    name = "rosbag2"
+    writes = (f"{BAG}/*",)
+
+    def __init__(self, enabled: bool | None = None) -> None:
+        self.enabled = enabled
+
+    def wanted(self, ctx: DeliveryContext) -> bool:
+        spec = ctx.run.mission.outputs.ros2
+        return ctx.folder is not None and (self.enabled if self.enabled is not None
+                                           else spec is not None and spec.bag)
+
+    def write(self, ctx: DeliveryContext) -> dict[str, Any]:
+        assert ctx.folder is not None  # wanted() holds
+        out = ctx.run.mission.outputs
+        settings = ctx.ros2.settings if ctx.ros2 is not None else settings_of(out.ros2)
+        return {"rosbag2": write_run_bag(ctx.folder / BAG, ctx.run, ctx.flights, settings,
+                                         rate_hz=float(out.setpoint_rate_hz), preroll_s=ctx.flights.model.settle_s)}
+
+
+class Ros2Topics(Output):
+    """Every certified plan as ROS 2 topics over rmw_zenoh (:class:`uavplan.fleet.ros2.Ros2Plans`)."""
+
+    name = "ros2"
+
+    def wanted(self, ctx: DeliveryContext) -> bool:
+        return ctx.ros2 is not None
+
+    def write(self, ctx: DeliveryContext) -> dict[str, Any]:
+        assert ctx.ros2 is not None  # wanted() holds
+        return {"ros2": ctx.ros2.publish_run(ctx.run, ctx.flights)}
+
+
 class LedgerRecord(Output):
     """The certified plans recorded as flown in the aging ledger (``--commit``), after every other output: the
     run counts as flown only once everything a flight needs is in place."""
@@ -160,7 +201,8 @@ class LedgerRecord(Output):
                            "after": {k: finite(v.to_dict()) for k, v in after.items()}}}
 
 
-OUTPUTS: tuple[Output, ...] = (MavlinkExports(), Archive(), Publication(), LedgerRecord())
+OUTPUTS: tuple[Output, ...] = (MavlinkExports(), Archive(), Rosbag2Bag(), Publication(), Ros2Topics(),
+                                LedgerRecord())
 """The built-in outputs, in delivery order."""
 
 

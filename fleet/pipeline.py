@@ -26,6 +26,7 @@ from .ledger import Ledger, state_dir
 from .mission import Mission, adapter
 from .outputs import OUTPUTS, DeliveryContext, Output, deliver, is_run_folder
 from .partial import partial_run
+from .ros2 import Ros2Plans
 from .run import Delivery, FleetRun, Outcome
 from .site import Site, site_of
 from .task import VehicleTask, init_worker
@@ -106,10 +107,11 @@ def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int 
                      progress: Progress | None = None, state: str | None = None, out_dir: Path | None = None,
                      publisher: PlanPublisher | None = None, commit: bool = False,
                      start_at: datetime | None = None, allow_partial: bool = False,
-                     outputs: tuple[Output, ...] = OUTPUTS) -> Outcome:
+                     outputs: tuple[Output, ...] = OUTPUTS, ros2: Ros2Plans | None = None) -> Outcome:
     """Plan ``mission`` with its airframes' wear from the ledger of ``state`` and deliver a certified fleet as
     ``outputs`` (:data:`uavplan.fleet.outputs.OUTPUTS`: exports and archive into ``out_dir`` if given, plans over
-    ``publisher`` if given, the ledger record with ``commit``, last) and ``summary.json`` (if ``out_dir``). A
+    ``publisher`` if given, as ROS 2 topics over ``ros2`` if given, the ledger record with ``commit``, last) and
+    ``summary.json`` (if ``out_dir``). A
     fleet that is not certified as a whole delivers its summary only.
 
     The mission clock starts at ``start_at`` (:func:`mission_start`). The exports are certified as flown
@@ -139,7 +141,7 @@ def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int 
         outcome = Outcome(run, run.summary(flights), Delivery(partial=partial), flights)
         if delivered.result.success and flights is not None:
             ctx = DeliveryContext(delivered, outcome.summary, flights, None if stage is None else stage.path,
-                                  publisher, commit, state, outcome.delivery)
+                                  publisher, commit, state, outcome.delivery, ros2)
             deliver(outputs, ctx, staged=True)
         elif commit:
             outcome.delivery.notes.append("not every plan is certified: nothing recorded in the aging ledger")

@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from uavplan.io.zenoh_io import PlanPublisher
 
     from ..mission import Mission
+    from ..ros2 import Ros2Plans
     from ..summary import FleetSummary
 
 
@@ -48,7 +49,27 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
                         "streams are stamped on it): ISO 8601 with a time zone in whole seconds, e.g. "
                         "2026-05-01T09:30:00Z (default: the mission's outputs.start_at, else the next whole minute "
                         "at least 5 minutes from now)")
+    add_ros2_arguments(p)
+    p.add_argument("--rosbag", action="store_true",
+                   help="also write the run as a rosbag2 bag (MCAP storage) into bag/ of the output folder "
+                        "(default: the mission's outputs.ros2.bag)")
     p.set_defaults(run=run)
+
+
+def add_ros2_arguments(p: argparse.ArgumentParser, *, topics: bool = True) -> None:
+    """The ROS 2 options of plan, serve and replay --publish (see the README's "ROS 2")."""
+    if topics:
+        p.add_argument("--ros2", action="store_true",
+                       help="also publish every certified plan as ROS 2 topics over rmw_zenoh on the same Zenoh "
+                            "session (/uavplan/<site>/<vehicle>/path and /trajectory, transient-local; default: "
+                            "the mission's outputs.ros2.topics)")
+    p.add_argument("--ros-domain-id", type=int, default=None, metavar="N",
+                   help="ROS domain id, in [0, 232] (default: the mission's outputs.ros2.domain_id, else "
+                        "$ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--ros-humble", action="store_true", default=None,
+                   help="ROS 2 Humble's rmw_zenoh: 'TypeHashNotSupported' in place of the RIHS01 type hashes")
+    p.add_argument("--ros-frame-id", default=None, metavar="FRAME",
+                   help="frame id of the plans (ENU about the site origin; default: the mission's, else 'map')")
 
 
 def parse_start(text: str | None) -> datetime | None:
@@ -98,19 +119,28 @@ def _progress(site: str, vehicles: list[str]) -> Iterator[Callable[[str, str], N
 
 
 @contextmanager
-def _publisher(args: argparse.Namespace, mission: Mission) -> Iterator[PlanPublisher | None]:
-    """The Zenoh publisher of this run, open for as long as the block (None with --no-publish)."""
+def _publisher(args: argparse.Namespace, mission: Mission) -> Iterator[tuple[PlanPublisher | None,
+                                                                             Ros2Plans | None]]:
+    """The Zenoh publisher of this run and, when asked, its ROS 2 publisher on the same session, open for as
+    long as the block (None with --no-publish)."""
     if args.no_publish:
-        yield None
+        yield None, None
         return
     from uavplan.io.zenoh_io import PlanPublisher
 
+    from ..ros2 import Ros2Plans, settings_of
+
+    spec = mission.outputs.ros2
+    settings = settings_of(spec, domain_id=args.ros_domain_id, humble=args.ros_humble, frame_id=args.ros_frame_id)
     session, via = zenoh_session(args.zenoh_config, mission.outputs.zenoh, host=False)
     try:
         pub = PlanPublisher(session, mission.site.name, via=via)
+        ros = Ros2Plans(session, mission.site.name, settings) if args.ros2 or (spec and spec.topics) else None
         try:
-            yield pub
+            yield pub, ros
         finally:
+            if ros is not None:
+                ros.close()
             pub.close()
     finally:
         session.close()
@@ -119,6 +149,7 @@ def _publisher(args: argparse.Namespace, mission: Mission) -> Iterator[PlanPubli
 def run(args: argparse.Namespace) -> int:
     from ..executors import parse_executor
     from ..mission import load_mission, mesh_warnings
+    from ..outputs import OUTPUTS, Rosbag2Bag
     from ..pipeline import plan_and_deliver
 
     if args.seed is not None and args.seed < 0:
@@ -127,17 +158,20 @@ def run(args: argparse.Namespace) -> int:
         start_at = parse_start(args.start_at)
     except ValueError as exc:
         return fail("plan", str(exc))
+    if args.no_publish and args.ros2:
+        return fail("plan", "--ros2 publishes over Zenoh: it cannot go with --no-publish")
     parse_executor(args.workers, args.cluster)  # usage errors before the mission is read
     mission = load_mission(args.file)
     for note in mesh_warnings(mission):  # an open mesh is flown as closed across its openings: say so
         print(f"uavplan-fleet: warning: {note}", file=sys.stderr)
     out_dir = Path(args.output) if args.output else Path(mission.outputs.dir)
+    outputs = tuple(Rosbag2Bag(enabled=True) if args.rosbag and o.name == Rosbag2Bag.name else o for o in OUTPUTS)
     with _progress(mission.site.name, [v.id for v in mission.vehicles]) as progress, \
-            _publisher(args, mission) as pub:
+            _publisher(args, mission) as (pub, ros):
         outcome = plan_and_deliver(mission, seed=args.seed, workers=args.workers, cluster=args.cluster,
                                    progress=progress, state=args.state, out_dir=out_dir,
                                    publisher=pub, commit=args.commit, start_at=start_at,
-                                   allow_partial=args.allow_partial)
+                                   allow_partial=args.allow_partial, outputs=outputs, ros2=ros)
     summary, delivery = outcome.summary, outcome.delivery
     print_summary(summary)
     for note in [*(summary.execution or {}).get("notes", []), *delivery.notes]:  # e.g. a lost worker
@@ -151,6 +185,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"uavplan-fleet: {line}", file=sys.stderr)
     else:
         print(f"wrote {out_dir / 'summary.json'}")
+    if (bag := delivery.get("rosbag2")) is not None:
+        print(f"wrote {out_dir / bag['folder']} (rosbag2, {bag['messages']} messages on {len(bag['topics'])} "
+              f"topics)")
+    if (ros := delivery.get("ros2")) is not None:
+        print(f"published {ros['sent']} plans as ROS 2 topics under {ros['node'].rsplit('/', 1)[0]} (domain "
+              f"{ros['domain_id']}), {ros['matched']} to a matching subscriber")
     if ledger is not None:
         print(f"recorded run {summary.run_id} for {len(ledger['after'])} airframes in {ledger['path']}")
     if delivery.partial is not None:

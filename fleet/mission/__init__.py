@@ -15,14 +15,14 @@ from ..errors import MissionFileError
 from .loading import load_mission, load_mission_bytes, mesh_warnings, mission_json_schema, mission_meshes, validate_file
 from .model import FORMAT_VERSION, Mission
 from .obstacles import BoxSpec, CylinderSpec, MeshSpec, ObstacleSpec, SphereSpec
-from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec, ZenohSpec
+from .settings import DeconflictionSpec, OutputsSpec, PlannerSpec, Ros2Spec, ZenohSpec
 from .site import BoundsSpec, EnvironmentSpec, GeofenceSpec, OriginSpec, SiteSpec
 from .vehicles import BUILTIN_AIRFRAME, AirframeSpec, PoseSpec, PreferenceSpec, VehicleSpec, WeightingSpec
 
 __all__ = [
     "BUILTIN_AIRFRAME", "FORMAT_VERSION", "AirframeSpec", "BoundsSpec", "BoxSpec", "CylinderSpec",
     "DeconflictionSpec", "EnvironmentSpec", "GeofenceSpec", "MeshSpec", "Mission", "MissionFileError",
-    "ObstacleSpec", "OriginSpec", "OutputsSpec", "PlannerSpec", "PoseSpec", "PreferenceSpec", "SiteSpec",
+    "ObstacleSpec", "OriginSpec", "OutputsSpec", "PlannerSpec", "PoseSpec", "PreferenceSpec", "Ros2Spec", "SiteSpec",
     "SphereSpec", "VehicleSpec", "WeightingSpec", "ZenohSpec", "load_mission", "load_mission_bytes",
     "mission_json_schema", "mesh_warnings", "mission_meshes", "validate_file",
 ]

@@ -95,6 +95,23 @@ class AutopilotSpec(BaseModel):
         return AutopilotModel(**self.model_dump())
 
 
+class Ros2Spec(BaseModel):
+    """ROS 2 outputs: the plans as ROS 2 topics over rmw_zenoh (on the Zenoh session of ``plan`` and ``serve``)
+    and a rosbag2 export of the run (``bag/`` in the output folder)."""
+
+    model_config = CONFIG
+    topics: bool = False
+    """Publish every certified plan as nav_msgs/Path and trajectory_msgs/MultiDOFJointTrajectory."""
+    bag: bool = False
+    """Write the run as a rosbag2 bag (MCAP storage) into the output folder."""
+    domain_id: Int | None = Field(default=None, ge=0, le=232)
+    """ROS domain id, in [0, 232]; null: $ROS_DOMAIN_ID, else 0."""
+    frame_id: Annotated[str, Field(strict=True, pattern=r"^[A-Za-z_][A-Za-z0-9_/]*$")] = "map"
+    """Frame id of the plans (ENU, z up, about the site origin)."""
+    humble: bool = False
+    """ROS 2 Humble's rmw_zenoh: 'TypeHashNotSupported' in place of the RIHS01 type hashes."""
+
+
 class OutputsSpec(BaseModel):
     """Where results go."""
 
@@ -113,6 +130,8 @@ class OutputsSpec(BaseModel):
     (SET_POSITION_TARGET_GLOBAL_INT, WGS84 with altitude relative to home)."""
     autopilot: AutopilotSpec = AutopilotSpec()
     """The autopilot model the mission files are certified under."""
+    ros2: Ros2Spec | None = None
+    """Optional ROS 2 outputs (topics over rmw_zenoh, rosbag2 export)."""
 
     @model_validator(mode="after")
     def _start(self) -> Self:
