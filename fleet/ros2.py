@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -252,18 +253,36 @@ class Px4Stream:
     modes: list[bytes]
 
 
-def px4_streams(run_dir: Path, vehicles: Sequence[str] | None = None, *, shift_us: int = 0
-                ) -> tuple[dict[str, Any], list[Px4Stream]]:
+def run_summary(run_dir: Path) -> dict[str, Any]:
+    """The ``summary.json`` of a run folder (UsageError if there is none)."""
+    path = run_dir / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"{path}: not a uavplan run's summary ({exc})") from None
+    if not isinstance(summary, dict):
+        raise UsageError(f"{path}: not a uavplan run's summary (a JSON object)")
+    return summary
+
+
+def mission_start_us(run_dir: Path, summary: Mapping[str, Any]) -> int:
+    """t = 0 of a run's mission clock (``flown.start_at``), us since the epoch."""
+    from datetime import datetime
+
+    start = (summary.get("flown") or {}).get("start_at")
+    if not start:
+        raise UsageError(f"{run_dir / 'summary.json'}: no mission start (flown.start_at): not a certified run")
+    return int(datetime.fromisoformat(start.replace("Z", "+00:00")).timestamp()) * 1_000_000
+
+
+def px4_streams(run_dir: Path, summary: Mapping[str, Any], vehicles: Sequence[str] | None = None, *,
+                shift_us: int = 0) -> list[Px4Stream]:
     """The certified setpoint streams of a run folder (``summary.json`` and each ``<vehicle>.tlog``) as PX4
     messages: the .tlog's records (its certified samples and times) become TrajectorySetpoint and
     OffboardControlMode, one each per record, stamped with the record's time plus ``shift_us`` (a later common
     start for every vehicle alike: the fleet keeps its certified separation). Raises UsageError on a folder that
     is not a certified run."""
     summary_path = run_dir / "summary.json"
-    try:
-        summary = json.loads(summary_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise UsageError(f"{summary_path}: not a uavplan run's summary ({exc})") from None
     exports = summary.get("exports") or {}
     if not exports:
         raise UsageError(f"{summary_path}: no setpoint streams in this run (exports: none; was the fleet "
@@ -291,7 +310,7 @@ def px4_streams(run_dir: Path, vehicles: Sequence[str] | None = None, *, shift_u
         out.append(Px4Stream(vid, r.target_system, t_us, ros2.trajectory_setpoints(
             t_us, r.position_ned_m, r.velocity_ned_mps, r.acceleration_ned_mps2, r.yaw_ned_rad),
             ros2.offboard_modes(t_us)))
-    return summary, out
+    return out
 
 
 def stream_px4(session: zenoh.Session, streams: Sequence[Px4Stream], settings: Ros2Settings, *,
@@ -320,6 +339,9 @@ def stream_px4(session: zenoh.Session, streams: Sequence[Px4Stream], settings: R
                 raise UsageError(f"the first setpoint was due {late_s:.1f} s ago ({_iso(t_first)}): start the "
                                  f"mission later with --start-in, or re-plan with a later --start-at")
             wall_first = t_first / 1e6
+            if -late_s > 1.0:
+                print(f"uavplan-fleet px4: waiting {-late_s:.0f} s for the first setpoint ({_iso(t_first)})",
+                      file=sys.stderr, flush=True)
         else:
             wall_first = clock()
         due_s = wall_first + (times[order] - t_first) / 1e6 / time_scale

@@ -21,7 +21,7 @@ from .common import EXIT_INFEASIBLE, EXIT_OK, EXIT_USAGE, PROG, Parser
 __all__ = ["EXIT_BUG", "EXIT_INFEASIBLE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_TERMINATED", "EXIT_USAGE",
            "build_parser", "main"]
 DEBUG_HELP = "print the traceback of an error (for a bug report)"
-COMMANDS = ("paper", "plan", "simulate", "serve", "watch", "replay", "aging", "validate", "schema")
+COMMANDS = ("paper", "plan", "simulate", "serve", "watch", "replay", "px4", "aging", "validate", "schema")
 """Command modules, in the order ``--help`` lists them; each adds its sub-parsers with ``add_parser``. They are
 imported once the signal handlers of the error boundary are in place (:func:`main`), so that Ctrl-C or SIGTERM
 while the command loads its modules is one line, as it is later."""
