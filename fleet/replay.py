@@ -20,6 +20,8 @@ from .errors import ReplayError
 if TYPE_CHECKING:
     import zenoh
 
+    from .ros2 import Ros2Settings
+
 
 def _vehicles(contents: ArchiveContents) -> list[str]:
     return sorted({t.split("/")[1] for t in contents.messages if t.endswith("/trajectory")})
@@ -235,9 +237,11 @@ def plots(contents: ArchiveContents, out: Path) -> list[Path]:
 
 
 def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = None, vehicle: str | None = None,
-           publish_conf: zenoh.Config | zenoh.Session | None = None, commit_state: str | None = None) -> int:
+           publish_conf: zenoh.Config | zenoh.Session | None = None, commit_state: str | None = None,
+           ros2: Ros2Settings | None = None) -> int:
     """``commit_state``: record in the ledger of that state folder ('' for the default) — the flown figure of
-    ``vehicle`` with a flight log, else the archived plans."""
+    ``vehicle`` with a flight log, else the archived plans. ``ros2``: with ``publish_conf``, also re-publish the
+    plans as ROS 2 topics (:func:`republish_ros2`)."""
     if not path.exists():
         raise ReplayError(f"archive {path} not found")
     with warnings.catch_warnings(record=True) as caught:
@@ -303,6 +307,41 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
             pub.close()
             print(f"re-published {n} plans on uavplan/{site}/<vehicle>/plan, {pub.matched} to a matching "
                   f"subscriber")
+            if ros2 is not None:
+                ros = republish_ros2(session, contents, site, vehicles, ros2)
+                print(f"re-published {ros['sent']} plans as ROS 2 topics under {ros['node'].rsplit('/', 1)[0]} "
+                      f"(domain {ros['domain_id']}), {ros['matched']} to a matching subscriber")
         finally:
             session.close()
     return 0
+
+
+def republish_ros2(session: zenoh.Session, contents: ArchiveContents, site: str, vehicles: list[str],
+                   settings: Ros2Settings, *, linger_s: float = 0.0) -> dict[str, Any]:
+    """The archived plans as ROS 2 topics (:class:`uavplan.fleet.ros2.Ros2Plans`) from each vehicle's
+    ``/<vehicle>/setpoints`` (the plan every 0.1 s) on its mission clock (the plan's ``exports.start_at``, else the
+    archive's clock); kept for late joiners for ``linger_s``."""
+    from datetime import datetime
+
+    from .ros2 import Ros2Plans, archived_plan, plan_messages
+
+    ros = Ros2Plans(session, site, settings)
+    sent = []
+    try:
+        for vid in vehicles:
+            sp, plan = contents.messages.get(f"/{vid}/setpoints"), contents.messages.get(f"/{vid}/plan")
+            if not sp or not plan:
+                continue
+            start = (plan[0][1].get("exports") or {}).get("start_at")
+            t0 = (int(datetime.fromisoformat(start.replace("Z", "+00:00")).timestamp()) * 1_000_000_000 if start
+                  else int(sp[0][0]))
+            t, d = archived_plan([m[1] for m in sp])
+            ros.publish_vehicle(vid, *plan_messages(vid, t, d, t0, settings.frame_id))
+            sent.append(vid)
+        if linger_s > 0:
+            import time
+
+            time.sleep(linger_s)
+        return ros.record(sent)
+    finally:
+        ros.close()

@@ -59,6 +59,7 @@ from uavplan.io.messages import FLEET_SCHEMA
 from uavplan.io.zenoh_io import PlanPublisher, planner_token, request_key
 
 from .publish import Publication
+from .ros2 import Ros2Collector, Ros2Plans, Ros2Settings, settings_of
 
 FLEET_SCHEMA_ENC = f"application/json;{FLEET_SCHEMA}"
 ERROR_ENC = zenoh.Encoding.APPLICATION_JSON
@@ -169,6 +170,8 @@ class _WorkerConfig:
     state: str | None
     max_budget: int
     max_memory_mb: int = 0
+    ros2: Ros2Settings | None = None
+    """The service's ROS 2 publication (``serve --ros2``), or None: then a request's ``outputs.ros2.topics``."""
 
 
 def _plan_request(raw: bytes, cfg: _WorkerConfig) -> tuple[bool, bytes, str, list[tuple[str, str, dict[str, Any]]]]:
@@ -190,9 +193,14 @@ def _plan_request(raw: bytes, cfg: _WorkerConfig) -> tuple[bool, bytes, str, lis
                                               f"{p.particles} x {p.iterations} x {p.subproblems} x "
                                               f"{len(mission.vehicles)} = {budget:,}")
         collector = _Collector()
-        outcome = plan_and_deliver(mission, workers=cfg.workers, state=cfg.state, publisher=collector)
+        spec = mission.outputs.ros2
+        ros = (Ros2Collector(cfg.site, cfg.ros2 or settings_of(spec)) if cfg.ros2 is not None
+               or (spec is not None and spec.topics) else None)
+        outcome = plan_and_deliver(mission, workers=cfg.workers, state=cfg.state, publisher=collector, ros2=ros)
         body = json.dumps(outcome.to_json(), allow_nan=False).encode()
-        return True, body, "", collector.records
+        extra = [] if ros is None else [("ros2", v, {"settings": ros.settings, "path": p, "trajectory": t})
+                                        for v, p, t in ros.records]
+        return True, body, "", collector.records + extra
     except RequestError as exc:
         return False, error_payload(exc.code, str(exc)), exc.code, []
     except MemoryError as exc:
@@ -326,7 +334,8 @@ class PlannerService:
     """The queryable, the bounded pool of worker processes, and the publisher of certified plans."""
 
     def __init__(self, session: zenoh.Session, site: str, *, base_dir: Path, limits: Limits, workers: int = 1,
-                 state: str | None = None, stop: threading.Event | None = None) -> None:
+                 state: str | None = None, stop: threading.Event | None = None,
+                 ros2: Ros2Settings | None = None) -> None:
         self.session, self.site, self.limits = session, site, limits
         self.key = request_key(site)
         self.publisher = PlanPublisher(session, site, store=True)
@@ -334,7 +343,8 @@ class PlannerService:
         self._slots = threading.BoundedSemaphore(limits.jobs + limits.queue)
         self._jobs: queue.Queue[_Job | None] = queue.Queue()
         self.stopping = threading.Event()
-        cfg = _WorkerConfig(site, str(base_dir), workers, state, limits.max_budget, limits.max_memory_mb)
+        self.ros2: dict[Ros2Settings, Ros2Plans] = {}  # a node per ROS 2 domain and wire asked for
+        cfg = _WorkerConfig(site, str(base_dir), workers, state, limits.max_budget, limits.max_memory_mb, ros2)
         self._workers = [_Worker(cfg) for _ in range(limits.jobs)]
         self._threads = [threading.Thread(target=self._dispatch, args=(w,), daemon=True, name=f"serve-{i}")
                          for i, w in enumerate(self._workers)]
@@ -435,16 +445,25 @@ class PlannerService:
         if ok:
             plans = matched = 0
             with self._publish_lock:  # one publisher for every worker
+                ros_matched = 0
                 for kind, vehicle, payload in sent:
                     if kind == "plan":
                         matched += self.publisher.publish_plan(vehicle, payload)
                         plans += 1
+                    elif kind == "ros2":
+                        ros = self.ros2.get(payload["settings"])
+                        if ros is None:
+                            ros = self.ros2[payload["settings"]] = Ros2Plans(self.session, self.site,
+                                                                             payload["settings"])
+                        ros_matched += ros.publish_vehicle(vehicle, payload["path"], payload["trajectory"])
                     else:
                         self.publisher.publish_fleet(payload)
             if plans:  # the reply counts what the service's own session reached
                 reply = json.loads(body)
                 reply["published"] = matched
                 reply["publication"] = Publication(plans, matched, self.publisher.via).to_json()
+                if isinstance(reply.get("ros2"), dict):  # what the service's own node reached
+                    reply["ros2"]["matched"] = ros_matched
                 body = json.dumps(reply, allow_nan=False).encode()
             answer(job.query, self.key, body, ok=True, encoding=zenoh.Encoding(FLEET_SCHEMA_ENC))
         else:
@@ -475,12 +494,15 @@ class PlannerService:
             if t.is_alive():
                 t.join(timeout=2.0)
         self.publisher.close()
+        for ros in self.ros2.values():
+            ros.close()
         if self._token is not None:
             self._token.undeclare()
 
 
 def serve(conf: zenoh.Config | zenoh.Session, site: str, *, base_dir: Path, workers: int = 1,
-          ready: Callable[[], None] | None = None, state: str | None = None, limits: Limits | None = None) -> int:
+          ready: Callable[[], None] | None = None, state: str | None = None, limits: Limits | None = None,
+          ros2: Ros2Settings | None = None) -> int:
     """Serve planning requests for ``site`` until SIGINT/SIGTERM; returns the exit code (0 after a requested
     stop). Every request is planned with the airframes' wear read from the aging ledger of ``state`` at that
     moment (never written), with ``workers`` processes of its own. ``conf`` is a Zenoh config, or an open
@@ -494,7 +516,7 @@ def serve(conf: zenoh.Config | zenoh.Session, site: str, *, base_dir: Path, work
                            f"--zenoh-config") from None
     try:
         service = PlannerService(session, site, base_dir=base_dir, limits=limits, workers=workers, state=state,
-                                 stop=stop)
+                                 stop=stop, ros2=ros2)
         print(f"uavplan-fleet serve: planning requests on {service.key} ({limits.jobs} at a time, "
               f"{limits.queue} waiting, {limits.time_limit_s:g} s each)", file=sys.stderr, flush=True)
         if ready is not None:

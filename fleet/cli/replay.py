@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import STATE_HELP, Parser, zenoh_session
+from .common import STATE_HELP, Parser, fail, zenoh_session
+from .plan import add_ros2_arguments
 
 
 def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
@@ -28,14 +29,20 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
                      help="record the run in the aging ledger: with --flight, the flown trajectory of --vehicle "
                           "(replacing its planned record); without, the archived plans")
     rep.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP)
+    add_ros2_arguments(rep)
     rep.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..replay import replay
+    from ..ros2 import settings_of
 
+    if args.ros2 and not args.publish:
+        return fail("replay", "--ros2 re-publishes the plans: give it with --publish")
+    ros2 = (settings_of(None, domain_id=args.ros_domain_id, humble=args.ros_humble, frame_id=args.ros_frame_id)
+            if args.ros2 else None)
     conf = zenoh_session(args.zenoh_config, host=False, listen=args.listen, connect=args.connect)[0] \
         if args.publish else None
     return replay(Path(args.file), plots_dir=Path(args.plots) if args.plots else None,
                   flight=Path(args.flight) if args.flight else None, vehicle=args.vehicle, publish_conf=conf,
-                  commit_state=(args.state or "") if args.commit else None)
+                  commit_state=(args.state or "") if args.commit else None, ros2=ros2)

@@ -10,6 +10,7 @@ from pathlib import Path
 from uavplan.io.zenoh_io import RENDEZVOUS, ROUTER
 
 from .common import STATE_HELP, Parser, fail, zenoh_session
+from .plan import add_ros2_arguments
 
 SERVICE_ENDPOINT = RENDEZVOUS
 """Where ``serve`` and ``watch`` host (or join) the default rendezvous."""
@@ -76,10 +77,12 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     srv.add_argument("--max-memory-mb", type=_count, default=d.max_memory_mb, metavar="MIB",
                      help=f"address space of each planning process, MiB; 0: unlimited (default {d.max_memory_mb})")
     srv.add_argument("--state", default=None, metavar="DIR", help=STATE_HELP + "; read for wear, never written")
+    add_ros2_arguments(srv)
     srv.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..ros2 import settings_of
     from ..service import Limits, check_missions_dir, serve, zenoh_error_text
 
     missions = Path(args.missions_dir)
@@ -95,4 +98,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"uavplan-fleet serve: {via}", file=sys.stderr, flush=True)
     limits = Limits(jobs=args.jobs, queue=args.queue, time_limit_s=args.time_limit, max_budget=args.max_budget,
                     max_request_bytes=args.max_request_bytes, max_memory_mb=args.max_memory_mb)
-    return serve(session, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits)
+    ros2 = (settings_of(None, domain_id=args.ros_domain_id, humble=args.ros_humble, frame_id=args.ros_frame_id)
+            if args.ros2 else None)
+    return serve(session, args.site, base_dir=missions, workers=args.workers, state=args.state, limits=limits,
+                 ros2=ros2)
