@@ -6,13 +6,16 @@ from __future__ import annotations
 import math
 import sys
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pymap3d
 
 from uavplan.aging import AgingParameters, Damage, Environment, PhysicalAging
 from uavplan.airframe import Airframe
+from uavplan.frames import Origin, enu_to_ned, yaw_enu_to_ned
 from uavplan.io.archive import ArchiveContents, ArchiveWarning, read_archive
 
 from .errors import ReplayError
@@ -38,35 +41,156 @@ def _plan_samples(contents: ArchiveContents, vid: str) -> tuple[np.ndarray, np.n
             np.array([[m[1]["translation"][k] for k in "xyz"] for m in tf]))
 
 
-def flight_report(contents: ArchiveContents, vid: str, flight: Path) -> dict[str, Any]:
-    """Align a flight log's LOCAL_POSITION_NED (NED, t = 0 at its first sample = the plan's t = 0) with the
-    archived plan and report tracking error and the flown figures."""
+@dataclass(frozen=True)
+class FlightLog:
+    """A flight log's track: times ``t_s`` (s, the log's clock), flown ENU positions (n, 3) in the site frame,
+    and, where logged, the yaw (ENU, rad, at ``yaw_t_s``) and the setpoints the vehicle was given (ENU, at
+    ``setpoint_t_s``); ``kind`` names the messages read."""
+
+    kind: str
+    t_s: np.ndarray
+    enu_m: np.ndarray
+    yaw_t_s: np.ndarray | None = None
+    yaw_rad: np.ndarray | None = None
+    setpoint_t_s: np.ndarray | None = None
+    setpoint_enu_m: np.ndarray | None = None
+
+
+MIN_SAMPLES = 5
+
+
+def read_tlog(flight: Path) -> FlightLog:
+    """LOCAL_POSITION_NED of a MAVLink log (NED about the site origin, which the setpoint stream sets)."""
     from pymavlink import mavutil
 
-    if not flight.exists() or flight.suffix != ".tlog":
-        raise ReplayError(f"flight log {flight}: must be an existing .tlog file")
     conn = mavutil.mavlink_connection(str(flight))
     rows = []
     while (m := conn.recv_match(type="LOCAL_POSITION_NED")) is not None:
-        rows.append((m.time_boot_ms / 1e3, m.y, m.x, -m.z))  # NED -> ENU
-    if len(rows) < 5:
-        raise ReplayError(f"flight log {flight}: found {len(rows)} LOCAL_POSITION_NED messages, need at least 5")
+        rows.append((m.time_boot_ms / 1e3, m.x, m.y, m.z))
+    if len(rows) < MIN_SAMPLES:
+        raise ReplayError(f"flight log {flight}: found {len(rows)} LOCAL_POSITION_NED messages, need at least "
+                          f"{MIN_SAMPLES}")
     f = np.asarray(rows)
-    t = f[:, 0] - f[0, 0]
-    flown = f[:, 1:4]
+    return FlightLog("LOCAL_POSITION_NED", f[:, 0], enu_to_ned(f[:, 1:4]))  # the map is its own inverse
+
+
+def read_ulog(flight: Path, origin: Origin) -> FlightLog:
+    """A PX4 ULog: ``vehicle_local_position`` (NED about its ``ref_lat``/``ref_lon``/``ref_alt``, moved into the
+    site frame about ``origin``), ``vehicle_attitude`` (its quaternion's heading) and ``trajectory_setpoint``
+    where logged; times from the messages' ``timestamp`` (us since boot)."""
+    from pyulog import ULog
+
+    try:
+        log = ULog(str(flight), ["vehicle_local_position", "vehicle_attitude", "trajectory_setpoint"])
+    except Exception as exc:  # noqa: BLE001 - pyulog raises its own and struct errors on a damaged file
+        raise ReplayError(f"flight log {flight}: not a readable ULog ({exc})") from None
+    sets = {d.name: d.data for d in log.data_list if d.multi_id == 0}
+    lp = sets.get("vehicle_local_position")
+    if lp is None or len(lp["timestamp"]) < MIN_SAMPLES:
+        n = 0 if lp is None else len(lp["timestamp"])
+        raise ReplayError(f"flight log {flight}: found {n} vehicle_local_position messages, need at least "
+                          f"{MIN_SAMPLES}")
+
+    def site_enu(ned: np.ndarray) -> np.ndarray:
+        if "ref_lat" not in lp or not (np.isfinite(lp["ref_lat"][0]) and np.isfinite(lp["ref_lon"][0])):
+            return enu_to_ned(ned)  # no reference: the local frame is taken as the site's
+        lat, lon, alt = pymap3d.ned2geodetic(ned[:, 0], ned[:, 1], ned[:, 2], float(lp["ref_lat"][0]),
+                                             float(lp["ref_lon"][0]), float(lp["ref_alt"][0]))
+        return np.column_stack(pymap3d.geodetic2enu(lat, lon, alt, origin.latitude_deg, origin.longitude_deg,
+                                                    origin.altitude_amsl_m))
+
+    out: dict[str, Any] = {}
+    if (att := sets.get("vehicle_attitude")) is not None and len(att["timestamp"]):
+        w, x, y, z = (np.asarray(att[f"q[{k}]"], float) for k in range(4))
+        yaw_ned = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # FRD -> NED heading
+        out.update(yaw_t_s=att["timestamp"] / 1e6, yaw_rad=yaw_enu_to_ned(yaw_ned))
+    if (sp := sets.get("trajectory_setpoint")) is not None and len(sp["timestamp"]):
+        p = np.column_stack([np.asarray(sp[f"position[{k}]"], float) for k in range(3)])
+        keep = np.all(np.isfinite(p), axis=1)
+        if keep.sum() >= MIN_SAMPLES:
+            out.update(setpoint_t_s=sp["timestamp"][keep] / 1e6, setpoint_enu_m=site_enu(p[keep]))
+    ned = np.column_stack([np.asarray(lp[k], float) for k in "xyz"])
+    return FlightLog("vehicle_local_position", lp["timestamp"] / 1e6, site_enu(ned), **out)
+
+
+def _interp(t: np.ndarray, tp: np.ndarray, values: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(t, tp, values[:, k]) for k in range(values.shape[1])])
+
+
+def align_setpoints(t_s: np.ndarray, enu_m: np.ndarray, tp: np.ndarray, plan: np.ndarray,
+                    resolution_s: float = 0.01) -> tuple[float, float]:
+    """The offset (s) that puts logged setpoints on the plan's clock (plan time = log time - offset), fitted by
+    least squares over every offset at ``resolution_s`` (coarse on a subsample, then fine around the best), and
+    the largest distance (m) of the setpoints from the plan there. Before t = 0 the plan holds its start pose, as
+    the setpoint stream's preroll does."""
+    def cost(offsets: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        tt = t_s[idx][None, :] - offsets[:, None]  # (offsets, samples)
+        ref = np.stack([np.interp(tt, tp, plan[:, k]) for k in range(3)], axis=-1)
+        return np.mean(np.sum((ref - enu_m[idx][None]) ** 2, axis=-1), axis=1)
+
+    lo, hi = t_s[0] - tp[-1], t_s[-1] - tp[0]
+    coarse = np.arange(lo, hi + 0.1, 0.1)
+    sub = np.linspace(0, len(t_s) - 1, min(len(t_s), 400)).astype(int)
+    best = coarse[np.argmin(cost(coarse, sub))]
+    fine = np.arange(best - 0.2, best + 0.2 + resolution_s / 2, resolution_s)
+    offset = float(fine[np.argmin(cost(fine, np.arange(len(t_s))))])
+    dev = np.linalg.norm(_interp(t_s - offset, tp, plan) - enu_m, axis=1)
+    return offset, float(dev.max())
+
+
+def flight_report(contents: ArchiveContents, vid: str, flight: Path) -> dict[str, Any]:
+    """Compare a flight log with the archived plan: tracking error (flown against planned position at the same
+    plan time), the flown figures, and with a ULog the yaw error and how far the logged setpoints stray from
+    the plan. A .tlog's LOCAL_POSITION_NED has t = 0 at its first sample = the plan's t = 0; a ULog is put on
+    the plan's clock by its trajectory_setpoint (:func:`align_setpoints`), else by the same first-sample rule."""
+    if not flight.exists() or flight.suffix not in (".tlog", ".ulg"):
+        raise ReplayError(f"flight log {flight}: must be an existing .tlog (MAVLink) or .ulg (PX4 ULog) file")
     tp, plan = _plan_samples(contents, vid)
-    ref = np.column_stack([np.interp(t, tp, plan[:, k]) for k in range(3)])
-    err = np.linalg.norm(flown - ref, axis=1)
+    extra: dict[str, Any] = {}
+    if flight.suffix == ".ulg":
+        log = read_ulog(flight, _origin(contents, vid))
+    else:
+        log = read_tlog(flight)
+    if log.setpoint_t_s is not None and log.setpoint_enu_m is not None:
+        offset, sp_dev = align_setpoints(log.setpoint_t_s, log.setpoint_enu_m, tp, plan)
+        extra.update(alignment="trajectory_setpoint", clock_offset_s=offset, setpoint_deviation_max_m=sp_dev)
+    else:
+        offset = float(log.t_s[0])
+        extra.update(alignment="first sample", clock_offset_s=offset)
+    t = log.t_s - offset
+    inside = (t >= 0.0) & (t <= tp[-1] + 1e-9)  # the flight itself, on the plan's clock
+    if inside.sum() < MIN_SAMPLES:
+        raise ReplayError(f"flight log {flight}: {int(inside.sum())} {log.kind} samples within the plan's "
+                          f"0 .. {tp[-1]:.1f} s, need at least {MIN_SAMPLES}")
+    t, flown = t[inside], log.enu_m[inside]
+    err = np.linalg.norm(flown - _interp(t, tp, plan), axis=1)
+    if log.yaw_t_s is not None and log.yaw_rad is not None:
+        ty = log.yaw_t_s - offset
+        keep = (ty >= 0.0) & (ty <= tp[-1] + 1e-9)
+        if keep.any():
+            yaw_plan = np.interp(ty[keep], tp, np.unwrap(_plan_yaw(contents, vid)))
+            dy = np.angle(np.exp(1j * (log.yaw_rad[keep] - yaw_plan)))
+            extra.update(yaw_error_max_deg=float(np.degrees(np.abs(dy).max())),
+                         yaw_error_max_at_s=float(ty[keep][np.argmax(np.abs(dy))]))
     flown_aging = flown_assessment(contents, vid, t, flown)
-    duration = float(t[-1])
     return {
-        "vehicle": vid, "samples": len(t), "duration_s": duration,
+        "vehicle": vid, "log": log.kind, "samples": len(t), "duration_s": float(t[-1] - t[0]),
         "tracking_error_mean_m": float(err.mean()), "tracking_error_rms_m": float(np.sqrt(np.mean(err**2))),
-        "tracking_error_max_m": float(err.max()),
+        "tracking_error_max_m": float(err.max()), "tracking_error_max_at_s": float(t[np.argmax(err)]),
         "flown_length_m": float(np.sum(np.linalg.norm(np.diff(flown, axis=0), axis=1))),
         "flown_energy_estimate_j": flown_aging["shaft_energy_j"],
-        "flown_aging": flown_aging["assessment"],
+        "flown_aging": flown_aging["assessment"], **extra,
     }
+
+
+def _origin(contents: ArchiveContents, vid: str) -> Origin:
+    """The site origin the archived plan of ``vid`` is about."""
+    o = contents.messages[f"/{vid}/plan"][0][1]["origin"]
+    return Origin(o["latitude_deg"], o["longitude_deg"], o["altitude_amsl_m"])
+
+
+def _plan_yaw(contents: ArchiveContents, vid: str) -> np.ndarray:
+    return np.asarray(contents.messages[f"/{vid}/plan"][0][1]["samples"], float)[:, 4]
 
 
 def _aging_message(contents: ArchiveContents, vid: str) -> dict[str, Any]:
@@ -286,6 +410,13 @@ def replay(path: Path, *, plots_dir: Path | None = None, flight: Path | None = N
               f"{rep['flown_length_m']:.2f} m in {rep['duration_s']:.2f} s, shaft energy estimate "
               f"{rep['flown_energy_estimate_j']:.1f} J, f5 {fa['f5']:.4f}, worst damage "
               f"{_worst(fa['damage'])}")
+        print(f"{flight.name}: {rep['log']} aligned by {rep['alignment']} (clock offset "
+              f"{rep['clock_offset_s']:.2f} s) against {vid}'s plan: tracking error max "
+              f"{rep['tracking_error_max_m']:.3f} m at t = {rep['tracking_error_max_at_s']:.2f} s"
+              + (f", yaw error max {rep['yaw_error_max_deg']:.1f} deg at t = {rep['yaw_error_max_at_s']:.2f} s"
+                 if "yaw_error_max_deg" in rep else "")
+              + (f", logged setpoints within {rep['setpoint_deviation_max_m']:.3f} m of the plan"
+                 if "setpoint_deviation_max_m" in rep else ""))
     if commit_state is not None:
         _commit(contents, path, vehicles, commit_state, flown=rep if flight is not None else None)
     if publish_conf is not None:

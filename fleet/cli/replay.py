@@ -15,8 +15,10 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
                                      "tracking error against a flight log of LOCAL_POSITION_NED, re-publishing.")
     rep.add_argument("file", help="archive (.mcap) written by uavplan-fleet plan")
     rep.add_argument("--plots", default=None, metavar="DIR", help="write PNG plots to DIR")
-    rep.add_argument("--flight", default=None, metavar="FLIGHT.tlog",
-                     help="flight log (LOCAL_POSITION_NED, t = 0 at its first sample = the plan's take-off)")
+    rep.add_argument("--flight", default=None, metavar="FLIGHT",
+                     help="flight log: a MAVLink .tlog (LOCAL_POSITION_NED, t = 0 at its first sample = the plan's "
+                          "t = 0) or a PX4 ULog .ulg (vehicle_local_position, vehicle_attitude, put on the plan's "
+                          "clock by its trajectory_setpoint)")
     rep.add_argument("--vehicle", default=None, help="vehicle the flight log belongs to (default: the first)")
     rep.add_argument("--publish", action="store_true", help="re-publish the archived plans over Zenoh")
     rep.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
