@@ -139,6 +139,9 @@ class Listener:
     session: zenoh.Session
     domain_id: int = 0
     tokens: dict[str, Token] = field(default_factory=dict)
+    """The tokens alive now."""
+    seen: dict[str, Token] = field(default_factory=dict)
+    """Every token ever declared."""
     samples: dict[str, list[Received]] = field(default_factory=dict)
     dropped: list[str] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -152,7 +155,7 @@ class Listener:
         key = str(sample.key_expr)
         with self.lock:
             if sample.kind == zenoh.SampleKind.PUT:
-                self.tokens[key] = parse_token(key)
+                self.tokens[key] = self.seen[key] = parse_token(key)
             else:
                 self.tokens.pop(key, None)
 
