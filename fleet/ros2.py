@@ -324,10 +324,12 @@ def stream_px4(session: zenoh.Session, streams: Sequence[Px4Stream], settings: R
     try:
         pubs = []
         for s in streams:
-            sp, mode = px4_topics(s.system_id)
-            pubs.append((node.publisher(sp, ros2.SETPOINT, ros2.STREAM_QOS),
-                         node.publisher(mode, ros2.OFFBOARD, ros2.STREAM_QOS)))
-        matched = sum(p.matched(timeout_s=match_wait_s) for p, _ in pubs)
+            sp_topic, mode_topic = px4_topics(s.system_id)
+            pubs.append((node.publisher(sp_topic, ros2.SETPOINT, ros2.STREAM_QOS),
+                         node.publisher(mode_topic, ros2.OFFBOARD, ros2.STREAM_QOS)))
+        matched = 0
+        for p, _ in pubs:  # after one topic found nobody in the full wait, the others look briefly
+            matched += p.matched(timeout_s=match_wait_s if matched or p is pubs[0][0] else 0.2 * match_wait_s)
         times = np.concatenate([s.times_us for s in streams])
         which = np.concatenate([np.full(len(s.times_us), i) for i, s in enumerate(streams)])
         index = np.concatenate([np.arange(len(s.times_us)) for s in streams])

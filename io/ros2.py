@@ -31,7 +31,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -203,7 +203,7 @@ class Ros2Publisher:
             n.session, self.key, congestion_control=zenoh.CongestionControl.DROP,
             reliability=zenoh.Reliability.RELIABLE if qos.reliable else zenoh.Reliability.BEST_EFFORT,
             cache=zx.CacheConfig(qos.depth) if tl else None, publisher_detection=True if tl else None,
-            sample_miss_detection=zx.MissDetectionConfig(sporadic_heartbeat=HEARTBEAT_S)
+            sample_miss_detection=zx.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=HEARTBEAT_S)
             if tl and qos.reliable else None)
         self._probe = n.session.declare_publisher(self.key, allowed_destination=zenoh.Locality.REMOTE)
         self._token = n.session.liveliness().declare_token(self.token)
@@ -292,7 +292,7 @@ def _quat_yaw(yaw: float) -> Any:
     return typestore().types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
-def _vec3(v: Sequence[float]) -> Any:
+def _vec3(v: Sequence[float] | Array) -> Any:
     return typestore().types["geometry_msgs/msg/Vector3"](x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
@@ -382,11 +382,12 @@ def scene_markers(obstacles: Sequence[Obstacle], stamp_ns: int, frame_id: str, *
     C, Du = ts["std_msgs/msg/ColorRGBA"], ts["builtin_interfaces/msg/Duration"]
     Img = ts["sensor_msgs/msg/CompressedImage"]
     grey = C(r=0.6, g=0.6, b=0.65, a=0.8)
-    markers = []
+    markers: list[Any] = []
+    ADD, TRIANGLE_LIST, CUBE, SPHERE, CYLINDER = 0, 11, 1, 2, 3  # visualization_msgs/Marker's constants
 
     def add(kind: int, center: Sequence[float], yaw: float, scale: Sequence[float], points: list[Any]) -> None:
         markers.append(M(
-            header=_header(stamp_ns, frame_id), ns="obstacles", id=len(markers), type=kind, action=M.ADD,
+            header=_header(stamp_ns, frame_id), ns="obstacles", id=len(markers), type=kind, action=ADD,
             pose=P(position=Pt(x=float(center[0]), y=float(center[1]), z=float(center[2])), orientation=_quat_yaw(yaw)),
             scale=_vec3(scale), color=grey, lifetime=Du(sec=0, nanosec=0), frame_locked=False, points=points,
             colors=[], texture_resource="", texture=Img(header=_header(0, ""), format="", data=np.zeros(0, np.uint8)),
@@ -397,16 +398,16 @@ def scene_markers(obstacles: Sequence[Obstacle], stamp_ns: int, frame_id: str, *
     for o in obstacles:
         if isinstance(o, TriangleMesh):
             tri = np.asarray(o.vertices, float)[np.asarray(o.faces)].reshape(-1, 3)
-            add(M.TRIANGLE_LIST, (0.0, 0.0, 0.0), 0.0, (1.0, 1.0, 1.0),
+            add(TRIANGLE_LIST, (0.0, 0.0, 0.0), 0.0, (1.0, 1.0, 1.0),
                 [Pt(x=float(a), y=float(b), z=float(c)) for a, b, c in tri])
         elif isinstance(o, Box):
-            add(M.CUBE, o.center_m, o.yaw_rad, o.size_m, [])
+            add(CUBE, o.center_m, o.yaw_rad, o.size_m, [])
         elif isinstance(o, Sphere):
-            add(M.SPHERE, o.center_m, 0.0, (2 * o.radius_m,) * 3, [])
+            add(SPHERE, o.center_m, 0.0, (2 * o.radius_m,) * 3, [])
         elif isinstance(o, VerticalCylinder):
             z0 = o.z_min_m if math.isfinite(o.z_min_m) else z_span_m[0]
             z1 = o.z_max_m if math.isfinite(o.z_max_m) else z_span_m[1]
-            add(M.CYLINDER, (*o.center_xy_m, 0.5 * (z0 + z1)), 0.0, (2 * o.radius_m, 2 * o.radius_m, z1 - z0), [])
+            add(CYLINDER, (*o.center_xy_m, 0.5 * (z0 + z1)), 0.0, (2 * o.radius_m, 2 * o.radius_m, z1 - z0), [])
     return serialize(ts[MARKERS](markers=markers), MARKERS)
 
 
@@ -424,7 +425,7 @@ class BagTopic:
     payloads: Sequence[bytes]
 
 
-BAG_VERSION = 8
+BAG_VERSION: Literal[8] = 8
 """rosbag2 metadata version written (Jazzy's; QoS profiles as a YAML string)."""
 
 

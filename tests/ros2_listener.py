@@ -111,7 +111,7 @@ def parse_token(key: str) -> Token:
     def demangle(s: str) -> str:
         return s.replace("%", "/")
 
-    base = dict(key=key, kind=kind, domain_id=int(parts[1]), zid=parts[2], nid=parts[3], eid=parts[4],
+    base: dict[str, Any] = dict(key=key, kind=kind, domain_id=int(parts[1]), zid=parts[2], nid=parts[3], eid=parts[4],
                 enclave=demangle(parts[6]), namespace=demangle(parts[7]), node=demangle(parts[8]))
     if kind == "NN":
         if len(parts) != 9:
@@ -166,7 +166,7 @@ class Listener:
             sub = zx.declare_advanced_subscriber(
                 self.session, key, self._on_sample, history=zx.HistoryConfig(detect_late_publishers=True,
                                                                              max_samples=depth),
-                recovery=zx.RecoveryConfig(heartbeat=True), subscriber_detection=True)
+                recovery=zx.RecoveryConfig(periodic_queries=None, heartbeat=True), subscriber_detection=True)
         else:
             sub = zx.declare_advanced_subscriber(self.session, key, self._on_sample)
         self._subs.append(sub)

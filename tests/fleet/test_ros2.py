@@ -17,6 +17,7 @@ import zenoh
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pymavlink import mavutil
+from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader
 
 from tests import ros2_listener as rmw
@@ -214,7 +215,8 @@ def test_the_bag_holds_the_runs_messages_at_the_runs_times(flown):
         counts = {c.topic: c.msgcount for c in reader.connections}
         types = {c.topic: c.msgtype for c in reader.connections}
         digests = {c.topic: c.digest for c in reader.connections}
-        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections}
+        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections
+               if isinstance(c.ext, ConnectionExtRosbag2)}
         first: dict[str, int] = {}
         last: dict[str, int] = {}
         for c, ts, _ in reader.messages():

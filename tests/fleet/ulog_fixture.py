@@ -121,14 +121,14 @@ def write_ulog(path: Path, topics: Mapping[str, tuple[str, Mapping[str, np.ndarr
         fields = _fields(msg)
         dt = _dtype(fields)
         fmt = "".join(f"{ULOG_TYPES[t][0]}[{n}] {f};" if n else f"{ULOG_TYPES[t][0]} {f};" for t, n, f in fields)
-        if "_padding0" in dt.names:
+        if "_padding0" in (dt.names or ()):
             fmt += f"uint8_t[{dt['_padding0'].shape[0]}] _padding0;"
         out += _message(b"F", f"{name}:{fmt}".encode())
         n = len(values["timestamp"])
         data = np.zeros(n, dt)
         for key, v in values.items():
             data[key] = v
-        size = dt.itemsize - (dt["_padding0"].shape[0] if "_padding0" in dt.names else 0)
+        size = dt.itemsize - (dt["_padding0"].shape[0] if "_padding0" in (dt.names or ()) else 0)
         rows += [(int(data["timestamp"][i]), msg_id, data[i].tobytes()[:size]) for i in range(n)]
     for msg_id, name in enumerate(topics):
         out += _message(b"A", struct.pack("<BH", 0, msg_id) + name.encode())

@@ -12,6 +12,7 @@ import pytest
 import zenoh
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader
 
 from tests import ros2_listener as rmw
@@ -100,6 +101,7 @@ def test_a_node_is_seen_and_heard_as_rmw_zenoh_sees_it(humble):
         early = listener.subscribe("/uavplan/yard/uav1/path", ros2.PATH, h, transient_local=True)
         node = ros2.Ros2Node(pub_s, name="planner", namespace="/uavplan/yard", domain_id=7, humble=humble)
         pub = node.publisher("uav1/path", ros2.PATH, ros2.PLAN_QOS)
+        assert pub.matched(timeout_s=5.0)  # samples put before the route is up reach only the cache (depth 1)
         t = np.array([10**18, 10**18 + 10**8])
         for k in range(2):  # transient-local, depth 1: a late joiner gets only the second
             pub.publish(ros2.path_message(10**18, "map", t, np.full((2, 3), float(k)), np.zeros(2)))
@@ -158,7 +160,8 @@ def test_bag_reads_back_with_rosbags_and_mcap_in_time_order(tmp_path: Path):
     assert rec["messages"] == 8 and sorted(rec["files"]) == ["bag.mcap", "metadata.yaml"]
     with Reader(tmp_path / "bag") as reader:
         stamps = [(c.topic, ts) for c, ts, _ in reader.messages()]
-        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections}
+        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections
+               if isinstance(c.ext, ConnectionExtRosbag2)}
         digests = {c.topic: c.digest for c in reader.connections}
     assert sorted(ts for _, ts in stamps) == sorted([*t1.tolist(), *t2.tolist()])
     assert qos["/tf"].depth == 100 and digests["/fmu/in/trajectory_setpoint"] == rmw.PX4_PUBLISHED_HASHES[ros2.SETPOINT]

@@ -66,3 +66,4 @@ outputs:
   setpoint_frame: global
   autopilot: {acceleration_mps2: 1.5, acceptance_radius_m: 0.3, takeoff_speed_mps: 1.2, landing_speed_mps: 0.6,
               tracking_allowance_m: 0.2, mission_tracking_allowance_m: 0.4, timing_allowance_s: 0.8}
+  ros2: {topics: true, bag: true, domain_id: 7, frame_id: odom, humble: true}
