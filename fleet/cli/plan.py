@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 
 
 def add_ros2_arguments(p: argparse.ArgumentParser, *, topics: bool = True) -> None:
-    """The ROS 2 options of plan, serve and replay --publish (see the README's "ROS 2")."""
+    """``topics``: the options of publishing plans (``--ros2``, ``--ros-frame-id``); PX4's messages have neither."""
     if topics:
         p.add_argument("--ros2", action="store_true",
                        help="also publish every certified plan as ROS 2 topics over rmw_zenoh on the same Zenoh "
@@ -68,8 +68,9 @@ def add_ros2_arguments(p: argparse.ArgumentParser, *, topics: bool = True) -> No
                         "$ROS_DOMAIN_ID, else 0)")
     p.add_argument("--ros-humble", action="store_true", default=None,
                    help="ROS 2 Humble's rmw_zenoh: 'TypeHashNotSupported' in place of the RIHS01 type hashes")
-    p.add_argument("--ros-frame-id", default=None, metavar="FRAME",
-                   help="frame id of the plans (ENU about the site origin; default: the mission's, else 'map')")
+    if topics:
+        p.add_argument("--ros-frame-id", default=None, metavar="FRAME",
+                       help="frame id of the plans (ENU about the site origin; default: the mission's, else 'map')")
 
 
 def parse_start(text: str | None) -> datetime | None:
