@@ -1,13 +1,14 @@
 """The MCAP archive of a fleet run (one file per run), assembled from the run and its summary and written with
 :class:`uavplan.io.archive.ArchiveWriter`.
 
-Channels: /scene (foxglove.SceneUpdate: meshes as triangle lists, primitives, planned paths as line strips),
-/tf (foxglove.FrameTransforms: map -> every vehicle along its plan, one message per instant, 10 Hz), /<vehicle>/trajectory
-(foxglove.PosesInFrame), /<vehicle>/location (foxglove.LocationFix, 1 Hz), /<vehicle>/objectives, /margins
-(10 Hz), /setpoints (10 Hz; the .tlog has the full rate), /pareto, /convergence, /plan (uavplan.Plan/1), /aging,
-and /fleet/summary. Frame: one root frame "map" (ENU, z up). Log times: the plan's flight time (t = 0 at
-take-off) added to the run's wall-clock start, stated in every channel's metadata ("epoch_ns"). The mission file
-and its meshes are attachments; seed, version, settings and the mission's content hash are metadata.
+Channels: /scene (foxglove.SceneUpdate: meshes as triangle lists, primitives, planned paths as line strips), /tf
+(foxglove.FrameTransforms: map -> every vehicle along its plan, one message per instant, 10 Hz),
+/<vehicle>/trajectory (foxglove.PosesInFrame), /<vehicle>/location (foxglove.LocationFix, 1 Hz),
+/<vehicle>/objectives, /margins (10 Hz), /setpoints (10 Hz; the .tlog has the full rate), /pareto, /convergence,
+/plan (uavplan.Plan/1), /aging, and /fleet/summary. Frame: one root frame "map" (ENU, z up). Log times: the plan's
+flight time (t = 0 at take-off) added to the run's wall-clock start, stated in every channel's metadata
+("epoch_ns"). The mission file and its meshes are attachments; seed, version, settings and the mission's content
+hash are metadata.
 """
 
 from __future__ import annotations
