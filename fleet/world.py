@@ -1,14 +1,15 @@
 """Mesh obstacles behind the core Obstacle interface: a conservative signed-distance grid for the swarm.
 
-Surrogate: each mesh is voxelised, filled, and turned into a signed distance grid by Euclidean distance
-transforms (scipy). Inside and outside come from the parity of vertical ray crossings for a closed (watertight)
-mesh, and from the generalised winding number (Jacobson et al. 2013; libigl's fast approximation, Barill et al.
-2018) for one that is not: a building without its bottom faces, a shell with gaps, counts as closed across its
-openings (|w| > 1/2) instead of turning inside out under the parity rule. The grid value is lowered by its
-worst-case error (surface quantisation plus trilinear interpolation, 1.74 x pitch), so the surrogate never
-reports more clearance than there is. Grids are cached on disk by content hash. Certification never trusts the
-surrogate (:mod:`uavplan.fleet.collision`): distances come from FCL on the original triangles; the grid only
-decides inside/outside far from the surface (where FCL's surface distance cannot tell).
+Surrogate: each mesh is voxelised, filled, and turned into a signed distance grid by Euclidean distance transforms
+(scipy). Inside and outside come from the parity of vertical ray crossings for a closed (watertight) mesh, and from
+the generalised winding number (Jacobson et al. 2013; libigl's fast approximation, Barill et al. 2018) for one that
+is not: a building without its bottom faces, a shell with gaps, counts as closed across its openings (|w| > 1/2)
+instead of turning inside out under the parity rule. The grid value is lowered by its worst-case error (surface
+quantisation plus trilinear interpolation, 1.74 x pitch), so the surrogate never reports more clearance than there
+is. Grids are cached on disk by content hash (and pitch) and memory-mapped read only, so the processes of a run, and
+every later run of the same site, share one copy without rebuilding it. Certification never trusts the surrogate
+(:mod:`uavplan.fleet.collision`): distances come from FCL on the original triangles; the grid only decides
+inside/outside far from the surface (where FCL's surface distance cannot tell).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import scipy.ndimage as ndi
@@ -95,13 +97,24 @@ class MeshObstacle(Obstacle):
         """How the grid tells inside from outside: 'parity' (closed mesh) or 'winding number' (open mesh)."""
         return "winding number" if self.open_edges else "parity"
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # a worker rebuilds the obstacle from its triangles: the grid comes from the on-disk cache, memory-mapped
+        # read only, so every process of a run shares one copy of it in the page cache instead of a pickled one
+        return MeshObstacle, (self.name, self.vertices, self.faces, self.pitch_m, self.band_m, self.cache)
+
+    def _cache_paths(self) -> tuple[Path, Path]:
+        folder = cache_dir() / "sdf"
+        return folder / f"{self.content_hash}.grid.npy", folder / f"{self.content_hash}.origin.npy"
+
     def _build_grid(self, mesh: trimesh.Trimesh) -> tuple[Array, Array, bool]:
-        path = cache_dir() / "sdf" / f"{self.content_hash}.npz"
-        if self.cache and path.exists():
+        grid_path, origin_path = self._cache_paths()
+        if self.cache and grid_path.exists() and origin_path.exists():
             try:
-                with np.load(path) as z:
-                    return z["grid"], z["origin"], True
-            except (OSError, ValueError, KeyError):
+                grid = np.load(grid_path, mmap_mode="r")
+                origin = np.load(origin_path)
+                if grid.ndim == 3 and grid.dtype == np.float32 and origin.shape == (3,):
+                    return grid, origin, True
+            except (OSError, ValueError):
                 pass  # a damaged cache entry is rebuilt
         p = self.pitch_m
         lo, hi = mesh.bounds
@@ -124,9 +137,11 @@ class MeshObstacle(Obstacle):
         sd = np.where(occ, -inside, outside) - SURROGATE_ERROR_FACTOR * p
         grid = sd.astype(np.float32)
         if self.cache:
-            try:
-                with atomic_write(path, "wb") as fh:
-                    np.savez(fh, grid=grid, origin=origin)
+            try:  # the origin first: a grid file is only ever read beside its origin (each written atomically)
+                with atomic_write(origin_path, "wb") as fh:
+                    np.save(fh, origin)
+                with atomic_write(grid_path, "wb") as fh:
+                    np.save(fh, grid)
             except OSError:
                 pass  # a cache that cannot be written only costs the next run the build
         return grid, origin, False
