@@ -38,6 +38,7 @@ from uavplan import digest
 from uavplan.trajectory import Trajectory
 
 from .executors import ExecutionReport, Executor, InlineExecutor, ProcessExecutor
+from .progress import phase_event
 from .separation import Plan, SeparationReport, separation
 from .site import Site
 from .task import Avoid, VehiclePlan, VehicleTask, init_worker, plan_vehicle
@@ -110,7 +111,9 @@ class Deconfliction:
         for task, _ in batch:
             self._note(task.id, f"planning (round {round_})")
         items = [(task.detached(self.site), avoid, round_) for task, avoid in batch]
-        outs = self.executor.map(plan_vehicle, items, [task.id for task, _ in batch], context=f"round {round_}")
+        ids = [task.id for task, _ in batch]
+        outs = self.executor.map(plan_vehicle, items, ids, context=f"round {round_}",
+                                 on_done=lambda k: self._note(ids[k], "planned"))
         self.executor.report.batches[-1]["task_s"] = [p.plan_time_s for p in outs]  # compute time in each task
         for plan in outs:
             self.plans[plan.vehicle_id] = plan
@@ -219,6 +222,7 @@ class Deconfliction:
                    "certification": 0.0}
         res = self.site.resolution
         t0 = time.perf_counter()
+        self._note(*phase_event("planning", len(self.tasks)))
         self.wave([(s, []) for s in self.tasks], 0)
         timings["planning"] += time.perf_counter() - t0
         resolved, rounds = 0, 0
@@ -234,6 +238,7 @@ class Deconfliction:
             for c in conflicts:
                 messages.append(f"round {round_}: {current[c.i][0]} and {current[c.j][0]} come "
                                 f"{-c.shortfall_m:.2f} m too close")
+            self._note(*phase_event(f"deconfliction round {round_}", len(losers)))
             if round_ <= self.max_rounds:
                 self.wave([(self.by_id[v], self.avoid(v)) for v in losers], round_)
             else:  # last resort: prioritised planning of what still conflicts, in waves of independent vehicles
@@ -242,6 +247,7 @@ class Deconfliction:
             resolved += len(conflicts)
         timings["deconfliction"] = time.perf_counter() - t0
         t0 = time.perf_counter()
+        self._note(*phase_event("separation certificate", 0))
         final = self.fleet()
         report = separation(final, self.margin_m, res)
         timings["certification"] = time.perf_counter() - t0 + sum(

@@ -26,6 +26,7 @@ from .ledger import Ledger, state_dir
 from .mission import Mission, adapter
 from .outputs import OUTPUTS, DeliveryContext, Output, deliver, is_run_folder
 from .partial import partial_run
+from .progress import phase_event
 from .ros2 import Ros2Plans
 from .run import Delivery, FleetRun, Outcome
 from .site import Site, site_of
@@ -82,6 +83,8 @@ def run_mission(mission: Mission, *, seed: int | None = None, workers: int = 1, 
     identities = {v.id: mission.identity(v.id) for v in mission.vehicles}
     choice = parse_executor(workers, cluster)
     with open_executor(choice, init_worker) as ex:  # first: an unreachable cluster fails before any work
+        if progress is not None:
+            progress(*phase_event("site (obstacles and their distance grids)", 0))
         site = site_of(mission, workers=choice.build_workers)
         tasks = vehicle_tasks(mission, site, seed=seed, wear=wear)
         dc = mission.deconfliction
@@ -135,11 +138,15 @@ def plan_and_deliver(mission: Mission, *, seed: int | None = None, workers: int 
             delivered = sub if sub is not None else run
         if delivered.result.success:
             t0 = time.perf_counter()
+            if progress is not None:
+                progress(*phase_event("certification as flown", len(delivered.tasks)))
             flights = delivered.flights(start)
             run.result.timings_s["flown_certification"] = time.perf_counter() - t0
             run.result.timings_s["total"] += run.result.timings_s["flown_certification"]
         outcome = Outcome(run, run.summary(flights), Delivery(partial=partial), flights)
         if delivered.result.success and flights is not None:
+            if progress is not None:
+                progress(*phase_event("outputs", 0))
             ctx = DeliveryContext(delivered, outcome.summary, flights, None if stage is None else stage.path,
                                   publisher, commit, state, outcome.delivery, ros2)
             deliver(outputs, ctx, staged=True)

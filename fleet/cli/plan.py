@@ -88,18 +88,26 @@ def parse_start(text: str | None) -> datetime | None:
 
 @contextmanager
 def _progress(site: str, vehicles: list[str]) -> Iterator[Callable[[str, str], None] | None]:
-    """A live table of every vehicle's state on a terminal (stderr); nothing otherwise."""
+    """A live table of every vehicle's state on a terminal (stderr); otherwise plain lines, one per phase with its
+    time and at most one every 10 s with the count done and the time left (:class:`..progress.ProgressLog`)."""
+    from ..progress import PHASE, ProgressLog, parse_phase
+
     if not sys.stderr.isatty():
-        yield None
+        log = ProgressLog(site, sys.stderr)
+        try:
+            yield log
+        finally:
+            log.close()
         return
     from rich.console import Console
     from rich.live import Live
     from rich.table import Table
 
     state = {v: "waiting" for v in vehicles}
+    phase = ["starting"]
 
     def render() -> Table:
-        t = Table(title=f"planning {site}", show_edge=False)
+        t = Table(title=f"{site}: {phase[0]}", show_edge=False)
         t.add_column("vehicle")
         t.add_column("status")
         for k, v in state.items():
@@ -110,7 +118,10 @@ def _progress(site: str, vehicles: list[str]) -> Iterator[Callable[[str, str], N
     live.start()
 
     def progress(vid: str, event: str) -> None:
-        state[vid] = event
+        if vid == PHASE:
+            phase[0] = parse_phase(event)[0]
+        else:
+            state[vid] = event
         live.update(render())
 
     try:

@@ -55,10 +55,10 @@ class Executor(ABC):
 
     @abstractmethod
     def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
-             context: str) -> list[Any]: ...
+             context: str, on_done: Callable[[int], None]) -> list[Any]: ...
 
     def map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str], *,
-            context: str = "") -> list[Any]:
+            context: str = "", on_done: Callable[[int], None] | None = None) -> list[Any]:
         """``[fn(*item, site) for item in items]``, computed wherever this executor computes.
 
         Parameters
@@ -67,12 +67,13 @@ class Executor(ABC):
         items : argument tuples, without the site.
         labels : one name per item for reports (a vehicle id).
         context : where in the run this batch belongs (e.g. "round 1"), for reports.
+        on_done : called with an item's index as soon as its result is in (progress reports).
         """
         import time
 
         self.report.tasks += len(items)
         t0 = time.perf_counter()
-        out = self._map(fn, items, labels, context)
+        out = self._map(fn, items, labels, context, on_done or (lambda k: None))
         self.report.batches.append({"context": context, "tasks": len(items), "wall_s": time.perf_counter() - t0})
         return out
 

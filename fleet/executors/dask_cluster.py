@@ -216,7 +216,7 @@ class DaskExecutor(Executor):
         self._seen = set(self.client.ncores())
 
     def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
-             context: str) -> list[Any]:
+             context: str, on_done: Callable[[int], None]) -> list[Any]:
         from distributed import KilledWorker, wait
         from distributed.client import FutureCancelledError
 
@@ -236,6 +236,8 @@ class DaskExecutor(Executor):
                 except TimeoutError:
                     continue
             out = self.client.gather(futures)
+            for k in range(len(futures)):  # (reported when the batch is in: the scheduler keeps the order)
+                on_done(k)
         except FutureCancelledError:
             raise ClusterError("the Dask cluster lost the site data with every worker that held it; "
                                "plan again") from None

@@ -51,8 +51,12 @@ class InlineExecutor(Executor):
         self._site = site
 
     def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
-             context: str) -> list[Any]:
-        return [fn(*item, self._site) for item in items]
+             context: str, on_done: Callable[[int], None]) -> list[Any]:
+        out = []
+        for k, item in enumerate(items):
+            out.append(fn(*item, self._site))
+            on_done(k)
+        return out
 
 
 REBUILDS = 3  # pools rebuilt within one batch after lost workers before the run gives up
@@ -102,7 +106,7 @@ class ProcessExecutor(Executor):
         return [f"local pid {pid} (exit code {c})" for pid, c in own] or ["a local worker process (pid unknown)"]
 
     def _map(self, fn: Callable[..., Any], items: Sequence[tuple[Any, ...]], labels: Sequence[str],
-             context: str) -> list[Any]:
+             context: str, on_done: Callable[[int], None]) -> list[Any]:
         from concurrent.futures.process import BrokenProcessPool
 
         if self._pool is None:
@@ -117,8 +121,11 @@ class ProcessExecutor(Executor):
                     if k not in results:
                         futures[k] = self._pool.submit(fn, *items[k], None)
                 procs = dict(getattr(self._pool, "_processes", None) or {})  # to name a lost one afterwards
-                for k, fut in futures.items():
+                index = {fut: k for k, fut in futures.items()}
+                for fut in cf.as_completed(futures.values()):
+                    k = index[fut]
                     results[k] = fut.result()
+                    on_done(k)
                 break
             except BrokenProcessPool:
                 for k, fut in futures.items():  # keep what finished before the loss
