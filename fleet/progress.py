@@ -9,7 +9,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import TextIO
+from typing import Protocol
+
+
+class TextStream(Protocol):
+    """Where the lines go (stderr, a log file)."""
+
+    def write(self, s: str, /) -> int: ...
+
+    def flush(self) -> None: ...
+
 
 PHASE = ""
 """The vehicle id of a phase event."""
@@ -44,7 +53,7 @@ class ProgressLog:
     vehicles, 0:52 elapsed, about 1:41 left`` (the rate so far, extrapolated).
     """
 
-    def __init__(self, site: str, stream: TextIO, *, every_s: float = 10.0,
+    def __init__(self, site: str, stream: TextStream, *, every_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.site, self.stream, self.every_s, self.clock = site, stream, every_s, clock
         self.name: str | None = None

@@ -17,6 +17,7 @@ import numpy as np
 
 from uavplan import DecompositionPSO, MaxIterations, PlannerSettings, minimize
 from uavplan.certificate import CLEARANCE, Certificate
+from uavplan.errors import MissionError
 from uavplan.planner import PlanResult, Status
 from uavplan.problem import MissionProblem, MovingObstacle
 from uavplan.trajectory import Trajectory
@@ -183,8 +184,18 @@ def plan_vehicle(task: VehicleTask, avoid: Sequence[Avoid], round_: int, site: S
     result: PlanResult | None = None
     for attempt in range(ATTEMPTS):
         attempts = attempt + 1
-        result = minimize(problem, algorithm, MaxIterations(iterations),
-                          seed=task_seed(task.seed, task.index, round_, attempt), planner=planner)
+        try:
+            result = minimize(problem, algorithm, MaxIterations(iterations),
+                              seed=task_seed(task.seed, task.index, round_, attempt), planner=planner)
+        except MissionError as exc:
+            if attempt == 0 or result is None:  # the mission as given cannot be posed: bad input
+                raise
+            # a retry's own settings (more clearance, a wider search) cannot be posed: the vehicle is infeasible
+            # with what the earlier attempts found, never bad input
+            failures.append(f"attempt {attempts} could not be posed: {exc}")
+            log.append(Attempt(attempts, iterations, algorithm.n_particles, planner.n_waypoints,
+                               planner.search_scale, "NOT_POSED", str(exc), 0))
+            break
         log.append(Attempt(attempts, iterations, algorithm.n_particles, planner.n_waypoints, planner.search_scale,
                            result.status.name, result.message, result.n_evaluations))
         if result.success:

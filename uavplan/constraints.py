@@ -31,10 +31,17 @@ def _samples_of(why: Infeasibility, n: int = 2001) -> Array:
     return traj.positions(np.linspace(0.0, traj.t_f, n))
 
 
+FADE_M = 1.0
+"""Over this distance (m) from the start, the via points and the goal, the swarm's extra clearance fades to none:
+a start or goal the safety sphere just clears stays reachable whatever margin a retry asks for."""
+
+
 class Obstacles(Constraint):
     """The safety sphere clear of every static obstacle: penetration max(0, r_s + m - d) / (R_obs + r_s) per
     sample (eq. 11, intended form), plus the larger clearance a candidate needs whose samples lie further apart
-    than the sampling rule assumed. Checked by the problem's clearance backend (FCL on a fleet's site)."""
+    than the sampling rule assumed. The extra clearance m fades linearly to 0 within FADE_M of the start, the via
+    points and the goal (the route must reach them; the certificate holds the safety radius everywhere). Checked
+    by the problem's clearance backend (FCL on a fleet's site)."""
 
     name = CLEARANCE
     columns = ("obstacle",)
@@ -74,16 +81,22 @@ class Obstacles(Constraint):
         near = np.all((boxes[None, :, 0] <= c_hi[:, None]) & (c_lo[:, None] <= boxes[None, :, 1]), axis=-1)  # (B, O)
         min_sd = np.full(s.size, np.inf)
         col = out[:, 0]
+        # the margin's fade near the route's fixed points: pen = max(need - d, 0) with the full margin, so with
+        # the margin lowered by `relief` it is max(pen - relief, 0) (exact: a sample with pen = 0 has d >= need)
+        ends = s.route[:, :3]
+        d_end = np.sqrt(np.min([(pos[0] - q[0]) ** 2 + (pos[1] - q[1]) ** 2 + (pos[2] - q[2]) ** 2 for q in ends],
+                               axis=0))
+        relief = s.clearance_margin_m * np.maximum(1.0 - d_end / FADE_M, 0.0)  # (B, Mp)
         for k in np.flatnonzero(near.any(axis=0)):
             o, scale = prob.world.obstacles[k], scales[k]
             rows = near[:, k]
             if rows.all():
                 pen, o_min = o.penetration_xyz(*pos, need)
-                col += pen.mean(axis=-1) / scale
+                col += np.maximum(pen - relief, 0.0).mean(axis=-1) / scale
                 np.minimum(min_sd, o_min, out=min_sd)
             else:
                 pen, o_min = o.penetration_xyz(pos[0][rows], pos[1][rows], pos[2][rows], need)
-                col[rows] += pen.mean(axis=-1) / scale
+                col[rows] += np.maximum(pen - relief[rows], 0.0).mean(axis=-1) / scale
                 min_sd[rows] = np.minimum(min_sd[rows], o_min)
         if np.any(wide):
             col += np.where(wide, np.maximum(need_b - min_sd, 0.0), 0.0) / float(np.min(scales))
@@ -99,8 +112,10 @@ class Obstacles(Constraint):
         d = problem.world.signed_distances(_samples_of(why))
         i, j = np.unravel_index(int(np.argmin(d)), d.shape)
         name = problem.world.obstacles[int(j)].name
-        return (f"obstacle {name!r}: the least-violating candidate keeps {float(d[i, j]):.2f} m, less than "
-                f"safety_radius_m {problem.safety_radius_m:g} m: no route found with that clearance (a smaller "
+        asked = problem.safety_radius_m + why.clearance_margin_m
+        return (f"obstacle {name!r}: the least-violating candidate keeps {float(d[i, j]):.2f} m of it, less than the "
+                f"{asked:.2f} m asked (safety_radius_m {problem.safety_radius_m:g} m and the planner's margin "
+                f"{why.clearance_margin_m:.2f} m between samples): no route found with that clearance (a smaller "
                 f"safety_radius_m, a larger site.bounds or a higher site.geofence.ceiling_m may open one)")
 
 

@@ -66,7 +66,7 @@ def binding(problem: MissionProblem, evaluator: Evaluator, trajectory: Trajector
     owners = {k: column_owner(evaluator.constraints, k) for k in violated}
 
     def why(column: str) -> Infeasibility:
-        return Infeasibility(problem, trajectory, parts, column, shaft_energy_j, floor)
+        return Infeasibility(problem, trajectory, parts, column, shaft_energy_j, floor, evaluator.clearance_margin_m)
 
     for column, owner in owners.items():
         clause = owner.decisive(why(column))

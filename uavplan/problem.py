@@ -465,6 +465,8 @@ class Infeasibility:
     """The candidate's rotor shaft energy on the swarm's grid, J."""
     turn_time_floor_s: float
     """The shortest t_f at which the route's yaw turns fit the rotor torques at hover thrust (0: no turn)."""
+    clearance_margin_m: float = 0.0
+    """The clearance the swarm asked beyond the safety radius (:class:`uavplan.objectives.Evaluator`), m."""
 
     @property
     def t_max_s(self) -> float:

@@ -2,9 +2,24 @@
 
 from __future__ import annotations
 
-import io
-
 from uavplan.fleet.progress import ProgressLog, phase_event
+
+
+class Sink:
+    """A text stream that keeps what is written (the repository's own io package shadows the standard one)."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def write(self, s: str) -> int:
+        self.text += s
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+    def getvalue(self) -> str:
+        return self.text
 
 
 class Clock:
@@ -16,7 +31,7 @@ class Clock:
 
 
 def test_lines_per_phase_and_rate_limited_counts_with_the_time_left() -> None:
-    out, clock = io.StringIO(), Clock()
+    out, clock = Sink(), Clock()
     log = ProgressLog("riverside", out, every_s=10.0, clock=clock)
     log(*phase_event("planning", 4))
     for k in range(4):  # a vehicle every 6 s: lines at 12 s and 24 s only
@@ -37,7 +52,7 @@ def test_lines_per_phase_and_rate_limited_counts_with_the_time_left() -> None:
 
 
 def test_a_vehicle_counted_once_however_many_events_it_has() -> None:
-    out, clock = io.StringIO(), Clock()
+    out, clock = Sink(), Clock()
     log = ProgressLog("s", out, every_s=0.0, clock=clock)
     log(*phase_event("deconfliction round 1", 2))
     for event in ("planned", "certified", "failed: too close"):
