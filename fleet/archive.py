@@ -41,17 +41,17 @@ def _ns(epoch: int, t_s: float) -> int:
 
 
 CLEARANCE_EXACT_M = 2.0
-"""The margins channel's clearance is FCL's exact figure where the world's signed distance (a lower bound) is
-within this of the vehicle's safety radius; beyond, that lower bound."""
+"""The margins channel's clearance is FCL's exact figure where a lower bound of it (the distance to a mesh's box,
+a primitive's exact distance) is within this of the vehicle's safety radius; beyond, that lower bound."""
 
 
 def _clearance(run: FleetRun, pos: np.ndarray) -> np.ndarray:
-    """Distance to the nearest obstacle surface at each position (N, 3), m: FCL (exact, as certified) where the
-    world's signed distance is under CLEARANCE_EXACT_M plus the largest safety radius, else that lower bound."""
+    """Distance to the nearest obstacle surface at each position (N, 3), m: FCL (exact, as certified) where a
+    lower bound of it is under CLEARANCE_EXACT_M plus the largest safety radius, else that lower bound."""
     world = run.site.world
     if not world.obstacles:
         return np.full(pos.shape[0], np.inf)
-    bound = world.signed_distances(pos).min(axis=1)
+    bound = run.site.fcl.lower_bounds(pos)
     reach = CLEARANCE_EXACT_M + max(t.problem.safety_radius_m for t in run.tasks)
     near = bound < reach
     out = np.maximum(bound, 0.0)

@@ -79,13 +79,27 @@ class FCLWorld:
             out[i] = max(float(data.result.min_distance), 0.0)
         return out
 
+    def lower_bounds(self, points: Array) -> Array:
+        """A lower bound of each point's distance to the nearest obstacle surface (N,), m: the exact signed
+        distance of a primitive, and for a mesh the distance to its bounding box (0 inside the box: a mesh's
+        surrogate grid is no bound for features thinner than its cells)."""
+        out = np.full(points.shape[0], np.inf)
+        for o in self.world.obstacles:
+            if isinstance(o, MeshObstacle):
+                lo, hi = o.aabb_m
+                gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+                d = np.sqrt(np.sum(gap * gap, axis=1))
+            else:
+                d = o.signed_distance(points)
+            np.minimum(out, d, out=out)
+        return out - BOUND_SLACK_M
+
     def nearest(self, points: Array) -> tuple[int, float]:
         """The point (index) nearest to an obstacle surface and its exact distance (m), as FCL measures every
-        point, with FCL asked only where it can matter: the world's signed distance (exact for primitives, a
-        lower bound for the mesh surrogates, which never report more clearance than there is) bounds every point
-        from below, and the points are measured in increasing order of that bound until it exceeds the smallest
-        exact distance found."""
-        bound = self.world.signed_distances(points).min(axis=1) - BOUND_SLACK_M
+        point, with FCL asked only where it can matter: every point is bounded from below
+        (:meth:`lower_bounds`), and the points are measured in increasing order of that bound until it exceeds the
+        smallest exact distance found."""
+        bound = self.lower_bounds(points)
         order = np.argsort(bound, kind="stable")
         best_i, best = int(order[0]), math.inf
         for c0 in range(0, order.size, NEAREST_BATCH):

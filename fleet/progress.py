@@ -50,19 +50,30 @@ class ProgressLog:
 
     ``uavplan-fleet: <site>: planning 1000 vehicles`` when a phase starts, ``... planning done in 2:31`` when the
     next one does (or :meth:`close`), and within a phase, at most every ``every_s``, ``... planning 340/1000
-    vehicles, 0:52 elapsed, about 1:41 left`` (the rate so far, extrapolated).
+    vehicles, 0:52 elapsed, about 1:41 left`` (the rate so far, extrapolated). A run that is over within
+    ``quiet_s`` prints none of it (its result, or its one error line, says all); one that is not prints the
+    lines held back so far as soon as it passes ``quiet_s``.
     """
 
-    def __init__(self, site: str, stream: TextStream, *, every_s: float = 10.0,
+    def __init__(self, site: str, stream: TextStream, *, every_s: float = 10.0, quiet_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        self.site, self.stream, self.every_s, self.clock = site, stream, every_s, clock
+        self.site, self.stream, self.every_s, self.quiet_s, self.clock = site, stream, every_s, quiet_s, clock
         self.name: str | None = None
         self.total = 0
         self.done: set[str] = set()
-        self.t0 = self.last = clock()
+        self.start = self.t0 = self.last = clock()
+        self.held: list[str] | None = []  # lines of the quiet start; None once they are out
 
     def _say(self, text: str) -> None:
-        print(f"uavplan-fleet: {self.site}: {text}", file=self.stream, flush=True)
+        line = f"uavplan-fleet: {self.site}: {text}"
+        if self.held is not None and self.clock() - self.start < self.quiet_s:
+            self.held.append(line)
+            return
+        if self.held is not None:
+            for earlier in self.held:
+                print(earlier, file=self.stream)
+            self.held = None
+        print(line, file=self.stream, flush=True)
 
     def _end(self) -> None:
         if self.name is not None:
@@ -80,6 +91,8 @@ class ProgressLog:
         if event.startswith(FINAL):
             self.done.add(vehicle_id)
         if self.name is None or now - self.last < self.every_s:
+            if self.held and now - self.start >= self.quiet_s:  # past the quiet start: out with what was held
+                self._say(f"{self.name}, {_clock(now - self.t0)} so far")
             return
         self.last = now
         n, elapsed = len(self.done), now - self.t0
@@ -89,5 +102,8 @@ class ProgressLog:
         self._say(f"{self.name} {count}, {_clock(elapsed)} elapsed{left}")
 
     def close(self) -> None:
-        """End the last phase (its line with the time)."""
+        """End the last phase (its line with the time); a run within the quiet start says nothing."""
+        if self.held is not None and self.clock() - self.start < self.quiet_s:
+            self.held = None
+            return
         self._end()

@@ -57,7 +57,8 @@ def test_plan_on_a_local_cluster_writes_what_a_local_run_writes(tmp_path):
                 assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     ex = b["execution"]
     assert ex["executor"] == "dask local:2 (2 workers)" and ex["workers_lost"] == [] and ex["notes"] == []
-    assert ex["task_payload_bytes"]["max"] * 100 < ex["site_bytes"]  # tasks travel without the meshes
+    # tasks travel without the meshes (the site's triangles pickle to about 1 MB, a task to some 15 kB)
+    assert ex["task_payload_bytes"]["max"] * 40 < ex["site_bytes"]
     assert a["execution"]["executor"] == "in-process"
 
 
