@@ -44,7 +44,7 @@ from uavplan.waypoints import plan_waypoints
 
 from .deconflict import FleetResult
 from .mission import Mission
-from .separation import Flight, SeparationReport, flown_separation
+from .separation import Flight, FlownSeparation, SeparationReport
 from .site import Site
 from .summary import FlownSummary, MissionFileSummary, VehicleFlownSummary
 from .task import VehicleTask
@@ -199,12 +199,18 @@ def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: F
         flights[task.id] = VehicleFlight(task.id, ids[task.id], tol, wm, path, cert, why, task.problem.start[2])
     messages: list[str] = []
     tries: dict[str, set[float]] = {}
+    flying = [t.id for t in tasks if plans[t.id].trajectory is not None]
+
+    def flight(vid: str) -> Flight:
+        return _flight(flights[vid], plans[vid].trajectory, mission.vehicle(vid).safety_radius_m, model)
+
+    fleet = [flight(v) for v in flying]
+    horizon = max(f.motion.t_f for f in fleet) if fleet else 0.0
+    # the fleet's separation as flown, measured once and then again only for the pairs of a vehicle that changes
+    kept = FlownSeparation(fleet, mission.deconfliction.separation_margin_m, res, t0_s=launch_s, t1_s=horizon)
+    report = kept.report()
     while True:
-        fleet = [_flight(flights[t.id], plans[t.id].trajectory, mission.vehicle(t.id).safety_radius_m, model)
-                 for t in tasks if plans[t.id].trajectory is not None]
-        horizon = max(f.motion.t_f for f in fleet) if fleet else 0.0
-        report = flown_separation(fleet, mission.deconfliction.separation_margin_m, res, t0_s=launch_s,
-                                  t1_s=horizon)
+        fleet = kept.flights
         movable = [c for c in report.conflicts
                    if flights[fleet[c.i].id].mission_file or flights[fleet[c.j].id].mission_file]
         if not movable:
@@ -239,6 +245,7 @@ def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: F
                 break
         if moved is not None:
             flights[loser] = moved
+            report = kept.update(flying.index(loser), flight(loser))
             where = "above" if moved.layer_m > 0 else "below"
             messages.append(f"{loser}: mission file flown {abs(moved.layer_m):g} m {where} the plan's altitude, clear "
                             f"of {other!r} (which it would otherwise come {-c.shortfall_m:.2f} m too close to)")
@@ -248,6 +255,7 @@ def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: F
                f"altitude layer tried (model {model.name}, timing allowance {model.timing_allowance_s:g} s); fly "
                f"its setpoint stream")
         flights[loser] = replace(flights[loser], refused=why)
+        report = kept.update(flying.index(loser), flight(loser))
         messages.append(f"{loser} and {other}: {why}")
     return FlightPlan(model, start_at, launch_s, flights, report, tuple(messages))
 

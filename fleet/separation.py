@@ -300,7 +300,8 @@ class ShiftedMinima:
 
 
 def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.intp], reach_samples: NDArray[np.intp],
-                   need_m: NDArray[np.float64], pad_m: float, *, block: int = SHIFT_BLOCK) -> ShiftedMinima:
+                   need_m: NDArray[np.float64], pad_m: float, *, block: int = SHIFT_BLOCK,
+                   rows: NDArray[np.intp] | None = None) -> ShiftedMinima:
     """For every pair (i < j) of the V flights sampled on one grid (``pos`` (V, T, 3) m): the smallest
     |pos[i, t] - pos[j, t']| over the samples t of ``core`` and t' with |t - t'| <= shifts[i, j], exactly, for
     every pair where it is at most need_m[i, j] + pad_m.
@@ -310,29 +311,40 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
     two instants within the window there is an instant within each vehicle's reach of its own), and over half of
     its largest separation + pad in space; vehicles whose grown boxes overlap in a block are candidates. Each
     candidate's blocks of i (within its reach) and of j (within the pair's shift) whose plain boxes come within
-    need + pad are then checked sample by sample. Vectorised over pairs and blocks."""
+    need + pad are then checked sample by sample. Vectorised over pairs and blocks. ``rows``: only the pairs that
+    involve these vehicles (after one of them changed)."""
     v, t_total, _ = pos.shape
     lo, hi = _block_boxes(pos, block)
     nb = lo.shape[1]
     reach_b = -(-np.asarray(reach_samples, np.intp) // block)
     dlo, dhi = _dilate(lo, hi, reach_b)
     half = 0.5 * need_m.max(axis=1) + 0.5 * pad_m + 1e-9  # >= half of every pair's need + pad, per vehicle
-    # 1. candidate (i, j, block) triples: the dilated boxes, grown in space, overlap in that block. One broad phase
-    # for every block at once: block b's boxes are moved b strides along x, beyond reach of every other block's
+    # 1. candidate (i, j, block) triples: the dilated boxes, grown in space, overlap in that block
     glo, ghi = dlo - half[:, None, None], dhi + half[:, None, None]
-    stride = float(ghi[..., 0].max() - glo[..., 0].min()) * 2.0 + 1.0
-    shift = (stride * np.arange(nb))[None, :]
-    glo[..., 0] += shift
-    ghi[..., 0] += shift
-    # boxes in block-major order: index = b * V + vehicle
-    a, c = box_pairs(np.swapaxes(glo, 0, 1).reshape(-1, 3), np.swapaxes(ghi, 0, 1).reshape(-1, 3))
     empty = ShiftedMinima(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0), pad_m, 0)
-    same = a // v == c // v  # the stride keeps blocks apart; a pair across blocks would be an arithmetic slip
-    a, c = a[same], c[same]
-    if a.size == 0:
+    if rows is not None:  # the given vehicles against every other, block by block
+        ci, cj, cb = [], [], []
+        for r in np.unique(np.asarray(rows, np.intp)):
+            hit = np.all((glo[r][None] <= ghi) & (glo <= ghi[r][None]), axis=-1)  # (V, NB)
+            hit[r] = False
+            o, b = np.nonzero(hit)
+            ci.append(np.minimum(o, r))
+            cj.append(np.maximum(o, r))
+            cb.append(b)
+        i_c, j_c, b_c = (np.concatenate(x).astype(np.intp) for x in (ci, cj, cb))
+    else:  # one broad phase for every block at once: block b's boxes moved b strides along x, apart from the rest
+        stride = float(ghi[..., 0].max() - glo[..., 0].min()) * 2.0 + 1.0
+        shift = (stride * np.arange(nb))[None, :]
+        glo[..., 0] += shift
+        ghi[..., 0] += shift
+        # boxes in block-major order: index = b * V + vehicle
+        a, c = box_pairs(np.swapaxes(glo, 0, 1).reshape(-1, 3), np.swapaxes(ghi, 0, 1).reshape(-1, 3))
+        same = a // v == c // v  # the stride keeps blocks apart; a pair across blocks would be an arithmetic slip
+        a, c = a[same], c[same]
+        b_c = (a // v).astype(np.intp)
+        i_c, j_c = np.minimum(a % v, c % v).astype(np.intp), np.maximum(a % v, c % v).astype(np.intp)
+    if i_c.size == 0:
         return empty
-    b_c = (a // v).astype(np.intp)
-    i_c, j_c = np.minimum(a % v, c % v).astype(np.intp), np.maximum(a % v, c % v).astype(np.intp)
     # 2. i's blocks within its reach of each candidate block (the instant t lies there), unique per pair
     ri = reach_b[i_c]
     span = int(ri.max()) if ri.size else 0
@@ -388,43 +400,112 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
     return ShiftedMinima(ii[close], jj[close], best[close], pad_m, int(qi.size))
 
 
+class FlownSeparation:
+    """The separation of flights over the mission clock [t0_s, t1_s], kept up to date as flights change one at a
+    time (:meth:`update`: only the pairs of the changed flight are measured again).
+
+    Every pair must keep its centres r_i + r_j + margin + allowance_i + allowance_j apart at every instant, whatever
+    the relative time shift within window_i + window_j (each vehicle may run early or late by its window). Exact
+    sphere arithmetic on the separation grid of ``resolution``; shifts on the same grid (between two shifts a
+    vehicle moves no more than between two samples). The pairs and instants that can come close are found by a
+    space-time broad phase over blocks of samples (:func:`shifted_minima`); if no pair comes within PAD_M of its
+    separation the pad grows until one does, so the fleet's smallest margin is always exact."""
+
+    def __init__(self, flights: Sequence[Flight], margin_m: float, resolution: Resolution, *, t0_s: float,
+                 t1_s: float) -> None:
+        self.flights, self.margin_m, self.resolution = list(flights), margin_m, resolution
+        self.t0_s, self.t1_s = t0_s, t1_s
+        self.minima: dict[tuple[int, int], float] = {}
+        if len(self.flights) >= 2:
+            self._sample()
+            self._measure_all()
+
+    def _speed(self, f: Flight) -> float:
+        probe = np.linspace(self.t0_s, self.t1_s, 800)
+        return float(np.max(np.linalg.norm(f.motion.derivatives(probe)[1, :, :3], axis=-1)))
+
+    def _grid_terms(self) -> tuple[float, float, float]:
+        """What the sampling grid depends on: the fastest flight, the smallest radius, the longest window."""
+        return max(self.speeds), min(f.radius_m for f in self.flights), max(f.window_s for f in self.flights)
+
+    def _sample(self) -> None:
+        fl = self.flights
+        self.speeds = [self._speed(f) for f in fl]
+        self.grid = self._grid_terms()
+        self.fastest, smallest, self.w_max = self.grid
+        self.dt = self.resolution.separation_dt_s(smallest, self.fastest)
+        self.pad = int(math.ceil(2 * self.w_max / self.dt))
+        self.n = int(math.ceil((self.t1_s - self.t0_s) / self.dt)) + 1
+        self.ts = self.t0_s + self.dt * np.arange(-self.pad, self.n + self.pad)
+        self.pos = np.stack([f.motion.positions(self.ts) for f in fl])  # (V, T, 3)
+        self._pair_terms()
+
+    def _pair_terms(self) -> None:
+        fl = self.flights
+        r = np.array([f.radius_m for f in fl])
+        a = np.array([f.allowance_m for f in fl])
+        w = np.array([f.window_s for f in fl])
+        # the pair's required distance and shift range, in the exact arithmetic of the pairwise definition
+        self.need = (((r[:, None] + r[None, :]) + self.margin_m) + a[:, None]) + a[None, :]
+        self.shifts = np.ceil((w[:, None] + w[None, :]) / self.dt).astype(np.intp)
+        self.reach = np.ceil(w / self.dt).astype(np.intp) + 1  # ceil((w_i + w_j) / dt) <= reach_i + reach_j
+
+    def _measure(self, pad_m: float, rows: NDArray[np.intp] | None = None) -> ShiftedMinima:
+        return shifted_minima(self.pos, slice(self.pad, self.pad + self.n), self.shifts, self.reach, self.need,
+                              pad_m, rows=rows)
+
+    def _measure_all(self) -> None:
+        grow = PAD_M
+        while True:
+            found = self._measure(grow)
+            if found.i.size or not np.isfinite(grow):
+                break
+            grow = grow * 8.0 if grow < 1e6 else math.inf  # nobody near: grow the pad until the closest pair shows
+        self.grow_m = grow  # every pair within its separation + this is recorded (and no other)
+        self.minima = {(int(i), int(j)): float(d) for i, j, d in zip(found.i, found.j, found.distance_m, strict=True)}
+
+    def update(self, index: int, flight: Flight) -> SeparationReport:
+        """Flight ``index`` flies ``flight`` now: its pairs measured again (all pairs on a new grid when the
+        fleet's fastest flight, smallest radius or longest window changes with it, so that the figures are those of
+        a separation made anew); the fleet's report."""
+        self.flights[index] = flight
+        if len(self.flights) < 2:
+            return self.report()
+        self.speeds[index] = self._speed(flight)
+        if flight.motion.t_f > self.t1_s:  # it flies longer than the clock was sampled for: a new grid
+            self.t1_s = flight.motion.t_f
+            self._sample()
+            self._measure_all()
+            return self.report()
+        if self._grid_terms() != self.grid:
+            self._sample()
+            self._measure_all()
+            return self.report()
+        self.pos[index] = flight.motion.positions(self.ts)
+        self._pair_terms()
+        self.minima = {k: d for k, d in self.minima.items() if index not in k}
+        found = self._measure(self.grow_m, rows=np.array([index]))
+        self.minima.update({(int(i), int(j)): float(d) for i, j, d in zip(found.i, found.j, found.distance_m,
+                                                                         strict=True)})
+        if not self.minima:  # nobody within the pad any more: grow it until the closest pair shows up again
+            self._measure_all()
+        return self.report()
+
+    def report(self) -> SeparationReport:
+        if len(self.flights) < 2 or not self.minima:
+            return SeparationReport(math.inf, None, ())
+        keys = sorted(self.minima)
+        i = np.array([k[0] for k in keys], np.intp)
+        j = np.array([k[1] for k in keys], np.intp)
+        margin = np.array([self.minima[k] for k in keys]) - self.need[i, j]
+        k = int(np.lexsort((j, i, margin))[0])
+        bad = np.flatnonzero(margin < 0)
+        conflicts = tuple(Conflict(int(i[c]), int(j[c]), float(margin[c])) for c in bad)  # keys sorted: by (i, j)
+        return SeparationReport(float(margin[k]), (self.flights[int(i[k])].id, self.flights[int(j[k])].id),
+                                conflicts)
+
+
 def flown_separation(flights: Sequence[Flight], margin_m: float, resolution: Resolution, *, t0_s: float,
                      t1_s: float) -> SeparationReport:
-    """Separation of flights over the mission clock [t0_s, t1_s]: every pair must keep its centres
-    r_i + r_j + margin + allowance_i + allowance_j apart at every instant, whatever the relative time shift
-    within window_i + window_j (each vehicle may run early or late by its window). Exact sphere arithmetic on
-    the separation grid of ``resolution``; shifts on the same grid (between two shifts a vehicle moves no more
-    than between two samples). The pairs and instants that can come close are found by a space-time broad phase
-    over blocks of samples (:func:`shifted_minima`); if no pair comes within PAD_M of its separation the pad grows
-    until one does, so the fleet's smallest margin is always exact."""
-    if len(flights) < 2:
-        return SeparationReport(math.inf, None, ())
-    probe = np.linspace(t0_s, t1_s, 800)
-    fastest = max(float(np.max(np.linalg.norm(f.motion.derivatives(probe)[1, :, :3], axis=-1))) for f in flights)
-    dt = resolution.separation_dt_s(min(f.radius_m for f in flights), fastest)
-    w_max = 2 * max(f.window_s for f in flights)
-    pad = int(math.ceil(w_max / dt))
-    n = int(math.ceil((t1_s - t0_s) / dt)) + 1
-    ts = t0_s + dt * np.arange(-pad, n + pad)
-    pos = np.stack([f.motion.positions(ts) for f in flights])  # (V, T, 3)
-    r = np.array([f.radius_m for f in flights])
-    a = np.array([f.allowance_m for f in flights])
-    w = np.array([f.window_s for f in flights])
-    # the pair's required distance and shift range, in the exact arithmetic of the pairwise definition
-    need = (((r[:, None] + r[None, :]) + margin_m) + a[:, None]) + a[None, :]
-    shifts = np.ceil((w[:, None] + w[None, :]) / dt).astype(np.intp)
-    reach = np.ceil(w / dt).astype(np.intp) + 1  # ceil((w_i + w_j) / dt) <= reach_i + reach_j
-    grow = PAD_M
-    while True:
-        found = shifted_minima(pos, slice(pad, pad + n), shifts, reach, need, grow)
-        if found.i.size or not np.isfinite(grow):
-            break
-        grow = grow * 8.0 if grow < 1e6 else math.inf  # nobody near: grow the pad until the closest pair shows up
-    if found.i.size == 0:
-        return SeparationReport(math.inf, None, ())
-    margin = found.distance_m - need[found.i, found.j]
-    k = int(np.lexsort((found.j, found.i, margin))[0])
-    bad = np.flatnonzero(margin < 0)
-    bad = bad[np.lexsort((found.j[bad], found.i[bad]))]
-    conflicts = tuple(Conflict(int(found.i[c]), int(found.j[c]), float(margin[c])) for c in bad)
-    return SeparationReport(float(margin[k]), (flights[int(found.i[k])].id, flights[int(found.j[k])].id), conflicts)
+    """Separation of flights over the mission clock [t0_s, t1_s] (see :class:`FlownSeparation`)."""
+    return FlownSeparation(flights, margin_m, resolution, t0_s=t0_s, t1_s=t1_s).report()

@@ -192,3 +192,30 @@ def test_flown_separation_of_a_far_apart_fleet_is_exact():
     got = flown_separation(flights, 0.5, FLEET_RESOLUTION, t0_s=0.0, t1_s=15.0)
     best, pair, _ = _exact_flown(flights, 0.5, FLEET_RESOLUTION, 0.0, 15.0)
     assert got.min_margin_m == best and got.closest == pair and not got.conflicts
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_flown_separation_kept_up_to_date_equals_a_new_one(seed):
+    """Flights changed one at a time (a mission file moved to another layer, or refused for its setpoint stream):
+    the kept-up-to-date separation equals a new one on the changed fleet, and the exact loop, after each change."""
+    from uavplan.fleet.separation import Flight, FlownSeparation, flown_separation
+
+    rng = np.random.default_rng(seed + 10)
+
+    def line(k: int) -> Flight:
+        a = rng.uniform(-12, 12, 3) * (1, 1, 0.2) + (0, 0, 5)
+        b = rng.uniform(-12, 12, 3) * (1, 1, 0.2) + (0, 0, 5)
+        return Flight(f"v{k}", _Line(a, b, float(np.linalg.norm(b - a) / rng.uniform(1.0, 2.5))), 0.3,
+                      float(rng.uniform(0.0, 0.35)), float(rng.choice([0.0, 1.0])))
+
+    flights = [line(k) for k in range(10)]
+    horizon = 40.0
+    kept = FlownSeparation(flights, 0.5, FLEET_RESOLUTION, t0_s=-1.0, t1_s=horizon)
+    for k in rng.choice(10, 4, replace=False):
+        moved = line(int(k))
+        flights[int(k)] = Flight(moved.id, moved.motion, 0.3, moved.allowance_m, min(moved.window_s, 1.0))
+        got = kept.update(int(k), flights[int(k)])
+        fresh = flown_separation(flights, 0.5, FLEET_RESOLUTION, t0_s=-1.0, t1_s=horizon)
+        best, pair, conflicts = _exact_flown(flights, 0.5, FLEET_RESOLUTION, -1.0, horizon)
+        assert got.min_margin_m == fresh.min_margin_m == best and got.closest == fresh.closest == pair
+        assert [(c.i, c.j, c.shortfall_m) for c in got.conflicts] == conflicts
