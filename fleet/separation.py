@@ -269,6 +269,15 @@ def _block_boxes(pos: NDArray[np.float64], block: int) -> tuple[NDArray[np.float
     return b.min(axis=2), b.max(axis=2)
 
 
+def block_boxes(pos: NDArray[np.float64], reach_samples: NDArray[np.intp], block: int = SHIFT_BLOCK
+                ) -> tuple[NDArray[np.float64], ...]:
+    """Each vehicle's box per block of samples, and the same grown over its reach (in blocks): lo, hi, dlo, dhi
+    (V, NB, 3) (what :func:`shifted_minima` reads)."""
+    lo, hi = _block_boxes(pos, block)
+    dlo, dhi = _dilate(lo, hi, -(-np.asarray(reach_samples, np.intp) // block))
+    return lo, hi, dlo, dhi
+
+
 def _dilate(lo: NDArray[np.float64], hi: NDArray[np.float64], reach: NDArray[np.intp]
             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Each vehicle's block boxes (V, NB, 3) grown over ``reach[v]`` blocks either side: the box of everywhere it
@@ -301,7 +310,8 @@ class ShiftedMinima:
 
 def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.intp], reach_samples: NDArray[np.intp],
                    need_m: NDArray[np.float64], pad_m: float, *, block: int = SHIFT_BLOCK,
-                   rows: NDArray[np.intp] | None = None) -> ShiftedMinima:
+                   rows: NDArray[np.intp] | None = None, boxes: tuple[NDArray[np.float64], ...] | None = None
+                   ) -> ShiftedMinima:
     """For every pair (i < j) of the V flights sampled on one grid (``pos`` (V, T, 3) m): the smallest
     |pos[i, t] - pos[j, t']| over the samples t of ``core`` and t' with |t - t'| <= shifts[i, j], exactly, for
     every pair where it is at most need_m[i, j] + pad_m.
@@ -312,12 +322,12 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
     its largest separation + pad in space; vehicles whose grown boxes overlap in a block are candidates. Each
     candidate's blocks of i (within its reach) and of j (within the pair's shift) whose plain boxes come within
     need + pad are then checked sample by sample. Vectorised over pairs and blocks. ``rows``: only the pairs that
-    involve these vehicles (after one of them changed)."""
+    involve these vehicles (after one of them changed). ``boxes``: the block boxes and their dilations
+    (:func:`block_boxes`), if already at hand."""
     v, t_total, _ = pos.shape
-    lo, hi = _block_boxes(pos, block)
-    nb = lo.shape[1]
     reach_b = -(-np.asarray(reach_samples, np.intp) // block)
-    dlo, dhi = _dilate(lo, hi, reach_b)
+    lo, hi, dlo, dhi = boxes if boxes is not None else block_boxes(pos, reach_samples, block)
+    nb = lo.shape[1]
     half = 0.5 * need_m.max(axis=1) + 0.5 * pad_m + 1e-9  # >= half of every pair's need + pad, per vehicle
     # 1. candidate (i, j, block) triples: the dilated boxes, grown in space, overlap in that block
     glo, ghi = dlo - half[:, None, None], dhi + half[:, None, None]
@@ -327,22 +337,22 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
         for r in np.unique(np.asarray(rows, np.intp)):
             hit = np.all((glo[r][None] <= ghi) & (glo <= ghi[r][None]), axis=-1)  # (V, NB)
             hit[r] = False
-            o, b = np.nonzero(hit)
+            o, blk = np.nonzero(hit)
             ci.append(np.minimum(o, r))
             cj.append(np.maximum(o, r))
-            cb.append(b)
+            cb.append(blk)
         i_c, j_c, b_c = (np.concatenate(x).astype(np.intp) for x in (ci, cj, cb))
-    else:  # one broad phase for every block at once: block b's boxes moved b strides along x, apart from the rest
-        stride = float(ghi[..., 0].max() - glo[..., 0].min()) * 2.0 + 1.0
-        shift = (stride * np.arange(nb))[None, :]
-        glo[..., 0] += shift
-        ghi[..., 0] += shift
-        # boxes in block-major order: index = b * V + vehicle
-        a, c = box_pairs(np.swapaxes(glo, 0, 1).reshape(-1, 3), np.swapaxes(ghi, 0, 1).reshape(-1, 3))
-        same = a // v == c // v  # the stride keeps blocks apart; a pair across blocks would be an arithmetic slip
-        a, c = a[same], c[same]
-        b_c = (a // v).astype(np.intp)
-        i_c, j_c = np.minimum(a % v, c % v).astype(np.intp), np.maximum(a % v, c % v).astype(np.intp)
+    else:  # block by block: every pair of vehicles whose grown boxes overlap there
+        ci, cj, cb = [], [], []
+        for b in range(nb):
+            i, j = box_pairs(glo[:, b], ghi[:, b])
+            if i.size:
+                ci.append(i)
+                cj.append(j)
+                cb.append(np.full(i.size, b, np.intp))
+        if not ci:
+            return empty
+        i_c, j_c, b_c = np.concatenate(ci), np.concatenate(cj), np.concatenate(cb)
     if i_c.size == 0:
         return empty
     # 2. i's blocks within its reach of each candidate block (the instant t lies there), unique per pair
@@ -372,11 +382,21 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
     qi, qj, qbi, qbj = qi[near], qj[near], qbi[near], qbj[near]
     if qi.size == 0:
         return empty
-    # 4. sample by sample: every (t, t') of the two blocks with t in the core and |t - t'| within the shift
+    n_candidates = int(qi.size)
+    # 4. sample by sample: every (t, t') of the two blocks with t in the core and |t - t'| within the shift, the
+    # block pairs nearest first; a block pair whose boxes keep further apart than the smallest distance its pair
+    # already has cannot lower it and is skipped (exact: the box gap bounds every distance between the blocks)
+    pair, pid = np.unique(qi.astype(np.int64) * v + qj, return_inverse=True)
+    best = np.full(pair.size, np.inf)
+    order = np.argsort(gap[near], kind="stable")
+    gap_q = gap[near][order]
+    qi, qj, qbi, qbj, pid = qi[order], qj[order], qbi[order], qbj[order], pid[order]
     steps = np.arange(block)
-    best = np.full(qi.size, np.inf)
     for s0 in range(0, qi.size, _FINE_CHUNK):
-        sl = slice(s0, s0 + _FINE_CHUNK)
+        sl = np.arange(s0, min(s0 + _FINE_CHUNK, qi.size))
+        sl = sl[gap_q[sl] < best[pid[sl]]]
+        if sl.size == 0:
+            continue
         ti = qbi[sl, None] * block + steps[None, :]  # (N, B)
         tj = qbj[sl, None] * block + steps[None, :]
         ok_i = (ti >= c0) & (ti < c1)
@@ -387,17 +407,10 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
         d = np.linalg.norm(a[:, :, None, :] - b[:, None, :, :], axis=-1)  # (N, B, B)
         valid = ok_i[:, :, None] & ok_j[:, None, :] & (
             np.abs(ti[:, :, None] - tj[:, None, :]) <= shifts[qi[sl], qj[sl]][:, None, None])
-        best[sl] = np.where(valid, d, np.inf).min(axis=(1, 2))
-    # per pair, the smallest over its block pairs
-    pair = qi.astype(np.int64) * v + qj
-    order = np.lexsort((best, pair))
-    pair, best = pair[order], best[order]
-    first = np.ones(pair.size, bool)
-    first[1:] = pair[1:] != pair[:-1]
-    pair, best = pair[first], best[first]
+        np.minimum.at(best, pid[sl], np.where(valid, d, np.inf).min(axis=(1, 2)))
     ii, jj = (pair // v).astype(np.intp), (pair % v).astype(np.intp)
     close = best <= need_m[ii, jj] + pad_m
-    return ShiftedMinima(ii[close], jj[close], best[close], pad_m, int(qi.size))
+    return ShiftedMinima(ii[close], jj[close], best[close], pad_m, n_candidates)
 
 
 class FlownSeparation:
@@ -439,6 +452,7 @@ class FlownSeparation:
         self.ts = self.t0_s + self.dt * np.arange(-self.pad, self.n + self.pad)
         self.pos = np.stack([f.motion.positions(self.ts) for f in fl])  # (V, T, 3)
         self._pair_terms()
+        self.boxes = block_boxes(self.pos, self.reach)
 
     def _pair_terms(self) -> None:
         fl = self.flights
@@ -452,7 +466,7 @@ class FlownSeparation:
 
     def _measure(self, pad_m: float, rows: NDArray[np.intp] | None = None) -> ShiftedMinima:
         return shifted_minima(self.pos, slice(self.pad, self.pad + self.n), self.shifts, self.reach, self.need,
-                              pad_m, rows=rows)
+                              pad_m, rows=rows, boxes=self.boxes)
 
     def _measure_all(self) -> None:
         grow = PAD_M
@@ -483,6 +497,9 @@ class FlownSeparation:
             return self.report()
         self.pos[index] = flight.motion.positions(self.ts)
         self._pair_terms()
+        row = block_boxes(self.pos[index:index + 1], self.reach[index:index + 1])
+        for whole, part in zip(self.boxes, row, strict=True):
+            whole[index] = part[0]
         self.minima = {k: d for k, d in self.minima.items() if index not in k}
         found = self._measure(self.grow_m, rows=np.array([index]))
         self.minima.update({(int(i), int(j)): float(d) for i, j, d in zip(found.i, found.j, found.distance_m,
