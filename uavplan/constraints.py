@@ -24,6 +24,8 @@ from .problem import Constraint, DenseTrace, Infeasibility, MissionProblem, Swar
 Array = NDArray[np.float64]
 MOVER_DT_S = 0.02
 """Tabulation step of other vehicles' plans in the swarm's separation penalty, s."""
+MOVER_CHUNK = 16
+"""Moving obstacles measured at once by the separation penalty (bounded temporaries)."""
 
 
 def _samples_of(why: Infeasibility, n: int = 2001) -> Array:
@@ -261,27 +263,48 @@ class Separation(Constraint):
         # by at most |a| dt^2 / 8 < 1e-3 m for |a| < 20 m/s^2) and their closest approach to this vehicle's goal
         # from each instant on
         goal = np.asarray(problem.goal[:3])
-        return [(mo.separation_m, *mo.tabulate(goal, MOVER_DT_S)) for mo in problem.moving_obstacles]
+        tables = [(mo.separation_m, *mo.tabulate(goal, MOVER_DT_S)) for mo in problem.moving_obstacles]
+        sizes = np.array([tg.size for _, tg, _, _ in tables], np.intp)
+        padded = np.zeros((len(tables), int(sizes.max(initial=1)), 3))  # every track, held at its end
+        for a, (_, tg, pg, _) in enumerate(tables):
+            padded[a, :tg.size], padded[a, tg.size:] = pg, pg[-1]
+        boxes = np.array([[pg.min(axis=0), pg.max(axis=0)] for _, _, pg, _ in tables])  # (A, 2, 3)
+        return tables, sizes, padded, boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of the
-        others' closest approach to this vehicle's goal after its own t_f (it hovers there)."""
+        others' closest approach to this vehicle's goal after its own t_f (it hovers there). The movers whose
+        track comes within reach of the candidates' samples are measured together (a chunk at a time); a mover
+        whose track's box keeps further than its separation from every sample adds exactly nothing."""
+        tables, sizes, padded, boxes = prepared
         pos, t_f = s.positions, s.t_f
         t = t_f[:, None] * s.positions_tau  # (B, M) absolute times of the position samples
         total = np.zeros(t_f.size)
-        for sep, tg, pg, suffix in prepared:
-            need = sep + s.clearance_margin_m + 1e-3  # + the tabulation's interpolation error
-            f = np.clip(t / MOVER_DT_S, 0.0, tg.size - 1.0)
-            i0 = np.minimum(f.astype(np.intp), tg.size - 2) if tg.size > 1 else np.zeros(f.shape, np.intp)
-            w = f - i0 if tg.size > 1 else np.zeros(f.shape)
-            i1 = np.minimum(i0 + 1, tg.size - 1)
+        seps = np.array([sep for sep, _, _, _ in tables])
+        needs = seps + s.clearance_margin_m + 1e-3  # + the tabulation's interpolation error
+        lo = np.array([p.min() for p in pos])
+        hi = np.array([p.max() for p in pos])
+        reach = np.all((boxes[:, 0] - needs[:, None] <= hi) & (lo <= boxes[:, 1] + needs[:, None]), axis=1)
+        after = [suffix[np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, tg.size - 1)]
+                 for _, tg, _, suffix in tables]
+        near = np.flatnonzero(reach)
+        mean = np.zeros((len(tables), t_f.size))
+        for c0 in range(0, near.size, MOVER_CHUNK):
+            a = near[c0:c0 + MOVER_CHUNK]
+            top = (sizes[a] - 1.0)[:, None, None]
+            f = np.clip(t[None] / MOVER_DT_S, 0.0, top)  # (A, B, M)
+            i0 = np.minimum(f.astype(np.intp), np.maximum(sizes[a] - 2, 0)[:, None, None])
+            w = np.where(top > 0, f - i0, 0.0)
+            i1 = np.minimum(i0 + 1, (sizes[a] - 1)[:, None, None])
+            rows = a[:, None, None]
             d2 = 0.0
             for k in range(3):
-                q = pg[i0, k] * (1.0 - w) + pg[i1, k] * w
-                d2 = d2 + (pos[k] - q) ** 2
-            total += np.maximum(need - np.sqrt(d2), 0.0).mean(axis=-1) / sep
-            after = suffix[np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, tg.size - 1)]
-            total += np.maximum(need - after, 0.0) / sep
+                q = padded[rows, i0, k] * (1.0 - w) + padded[rows, i1, k] * w
+                d2 = d2 + (pos[k][None] - q) ** 2
+            mean[a] = np.maximum(needs[a, None, None] - np.sqrt(d2), 0.0).mean(axis=-1)
+        for m in range(len(tables)):  # in the movers' order, as the sum was always taken
+            total += mean[m] / seps[m]
+            total += np.maximum(needs[m] - after[m], 0.0) / seps[m]
         return total[:, None]
 
     def check(self, trace: DenseTrace) -> CheckResult:
