@@ -1,10 +1,13 @@
-"""Compiled kernels of the swarm's evaluation (numba): the adaptive time laws and the tabulated paths, sample by
-sample for a whole swarm in one pass, without the temporaries of the array form.
+"""Compiled kernels of the swarm's evaluation (numba): the adaptive time laws and the tabulated paths, and the
+flight they imply (time derivatives, flatness, rotor thrusts and torques), sample by sample for a whole swarm in
+one pass, without the temporaries of the array form.
 
 Each kernel computes exactly what its NumPy reference computes, in the same formulas (the references stay the
-definition and the fallback: :func:`uavplan.trajectory.adaptive_derivatives`, :func:`uavplan.trajectory.hermite_rows`
-and :func:`uavplan.trajectory.compose`); the results agree to round-off (a test compares them on random
-candidates). Compiled on first use and cached on disk by numba; without numba the references run.
+definition and the fallback: :func:`uavplan.trajectory.adaptive_derivatives`, :func:`uavplan.trajectory.hermite_rows`,
+:func:`uavplan.trajectory.compose` and :func:`uavplan.flatness.state_components`); the results agree to round-off
+(tests compare them on random candidates). Compiled on first use and cached on disk by numba; without numba the
+references run. The kernels use numpy's error model (a division by zero gives inf or nan as in the reference, not
+an exception), which also lets LLVM vectorise their sample loops.
 """
 
 from __future__ import annotations
@@ -12,12 +15,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from .airframe import Airframe
+
 Array = NDArray[np.float64]
 
 try:  # pragma: no cover - numba is a dependency; the references serve if it cannot be imported
     import numba
 
-    _jit = numba.njit(cache=True, nogil=True)
+    _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
     AVAILABLE = True
 except ImportError:  # pragma: no cover
     AVAILABLE = False
@@ -100,3 +105,152 @@ def law_and_path(tau: Array, rho: Array, coef: Array, falling: Array, table: Arr
                     path[k, b, m, d] = (h00 * table[k, i0, b, d] + h01 * table[k, i0 + 1, b, d]
                                         + h10 * table[k + 1, i0, b, d] + h11 * table[k + 1, i0 + 1, b, d])
     return law, path
+
+
+@_jit  # type: ignore[misc]
+def _flight(p: Array, law: Array, t_f: Array, dt: Array, composed: bool, mass: float, g: float, ixx: float,
+            iyy: float, izz: float, a_inv: Array, k: float, b_coef: float
+            ) -> tuple[Array, Array, Array, Array]:  # pragma: no cover - compiled
+    """See :func:`flight`; the airframe as its constants; ``composed``: p already holds the time derivatives."""
+    _, d_n, b_n, m_n = p.shape
+    d = p if composed else np.empty((5, d_n, b_n, m_n))
+    tau = np.empty((4, b_n, m_n))
+    shaft = np.empty(b_n)
+    torque_sq = np.empty(b_n)
+    cs = np.empty(m_n)
+    sn = np.empty(m_n)
+    power = np.empty(m_n)
+    m_sq = np.empty(m_n)
+    a00, a01, a02, a03 = a_inv[0, 0], a_inv[0, 1], a_inv[0, 2], a_inv[0, 3]
+    a10, a11, a12, a13 = a_inv[1, 0], a_inv[1, 1], a_inv[1, 2], a_inv[1, 3]
+    a20, a21, a22, a23 = a_inv[2, 0], a_inv[2, 1], a_inv[2, 2], a_inv[2, 3]
+    a30, a31, a32, a33 = a_inv[3, 0], a_inv[3, 1], a_inv[3, 2], a_inv[3, 3]
+    for b in range(b_n):
+        if not composed:  # compose (Faa di Bruno), axis by axis: each sample loop is one vector loop
+            inv = 1.0 / t_f[b]
+            inv2 = inv * inv
+            inv3 = inv2 * inv
+            inv4 = inv2 * inv2
+            s1v, s2v, s3v, s4v = law[1, b], law[2, b], law[3, b], law[4, b]
+            for a in range(d_n):
+                p0, p1, p2, p3, p4 = p[0, a, b], p[1, a, b], p[2, a, b], p[3, a, b], p[4, a, b]
+                d0, d1, d2, d3, d4 = d[0, a, b], d[1, a, b], d[2, a, b], d[3, a, b], d[4, a, b]
+                for j in range(m_n):
+                    s1, s2, s3, s4 = s1v[j], s2v[j], s3v[j], s4v[j]
+                    s1_2 = s1 * s1
+                    d0[j] = p0[j]
+                    d1[j] = p1[j] * (s1 * inv)
+                    d2[j] = (p2[j] * s1_2 + p1[j] * s2) * inv2
+                    d3[j] = (p3[j] * (s1_2 * s1) + p2[j] * (3.0 * s1 * s2) + p1[j] * s3) * inv3
+                    d4[j] = (p4[j] * (s1_2 * s1_2) + p3[j] * (6.0 * s1_2 * s2)
+                             + p2[j] * (3.0 * (s2 * s2) + 4.0 * s1 * s3) + p1[j] * s4) * inv4
+        # the heading's cosine and sine, once per distinct yaw (a fixed yaw: once per candidate)
+        psi_v = d[0, 3, b]
+        last = np.nan
+        c_last, s_last = 1.0, 0.0
+        for j in range(m_n):
+            if psi_v[j] != last:
+                last = psi_v[j]
+                c_last, s_last = np.cos(last), np.sin(last)
+            cs[j], sn[j] = c_last, s_last
+        # state_components, term by term
+        axv, ayv, azv = d[2, 0, b], d[2, 1, b], d[2, 2, b]
+        jxv, jyv, jzv = d[3, 0, b], d[3, 1, b], d[3, 2, b]
+        sxv, syv, szv = d[4, 0, b], d[4, 1, b], d[4, 2, b]
+        dpsi_v, ddpsi_v = d[1, 3, b], d[2, 3, b]
+        t0v, t1v, t2v, t3v = tau[0, b], tau[1, b], tau[2, b], tau[3, b]
+        for j in range(m_n):
+            ax, ay, az = axv[j], ayv[j], azv[j]
+            jx, jy, jz = jxv[j], jyv[j], jzv[j]
+            sx, sy, sz = sxv[j], syv[j], szv[j]
+            dpsi, ddpsi = dpsi_v[j], ddpsi_v[j]
+            cpsi, spsi = cs[j], sn[j]
+            tz = az + g
+            t_norm = np.sqrt(ax * ax + ay * ay + tz * tz)
+            thrust = mass * t_norm
+            inv_t = 1.0 / t_norm
+            zbx, zby, zbz = ax * inv_t, ay * inv_t, tz * inv_t
+            ybx = zby * 0.0 - zbz * spsi  # z_B x x_C, x_C = (cos psi, sin psi, 0)
+            yby = zbz * cpsi - zbx * 0.0
+            ybz = zbx * spsi - zby * cpsi
+            inv_n = 1.0 / np.sqrt(ybx * ybx + yby * yby + ybz * ybz)
+            ybx, yby, ybz = ybx * inv_n, yby * inv_n, ybz * inv_n
+            xbx = yby * zbz - ybz * zby
+            xby = ybz * zbx - ybx * zbz
+            xbz = ybx * zby - yby * zbx
+            zj = zbx * jx + zby * jy + zbz * jz
+            hx = inv_t * jx + (-zj * inv_t) * zbx
+            hy = inv_t * jy + (-zj * inv_t) * zby
+            hz = inv_t * jz + (-zj * inv_t) * zbz
+            pr = -(hx * ybx + hy * yby + hz * ybz)
+            qr = hx * xbx + hy * xby + hz * xbz
+            xc_xb = cpsi * xbx + spsi * xby + 0.0 * xbz
+            xc_yb = cpsi * ybx + spsi * yby + 0.0 * ybz
+            xc_zb = cpsi * zbx + spsi * zby + 0.0 * zbz
+            yc_xb = -spsi * xbx + cpsi * xby + 0.0 * xbz
+            yc_yb = -spsi * ybx + cpsi * yby + 0.0 * ybz
+            yc_zb = -spsi * zbx + cpsi * zby + 0.0 * zbz
+            inv_xcxb = 1.0 / xc_xb
+            rr = (pr * xc_zb + dpsi * yc_yb) * inv_xcxb
+            wx = pr * xbx + qr * ybx + rr * zbx
+            wy = pr * xby + qr * yby + rr * zby
+            wz = pr * xbz + qr * ybz + rr * zbz
+            vx = qr * xbx + (-pr) * ybx
+            vy = qr * xby + (-pr) * yby
+            vz = qr * xbz + (-pr) * ybz
+            t_dot_rel = zj * inv_t
+            t_ddot_rel = ((vx * jx + vy * jy + vz * jz) + (zbx * sx + zby * sy + zbz * sz)) * inv_t
+            wwx = wy * vz - wz * vy
+            wwy = wz * vx - wx * vz
+            wwz = wx * vy - wy * vx
+            two = -2.0 * t_dot_rel
+            hax = inv_t * sx + (-t_ddot_rel) * zbx + two * vx + (-1.0) * wwx
+            hay = inv_t * sy + (-t_ddot_rel) * zby + two * vy + (-1.0) * wwy
+            haz = inv_t * sz + (-t_ddot_rel) * zbz + two * vz + (-1.0) * wwz
+            dp = -(hax * ybx + hay * yby + haz * ybz)
+            dq = hax * xbx + hay * xby + haz * xbz
+            d_yc_yb = -dpsi * xc_yb + (pr * yc_zb - rr * yc_xb)
+            d_xc_zb = dpsi * yc_zb + (qr * xc_xb - pr * xc_yb)
+            d_xc_xb = dpsi * yc_xb + (rr * xc_yb - qr * xc_zb)
+            dr = (ddpsi * yc_yb + dpsi * d_yc_yb + dp * xc_zb + pr * d_xc_zb - rr * d_xc_xb) * inv_xcxb
+            mx = ixx * dp + (izz - iyy) * qr * rr
+            my = iyy * dq + (ixx - izz) * rr * pr
+            mz = izz * dr + (iyy - ixx) * pr * qr
+            f0 = (a00 * thrust + a01 * mx + a02 * my + a03 * mz) * k
+            f1 = (a10 * thrust + a11 * mx + a12 * my + a13 * mz) * k
+            f2 = (a20 * thrust + a21 * mx + a22 * my + a23 * mz) * k
+            f3 = (a30 * thrust + a31 * mx + a32 * my + a33 * mz) * k
+            t0v[j], t1v[j], t2v[j], t3v[j] = f0, f1, f2, f3
+            power[j] = (((f0 * np.sqrt(max(f0 / k, 0.0) / b_coef) + f1 * np.sqrt(max(f1 / k, 0.0) / b_coef))
+                         + f2 * np.sqrt(max(f2 / k, 0.0) / b_coef)) + f3 * np.sqrt(max(f3 / k, 0.0) / b_coef))
+            m_sq[j] = mx * mx + my * my + mz * mz
+        # the two integrals over the candidate's quadrature weights (a separate loop: a sum is not a vector loop)
+        se = 0.0
+        mi = 0.0
+        dtv = dt[b]
+        for j in range(m_n):
+            se += power[j] * dtv[j]
+            mi += m_sq[j] * dtv[j]
+        shaft[b] = se
+        torque_sq[b] = mi
+    return d, tau, shaft, torque_sq
+
+
+def flight(path: Array, law: Array | None, t_f: Array, dt: Array, airframe: Airframe
+           ) -> tuple[Array, Array, Array, Array]:
+    """The flight of B candidates F(t) = P(s(t / t_f)) and what it asks of the airframe, in one pass.
+
+    path (5, 4, B, M): d^k P / ds^k of (x, y, z, yaw) at each sample; law (5, B, M): d^k s / dtau^k there (None:
+    ``path`` already holds the time derivatives d^k F / dt^k); t_f (B,) s; dt (B, M) quadrature weights, s.
+    Returns the time derivatives (5, 4, B, M) (as :func:`uavplan.trajectory.compose`; ``path`` itself when law is
+    None), the rotor drag torques (4, B, M) N m (the rotor thrusts of :func:`uavplan.flatness.state_components`
+    times d / b), the shaft energy (B,) J (integral of the four rotors' tau w) and the integral of |M|^2 over the
+    body torques (B,) N^2 m^2 s.
+    """
+    af = airframe
+    p = np.ascontiguousarray(path, dtype=np.float64)
+    composed = law is None
+    s = np.empty((5, 0, 0)) if law is None else np.ascontiguousarray(law, dtype=np.float64)
+    return _flight(p, s, np.ascontiguousarray(t_f, dtype=np.float64), np.ascontiguousarray(dt, dtype=np.float64),
+                   composed, af.mass_kg, af.gravity_mps2, af.ixx_kg_m2, af.iyy_kg_m2, af.izz_kg_m2, af.mixer_inverse,
+                   af.torque_ratio_m, af.thrust_coef_ns2)

@@ -17,7 +17,7 @@ from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
 from .flatness import state_components
 from .kernels import AVAILABLE as _COMPILED
-from .kernels import law_and_path
+from .kernels import flight, law_and_path
 from .problem import OBJECTIVES, MissionProblem, SwarmSamples
 from .trajectory import (
     _FALLING,
@@ -120,6 +120,9 @@ class AdaptiveSamples:
     warp: Array
     positions_tau: Array
     """(B, Mp) tau of the position samples (the uniform grid, or the dynamics grid where it serves)."""
+    flown: tuple[Array, Array, Array] | None = None
+    """Rotor torques (4, B, Md) N m, shaft energy (B,) J and body torque integral (B,) N^2 m^2 s where the compiled
+    kernel computed them with the derivatives (:func:`uavplan.kernels.flight`), else None."""
 
 
 class DecisionSpace:
@@ -352,7 +355,11 @@ class Evaluator:
         t_v = rate.max(axis=(0, 2)) * (1.0 + 1e-9)
         t_f = np.clip(k * t_v, *self.space.t_f_bounds)
         tau_pos = tau_d if self._positions_on_dynamics_grid else np.broadcast_to(self.tau, (b, self.tau.size))
-        return AdaptiveSamples(compose(p, law, t_f), t_f, t_f[:, None] * w_d, pos, rho, coef, tau_pos)
+        dt = t_f[:, None] * w_d
+        if self.compiled:  # the derivatives and the rotors in one compiled pass
+            d_t, *flown = flight(p, law, t_f, dt, self.problem.airframe)
+            return AdaptiveSamples(d_t, t_f, dt, pos, rho, coef, tau_pos, (flown[0], flown[1], flown[2]))
+        return AdaptiveSamples(compose(p, law, t_f), t_f, dt, pos, rho, coef, tau_pos)
 
     def derivatives(self, x: ArrayLike) -> tuple[Array, Array]:
         """(5, 4, B, M) time derivatives of (x, y, z, yaw) on the grid, and t_f (B,). For the adaptive laws the
@@ -376,25 +383,34 @@ class Evaluator:
             self.eval_time_s += time.perf_counter() - t0
 
     def _evaluate(self, x: ArrayLike) -> Evaluation:
+        prob, af = self.problem, self.problem.airframe
         if self.adaptive:  # dynamics on each candidate's own grid, positions on the uniform one
             a = self._adaptive(x)
             d, t_f, dt = a.derivatives, a.t_f, a.dt
             pos = (a.positions[0], a.positions[1], a.positions[2])
             tau_pos = a.positions_tau
+            flown = a.flown
         else:
             d, t_f = self.derivatives(x)
             dt = t_f[:, None] * self.quad[None, :]  # (B, M) quadrature weights in s
             pos = (d[0, 0], d[0, 1], d[0, 2])
             tau_pos = self.tau[None, :]
-        prob, af = self.problem, self.problem.airframe
-        acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[2:])
-        st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
+            flown = None
+            if self.compiled:
+                _, tau_c, shaft_c, torque_c = flight(d, None, t_f, dt, af)
+                flown = (tau_c, shaft_c, torque_c)
+        if flown is None:  # the NumPy reference
+            acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[2:])
+            st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
+            k = af.torque_ratio_m
+            tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
+            speeds = np.sqrt(np.maximum(tau / k, 0.0) / af.thrust_coef_ns2)
+            shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
+            torque_integral = np.sum((st.torques[0] ** 2 + st.torques[1] ** 2 + st.torques[2] ** 2) * dt, axis=-1)
+        else:
+            tau, shaft_energy, torque_integral = flown
         b = t_f.size
         self.evaluations += b
-        k = af.torque_ratio_m
-        tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
-        speeds = np.sqrt(np.maximum(tau / k, 0.0) / af.thrust_coef_ns2)
-        shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
         samples = SwarmSamples(prob, pos, tau_pos, t_f, d, dt, tau, shaft_energy, self.space.route,
                                self.clearance_margin_m, self.limit_margin)
         objectives = np.stack([OBJECTIVE_EVALUATIONS[name](samples) for name in OBJECTIVES], axis=-1)
@@ -404,13 +420,12 @@ class Evaluator:
         violation = parts @ self._omega
         relaxed = objectives.copy()
         relaxed[:, 0] *= 1.0 + prob.weighting.beta * violation
-        m_sq = st.torques[0] ** 2 + st.torques[1] ** 2 + st.torques[2] ** 2
         return Evaluation(
             objectives=objectives,
             relaxed=relaxed,
             violation=violation,
             parts=parts,
-            body_torque_integral=np.sum(m_sq * dt, axis=-1),
+            body_torque_integral=torque_integral,
             shaft_energy_j=shaft_energy,
             min_clearance_m=samples.figures.get("min_clearance_m", np.full(b, np.inf)),
         )
