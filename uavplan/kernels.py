@@ -254,3 +254,76 @@ def flight(path: Array, law: Array | None, t_f: Array, dt: Array, airframe: Airf
     return _flight(p, s, np.ascontiguousarray(t_f, dtype=np.float64), np.ascontiguousarray(dt, dtype=np.float64),
                    composed, af.mass_kg, af.gravity_mps2, af.ixx_kg_m2, af.iyy_kg_m2, af.izz_kg_m2, af.mixer_inverse,
                    af.torque_ratio_m, af.thrust_coef_ns2)
+
+
+@_jit  # type: ignore[misc]
+def warp_fit(d1: Array, d2: Array, v_max: Array, a_lat: Array, strength: Array, grid: Array, proj_t: Array,
+             slope_t: Array, rate_lo: float, rate_hi: float) -> Array:  # pragma: no cover - compiled
+    """:meth:`uavplan.trajectory.WarpFitter.fit` candidate by candidate: warp coefficients (B, K) from P' and P''
+    (3, B, G) on ``grid`` (G,), per-axis speed limits v_max (3,) m/s, lateral accelerations a_lat (B,) m/s^2 and
+    strengths (B,); proj_t (G, K) the least-squares projection on the warp's terms, transposed, slope_t (K, G4)
+    their w' - 1 on the fine grid where w' is kept within [rate_lo, rate_hi]."""
+    b_n, g_n = d1.shape[1], d1.shape[2]
+    k_n, g4 = proj_t.shape[1], slope_t.shape[1]
+    rate = np.empty(g4)
+    out = np.empty((b_n, k_n))
+    dens = np.empty(g_n)
+    u_of_s = np.empty(g_n)
+    dev_s = np.empty(g_n)
+    coef = np.empty(k_n)
+    for b in range(b_n):
+        a = a_lat[b]
+        for i in range(g_n):  # the largest path rate the speed limits and the lateral acceleration allow
+            x1, y1, z1 = d1[0, b, i], d1[1, b, i], d1[2, b, i]
+            x2, y2, z2 = d2[0, b, i], d2[1, b, i], d2[2, b, i]
+            rv = min(min(v_max[0] / max(abs(x1), 1e-9), v_max[1] / max(abs(y1), 1e-9)), v_max[2] / max(abs(z1), 1e-9))
+            speed = np.sqrt(x1 * x1 + y1 * y1 + z1 * z1)
+            cx = y1 * z2 - z1 * y2
+            cy = z1 * x2 - x1 * z2
+            cz = x1 * y2 - y1 * x2
+            cross = np.sqrt(cx * cx + cy * cy + cz * cz)
+            rc = np.sqrt(a * speed / max(cross, 1e-12))
+            dens[i] = 1.0 / min(rv, rc)
+        u_of_s[0] = 0.0  # u(s): the cumulative trapezoid integral of the density, normalised
+        acc = 0.0
+        for i in range(1, g_n):
+            acc += 0.5 * (dens[i] + dens[i - 1]) * (grid[i] - grid[i - 1])
+            u_of_s[i] = acc
+        for i in range(g_n):
+            u_of_s[i] = u_of_s[i] / acc
+        j = 0  # s(u) on the grid: the inverse by linear interpolation (both increasing: one merge)
+        for i in range(g_n):
+            q = grid[i]
+            while j + 1 < g_n - 1 and u_of_s[j + 1] <= q:
+                j += 1
+            x0, x1_ = u_of_s[j], u_of_s[j + 1]
+            w = (q - x0) / (x1_ - x0 if x1_ > x0 else 1.0)
+            w = min(max(w, 0.0), 1.0)
+            dev_s[i] = grid[j] + w * (grid[j + 1] - grid[j]) - q
+        st = strength[b]
+        for k in range(k_n):
+            coef[k] = 0.0
+        for i in range(g_n):  # projection on the warp's terms (each term's sum in the order of the grid)
+            for k in range(k_n):
+                coef[k] += dev_s[i] * proj_t[i, k]
+        for k in range(k_n):
+            coef[k] *= st
+        for i in range(g4):
+            rate[i] = 0.0
+        for k in range(k_n):  # w' - 1 on the fine grid (each point's sum in the order of the terms)
+            ck = coef[k]
+            for i in range(g4):
+                rate[i] += ck * slope_t[k, i]
+        dmin = rate[0]
+        dmax = rate[0]
+        for i in range(1, g4):
+            dmin = min(dmin, rate[i])
+            dmax = max(dmax, rate[i])
+        shrink = 1.0
+        if dmin < rate_lo - 1.0:
+            shrink = (1.0 - rate_lo) / max(-dmin, 1e-300)
+        if dmax > rate_hi - 1.0:
+            shrink = min(shrink, (rate_hi - 1.0) / max(dmax, 1e-300))
+        for k in range(k_n):
+            out[b, k] = coef[k] * shrink
+    return out

@@ -317,7 +317,7 @@ class Evaluator:
             if ax < 3:
                 d1[ax], d2[ax] = table[1, :, :, j].T, table[2, :, :, j].T
         coef = self._fitter.fit(d1, d2, self.problem.v_max_mps, np.full(k.size, self.time_law.lateral_acc_mps2),
-                                lv[:, 1])
+                                lv[:, 1], compiled=self.compiled)
         tau_d, w_d = self._dynamics_grid(rho)
 
         def placed(pd: Array) -> Array:  # (orders, B, M, Dv) of the varying axes -> (orders, 4, B, M)

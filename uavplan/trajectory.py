@@ -25,6 +25,7 @@ import numpy as np
 import scipy.interpolate
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
 from ._validation import Interval, check_params
 from .errors import ParameterError
 from .flatness import FlatOutputs
@@ -307,10 +308,20 @@ class WarpFitter:
         self.n_modes = n_modes
         self._proj = np.linalg.pinv(_warp_basis(self.grid, n_modes))  # (K, G)
         self._slope = _warp_basis(np.linspace(0.0, 1.0, 4 * n_grid + 1), n_modes, 1)  # (G4, K): w' - 1 per term
+        self._proj_t, self._slope_t = np.ascontiguousarray(self._proj.T), np.ascontiguousarray(self._slope.T)
 
-    def fit(self, d1: Array, d2: Array, v_max: ArrayLike, a_lat: ArrayLike, strength: ArrayLike = 1.0) -> Array:
+    def fit(self, d1: Array, d2: Array, v_max: ArrayLike, a_lat: ArrayLike, strength: ArrayLike = 1.0, *,
+            compiled: bool = False) -> Array:
         """Warp coefficients (B, K) from P' and P'' (3, B, G) on ``self.grid``, per-axis speed limits v_max (3,)
-        m/s, lateral accelerations a_lat (B,) m/s^2 and a strength in [0, 1] (B,) scaling w - u (0: no warp)."""
+        m/s, lateral accelerations a_lat (B,) m/s^2 and a strength in [0, 1] (B,) scaling w - u (0: no warp).
+        ``compiled``: candidate by candidate in :func:`uavplan.kernels.warp_fit` (the same figures to round-off)."""
+        if compiled and kernels.AVAILABLE:
+            b = d1.shape[1]
+            return kernels.warp_fit(np.ascontiguousarray(d1, dtype=np.float64),
+                                    np.ascontiguousarray(d2, dtype=np.float64), np.asarray(v_max, np.float64),
+                                    np.ascontiguousarray(np.broadcast_to(np.asarray(a_lat, np.float64).ravel(), b)),
+                                    np.ascontiguousarray(np.broadcast_to(np.asarray(strength, np.float64).ravel(), b)),
+                                    self.grid, self._proj_t, self._slope_t, *WARP_RATE_BOUNDS)
         v = np.asarray(v_max, float)[:, None, None]
         rv = np.min(v / np.maximum(np.abs(d1), 1e-9), axis=0)  # (B, G)
         speed = np.sqrt(np.sum(d1 * d1, axis=0))
