@@ -46,6 +46,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
 from ._validation import Interval, Options, check_params
 from .airframe import Airframe
 from .errors import MissionError
@@ -462,6 +463,12 @@ class PhysicalAging(AgingModel):
         return (af.arm_m / p.arm_section_modulus_m3 / p.sn_detail_category_pa) ** p.sn_slope \
             / p.sn_cycles_at_category * self.factors["corrosivity"]
 
+    def _bearing_scale(self) -> float:
+        """Bearing damage per unit of integral of w f^p dt: the corrosivity factor over 2 pi C^p 10^6."""
+        p = self.parameters
+        return float(self.factors["corrosivity"] / (2.0 * math.pi * p.bearing_dynamic_load_n ** p.bearing_life_exponent
+                                                    * 1e6))
+
     def _bearing_and_energy(self, f: Array, dt: Array, af: Airframe) -> tuple[Array, Array]:
         """f (4, ..., M), dt (..., M) -> bearing damage (4, ...) and electrical energy J (...).
 
@@ -475,9 +482,7 @@ class PhysicalAging(AgingModel):
             brg = fw * fp * fp
         else:
             brg = w * fp**p.bearing_life_exponent
-        scale = self.factors["corrosivity"] / (2.0 * math.pi * p.bearing_dynamic_load_n ** p.bearing_life_exponent
-                                               * 1e6)
-        bearing = np.sum(brg * dt, axis=-1) * scale
+        bearing = np.sum(brg * dt, axis=-1) * self._bearing_scale()
         shaft = np.sum(fw, axis=0) * af.torque_ratio_m
         energy = np.sum((shaft * (1.0 / p.drive_efficiency) + p.avionics_power_w) * dt, axis=-1)
         return np.asarray(bearing), np.asarray(energy)
@@ -520,13 +525,26 @@ class PhysicalAging(AgingModel):
                                   + w["exposure"] * exposure / ref["exposure"]))
 
     # ---- the AgingModel interface --------------------------------------------------------------------------
-    def objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe) -> Array:
+    def objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe, *,
+                  compiled: bool = False) -> Array:
+        """See :meth:`AgingModel.objective`; ``compiled``: the surrogate and the bearing and energy integrals by the
+        compiled kernels (:func:`uavplan.kernels.fatigue_surrogate`, :func:`uavplan.kernels.bearing_and_energy`),
+        the same figures to round-off."""
         f = np.asarray(rotor_thrusts_n, float)
         dt = np.asarray(dt_weights_s, float)
         t_f = dt.sum(axis=-1)
         m = self.parameters.sn_slope
-        arm = _fatigue_surrogate(f, m) * self._stress_scale(airframe)
-        bearing, energy = self._bearing_and_energy(f, dt, airframe)
+        if compiled and kernels.AVAILABLE and f.ndim == 3:
+            p, af = self.parameters, airframe
+            fc, dtc = np.ascontiguousarray(f), np.ascontiguousarray(dt)
+            arm = kernels.fatigue_surrogate(fc.reshape(-1, f.shape[-1]), m).reshape(f.shape[:-1]) \
+                * self._stress_scale(af)
+            brg, energy = kernels.bearing_and_energy(fc, dtc, 1.0 / af.thrust_coef_ns2, p.bearing_life_exponent,
+                                                     af.torque_ratio_m, 1.0 / p.drive_efficiency, p.avionics_power_w)
+            bearing = brg * self._bearing_scale()
+        else:
+            arm = _fatigue_surrogate(f, m) * self._stress_scale(airframe)
+            bearing, energy = self._bearing_and_energy(f, dt, airframe)
         battery, _, _ = self._battery(energy, t_f)
         return self._f5(arm, bearing, battery, self._exposure(t_f), airframe)
 

@@ -327,3 +327,95 @@ def warp_fit(d1: Array, d2: Array, v_max: Array, a_lat: Array, strength: Array, 
         for k in range(k_n):
             out[b, k] = coef[k] * shrink
     return out
+
+
+@_jit  # type: ignore[misc]
+def fatigue_surrogate(x: Array, m: float) -> Array:  # pragma: no cover - compiled
+    """:func:`uavplan.aging._fatigue_surrogate` row by row: sum_j n_j range_j^m of each zero-padded history of x
+    (H, n), one scan per row. The padded history's steps are split into runs of one sign (a flat step continues
+    the run before it) and at the maximum; each run against the trend (falling before the maximum, rising after
+    it) adds |its total change|^m, and the ground-air-ground cycle adds (max - min(min, 0))^m."""
+    h_n, n = x.shape
+    out = np.empty(h_n)
+    cube = m == 3.0
+    for r in range(h_n):
+        row = x[r]
+        top = 0
+        hi = row[0]
+        lo = row[0]
+        for i in range(1, n):  # the first maximum, as argmax
+            if row[i] > hi:
+                hi = row[i]
+                top = i
+            lo = min(lo, row[i])
+        total = 0.0
+        prev = 0.0
+        sign = 0.0
+        run = 0.0
+        first = 0  # the step that opened the current run
+        for k in range(n + 1):  # step k arrives at the padded history's point k + 1
+            v = row[k] if k < n else 0.0
+            d = v - prev
+            prev = v
+            s = 1.0 if d > 0.0 else (-1.0 if d < 0.0 else (0.0 if d == 0.0 else np.nan))
+            if k > 0 and s == 0.0:
+                s = sign  # a flat step continues the run before it
+            if k == 0 or s != sign or k == top + 1:
+                if k > 0:
+                    against = run < 0.0 if first <= top else run > 0.0
+                    if against:
+                        a = abs(run)
+                        total += a * a * a if cube else a**m
+                run = d
+                first = k
+                sign = s
+            else:
+                run += d
+        against = run < 0.0 if first <= top else run > 0.0
+        if against:
+            a = abs(run)
+            total += a * a * a if cube else a**m
+        peak = hi - min(lo, 0.0)
+        out[r] = total + (peak * peak * peak if cube else peak**m)
+    return out
+
+
+@_jit  # type: ignore[misc]
+def bearing_and_energy(f: Array, dt: Array, inv_b: float, exponent: float, k: float, inv_eta: float,
+                       avionics_w: float) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """:meth:`uavplan.aging.PhysicalAging._bearing_and_energy` before its bearing scale: rotor thrusts f (4, B, M)
+    N and quadrature weights dt (B, M) s give integral of w f^p dt per rotor (4, B) (w = sqrt(f+ / b)) and the
+    electrical energy (B,) J, integral of (k sum_i f_i w_i / eta + P_avionics) dt."""
+    _, b_n, m_n = f.shape
+    bearing = np.zeros((4, b_n))
+    energy = np.zeros(b_n)
+    shaft = np.empty(m_n)
+    brg = np.empty(m_n)
+    cube = exponent == 3.0
+    for b in range(b_n):
+        dtv = dt[b]
+        for j in range(m_n):
+            shaft[j] = 0.0
+        for i in range(4):
+            fv = f[i, b]
+            if cube:  # ISO 281's ball bearings: no power function in the vector loop
+                for j in range(m_n):
+                    fp = max(fv[j], 0.0)
+                    fw = fp * np.sqrt(fp * inv_b)
+                    shaft[j] += fw
+                    brg[j] = fw * fp * fp
+            else:
+                for j in range(m_n):
+                    fp = max(fv[j], 0.0)
+                    w = np.sqrt(fp * inv_b)
+                    shaft[j] += fp * w
+                    brg[j] = w * fp**exponent
+            acc = 0.0
+            for j in range(m_n):
+                acc += brg[j] * dtv[j]
+            bearing[i, b] = acc
+        acc = 0.0
+        for j in range(m_n):
+            acc += (shaft[j] * k * inv_eta + avionics_w) * dtv[j]
+        energy[b] = acc
+    return bearing, energy

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .aging import PhysicalAging
 from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
 from .flatness import state_components
@@ -65,8 +66,10 @@ def _energy(s: SwarmSamples) -> Array:
 
 
 def _aging(s: SwarmSamples) -> Array:
-    af = s.problem.airframe
-    return s.problem.aging.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
+    af, model = s.problem.airframe, s.problem.aging
+    if s.compiled and isinstance(model, PhysicalAging):
+        return model.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af, compiled=True)
+    return model.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
 
 
 OBJECTIVE_EVALUATIONS = {"length": _length, "harshness": _harshness, "time": _time, "energy": _energy,
@@ -412,7 +415,7 @@ class Evaluator:
         b = t_f.size
         self.evaluations += b
         samples = SwarmSamples(prob, pos, tau_pos, t_f, d, dt, tau, shaft_energy, self.space.route,
-                               self.clearance_margin_m, self.limit_margin)
+                               self.clearance_margin_m, self.limit_margin, compiled=self.compiled)
         objectives = np.stack([OBJECTIVE_EVALUATIONS[name](samples) for name in OBJECTIVES], axis=-1)
         parts = np.zeros((b, len(self.columns)))
         for first, constraint, prepared in self._penalties:

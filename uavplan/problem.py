@@ -403,7 +403,9 @@ class SwarmSamples:
     rotor_torques_nm: (4, B, Md); shaft_energy_j: (B,);
     route: (K + 2, 4) start, via points, goal with yaw continuous (:attr:`MissionProblem.route_unwrapped`);
     clearance_margin_m, limit_margin: how much the sampled limits are tightened (so the dense check passes);
-    figures: per-candidate figures a constraint reports besides its penalty, by name (B,).
+    figures: per-candidate figures a constraint reports besides its penalty, by name (B,);
+    compiled: the evaluator runs its compiled kernels (:attr:`uavplan.objectives.Evaluator.compiled`): a built-in
+    penalty or objective may use one too (the same figures to round-off); any other may ignore it.
     """
 
     problem: MissionProblem
@@ -418,6 +420,7 @@ class SwarmSamples:
     clearance_margin_m: float
     limit_margin: float
     figures: dict[str, Array] = field(default_factory=dict)
+    compiled: bool = False
 
     @property
     def size(self) -> int:
