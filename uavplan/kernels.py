@@ -32,30 +32,63 @@ except ImportError:  # pragma: no cover
 
 
 @_jit  # type: ignore[misc]
-def law_and_path(tau: Array, rho: Array, coef: Array, falling: Array, table: Array, orders: int
-                 ) -> tuple[Array, Array]:  # pragma: no cover - compiled
-    """For B candidates: the adaptive law s(tau) = w(u(tau)) and its tau-derivatives 0..orders-1 (orders, B, M) at
-    each candidate's own samples ``tau`` (B, M), and the tabulated path's derivatives 0..orders-1 with respect to
-    s there (orders, B, M, D), by cubic Hermite interpolation of ``table`` (orders + 1, G, B, D).
+def dynamics_grid(rho: Array, ramp: Array, mid: Array) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """:meth:`uavplan.objectives.Evaluator._dynamics_grid`: per candidate (rho (B,)), tau (B, Md) of the dynamics
+    samples, ``ramp`` (R,) spread over each ramp and ``mid`` (P,) over the plateau between, and their trapezoid
+    weights (B, Md) on [0, 1]."""
+    b_n, r_n, p_n = rho.size, ramp.size, mid.size
+    m_n = 2 * r_n + p_n
+    tau = np.empty((b_n, m_n))
+    w = np.zeros((b_n, m_n))
+    for b in range(b_n):
+        r = rho[b]
+        tb, wb = tau[b], w[b]
+        for i in range(r_n):
+            tb[i] = r * ramp[i]
+            tb[r_n + p_n + i] = 1.0 - r * ramp[r_n - 1 - i]
+        for i in range(p_n):
+            tb[r_n + i] = r + (1.0 - 2.0 * r) * mid[i]
+        for i in range(m_n - 1):
+            half = 0.5 * (tb[i + 1] - tb[i])
+            wb[i] += half
+            wb[i + 1] += half
+    return tau, w
 
-    rho (B,): ramp fractions of the cruise laws u; coef (B, K + 2): monomial coefficients of the warps w;
-    falling (5, >= K + 2): falling factorials (the factor of u^(i - k) in the k-th derivative of u^i).
+
+@_jit  # type: ignore[misc]
+def law_and_path(tau: Array, rho: Array, coef: Array, falling: Array, table: Array, orders: int, vary: NDArray[np.intp],
+                 const: Array, v_lim: Array) -> tuple[Array, Array, Array]:  # pragma: no cover - compiled
+    """For B candidates: the adaptive law s(tau) = w(u(tau)) and its tau-derivatives 0..orders-1 (orders, B, M) at
+    each candidate's own samples ``tau`` (B, M) (orders 1 or 5), the tabulated path's derivatives 0..orders-1 with
+    respect to s there (orders, 4, B, M), and the path's peak rate (B,), max over samples and axes of
+    |dP_i/ds ds/dtau| / v_lim,i (0 for orders 1).
+
+    The path's varying axes ``vary`` (Dv,) are interpolated (cubic Hermite, as
+    :func:`uavplan.trajectory.hermite_rows`) in ``table`` (B, Dv, orders + 1, G), their values and derivatives on
+    G even points of [0, 1]; the other axes hold their value const (4, B) and zero derivatives. rho (B,): ramp
+    fractions of the cruise laws u; coef (B, K + 2): monomial coefficients of the warps w; falling (5, >= K + 2):
+    falling factorials (the factor of u^(i - k) in the k-th derivative of u^i); v_lim (3,) m/s.
     """
     b_n, m_n = tau.shape
-    g = table.shape[1]
-    d_n = table.shape[3]
+    d_v, g = table.shape[1], table.shape[3]
     deg = coef.shape[1] - 1
     law = np.empty((orders, b_n, m_n))
-    path = np.empty((orders, b_n, m_n, d_n))
+    path = np.zeros((orders, 4, b_n, m_n))
+    peak = np.zeros(b_n)
     h = 1.0 / (g - 1)
-    w = np.zeros(5)
-    u = np.zeros(5)
+    u = np.empty((5, m_n))
+    w = np.empty((5, m_n))
+    i0 = np.empty(m_n, dtype=np.intp)
+    basis = np.empty((4, m_n))
+    moving = np.zeros(4, dtype=np.bool_)
+    for j in range(d_v):
+        moving[vary[j]] = True
     for b in range(b_n):
         r = rho[b]
         c = 1.0 / (1.0 - r)
-        for m in range(m_n):
-            # the cruise law u and its derivatives (cruise_derivatives): one smoothstep serves both ramps
-            tc = min(max(tau[b, m], 0.0), 1.0)
+        tb = tau[b]
+        for m in range(m_n):  # the cruise law u and its derivatives (cruise_derivatives): one smoothstep, both ramps
+            tc = min(max(tb[m], 0.0), 1.0)
             first = tc <= 0.5
             v = min(tc, 1.0 - tc) / r
             x = min(max(v, 0.0), 1.0)
@@ -69,42 +102,62 @@ def law_and_path(tau: Array, rho: Array, coef: Array, falling: Array, table: Arr
             integral = x**5 * (7.0 - 14.0 * x + 10.0 * x**2 - 2.5 * x**3) + max(v - 1.0, 0.0)
             sign = 1.0 if first else -1.0
             half = c * r * integral
-            u[0] = half if first else 1.0 - half
-            u[1] = c * r0
-            u[2] = sign * c * r1 / r
-            u[3] = c * r2 / r**2
-            u[4] = sign * c * r3 / r**3
-            # the warp w and its derivatives at u (Horner on each derivative's coefficients)
-            u0 = u[0]
-            for k in range(min(orders, deg + 1)):
-                acc = coef[b, deg] * falling[k, deg]
-                for i in range(deg - 1, k - 1, -1):
-                    acc = acc * u0 + coef[b, i] * falling[k, i]
-                w[k] = acc
-            s0 = w[0]
-            law[0, b, m] = s0
-            if orders > 1:  # Faa di Bruno (compose with t_f = 1)
-                u1, u2, u3, u4 = u[1], u[2], u[3], u[4]
-                law[1, b, m] = w[1] * u1
-                law[2, b, m] = w[2] * u1**2 + w[1] * u2
-                law[3, b, m] = w[3] * u1**3 + w[2] * (3.0 * u1 * u2) + w[1] * u3
-                law[4, b, m] = (w[4] * u1**4 + w[3] * (6.0 * u1**2 * u2) + w[2] * (3.0 * u2**2 + 4.0 * u1 * u3)
-                                + w[1] * u4)
-            # the path at s (hermite_rows)
-            f = min(max(s0, 0.0), 1.0) * (g - 1)
-            i0 = min(int(f), g - 2)
-            t = f - i0
+            u[0, m] = half if first else 1.0 - half
+            u[1, m] = c * r0
+            u[2, m] = sign * c * r1 / r
+            u[3, m] = c * r2 / r**2
+            u[4, m] = sign * c * r3 / r**3
+        u0 = u[0]
+        for k in range(min(orders, deg + 1)):  # the warp w and its derivatives at u: Horner, a vector loop per term
+            wk = w[k]
+            top = coef[b, deg] * falling[k, deg]
+            for m in range(m_n):
+                wk[m] = top
+            for i in range(deg - 1, k - 1, -1):
+                ci = coef[b, i] * falling[k, i]
+                for m in range(m_n):
+                    wk[m] = wk[m] * u0[m] + ci
+        for m in range(m_n):
+            law[0, b, m] = w[0, m]
+        if orders > 1:  # Faa di Bruno (compose with t_f = 1)
+            for m in range(m_n):
+                u1, u2, u3, u4 = u[1, m], u[2, m], u[3, m], u[4, m]
+                w1, w2, w3, w4 = w[1, m], w[2, m], w[3, m], w[4, m]
+                law[1, b, m] = w1 * u1
+                law[2, b, m] = w2 * u1**2 + w1 * u2
+                law[3, b, m] = w3 * u1**3 + w2 * (3.0 * u1 * u2) + w1 * u3
+                law[4, b, m] = w4 * u1**4 + w3 * (6.0 * u1**2 * u2) + w2 * (3.0 * u2**2 + 4.0 * u1 * u3) + w1 * u4
+        for m in range(m_n):  # the path at s (hermite_rows): each sample's interval and basis
+            f = min(max(w[0, m], 0.0), 1.0) * (g - 1)
+            i = min(int(f), g - 2)
+            t = f - i
             t2 = t * t
             t3 = t2 * t
-            h00 = 2.0 * t3 - 3.0 * t2 + 1.0
-            h01 = 3.0 * t2 - 2.0 * t3
-            h10 = (t3 - 2.0 * t2 + t) * h
-            h11 = (t3 - t2) * h
+            i0[m] = i
+            basis[0, m] = 2.0 * t3 - 3.0 * t2 + 1.0
+            basis[1, m] = 3.0 * t2 - 2.0 * t3
+            basis[2, m] = (t3 - 2.0 * t2 + t) * h
+            basis[3, m] = (t3 - t2) * h
+        for a in range(4):
+            if not moving[a]:
+                for m in range(m_n):
+                    path[0, a, b, m] = const[a, b]
+        for j in range(d_v):
+            a = vary[j]
             for k in range(orders):
-                for d in range(d_n):
-                    path[k, b, m, d] = (h00 * table[k, i0, b, d] + h01 * table[k, i0 + 1, b, d]
-                                        + h10 * table[k + 1, i0, b, d] + h11 * table[k + 1, i0 + 1, b, d])
-    return law, path
+                lo, hi = table[b, j, k], table[b, j, k + 1]
+                out = path[k, a, b]
+                for m in range(m_n):
+                    i = i0[m]
+                    out[m] = (basis[0, m] * lo[i] + basis[1, m] * lo[i + 1] + basis[2, m] * hi[i]
+                              + basis[3, m] * hi[i + 1])
+            if orders > 1 and a < 3:
+                pk = peak[b]
+                p1, s1, vl = path[1, a, b], law[1, b], v_lim[a]
+                for m in range(m_n):
+                    pk = max(pk, abs(p1[m] * s1[m]) / vl)
+                peak[b] = pk
+    return law, path, peak
 
 
 @_jit  # type: ignore[misc]
