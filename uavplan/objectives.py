@@ -18,7 +18,7 @@ from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
 from .flatness import state_components
 from .kernels import AVAILABLE as _COMPILED
-from .kernels import dynamics_grid, flight, law_and_path
+from .kernels import adaptive_flight, dynamics_grid, flight
 from .problem import OBJECTIVES, MissionProblem, SwarmSamples
 from .trajectory import (
     _FALLING,
@@ -29,7 +29,6 @@ from .trajectory import (
     TimeLaw,
     Trajectory,
     WarpFitter,
-    _warp_monomials,
     adaptive_derivatives,
     apply_weights,
     compose,
@@ -258,6 +257,7 @@ class Evaluator:
             self._table_weights_t = np.ascontiguousarray(self._table_weights.reshape(-1, path.knots.size).T)
             self._ramp = np.linspace(0.0, 1.0, RAMP_SAMPLES)
             self._mid = np.linspace(0.0, 1.0, PLATEAU_SAMPLES + 2)[1:-1]
+            self._falling = np.ascontiguousarray(_FALLING[:, :self._fitter.n_modes + 2])
         else:
             self.law = time_law.derivatives(self.tau)
             self._weights = np.stack([path.weights(self.law[0], k) for k in range(5)])  # (5, M, n_knots)
@@ -312,60 +312,48 @@ class Evaluator:
         sub = np.ascontiguousarray(vals[:, :, vary])
         rows = np.moveaxis(sub, 1, 2).reshape(-1, sub.shape[1])  # (B Dv, n_knots)
         tabulate = isinstance(self.path, SVRPath) and bool(np.all(self.path.engine.is_linear_for(rows)))
-        fused = tabulate and self.compiled  # law, warp and path in one compiled pass (uavplan.kernels)
         g = self._fitter.grid.size
+        on_grid = self._positions_on_dynamics_grid
+        uniform = np.broadcast_to(self.tau, (b, self.tau.size))
+        if tabulate and self.compiled:  # from the tabulated paths (B, Dv, 6, G) on, one compiled call
+            table = (rows @ self._table_weights_t).reshape(b, vary.size, 6, g)
+            d_t, t_f, dt, pos, coef, tau_d, tau, shaft, torque = adaptive_flight(
+                table, vary, np.ascontiguousarray(vals[:, 0, :].T), rho, lv[:, 1], k,
+                np.asarray(self.problem.v_max_mps), self.time_law.lateral_acc_mps2, self._fitter, self._ramp,
+                self._mid, self._falling, self._v_lim, self.space.t_f_bounds,
+                None if on_grid else np.ascontiguousarray(uniform), self.problem.airframe)
+            return AdaptiveSamples(d_t, t_f, dt, pos, rho, coef, tau_d if on_grid else uniform, (tau, shaft, torque))
+        if tabulate:  # (6, G, B, Dv)
+            table = (self._table_weights.reshape(6 * g, -1) @ np.moveaxis(sub, 1, 0).reshape(sub.shape[1], -1)
+                     ).reshape(6, g, b, vary.size)
+        else:  # the QP path (active box constraints) or a piecewise path model: evaluated directly
+            table = self.path.evaluate(sub, self._fitter.grid, orders=3).transpose(0, 3, 2, 1)
         d1 = np.zeros((3, b, g))
         d2 = np.zeros_like(d1)
-        if fused:  # (B, Dv, 6, G): each candidate's rows contiguous for the kernel
-            table = (rows @ self._table_weights_t).reshape(b, vary.size, 6, g)
-            for j, ax in enumerate(vary):
-                if ax < 3:
-                    d1[ax], d2[ax] = table[:, j, 1], table[:, j, 2]
-        else:
-            if tabulate:  # (6, G, B, Dv)
-                table = (self._table_weights.reshape(6 * g, -1) @ np.moveaxis(sub, 1, 0).reshape(sub.shape[1], -1)
-                         ).reshape(6, g, b, vary.size)
-            else:  # the QP path (active box constraints) or a piecewise path model: evaluated directly
-                table = self.path.evaluate(sub, self._fitter.grid, orders=3).transpose(0, 3, 2, 1)
-            for j, ax in enumerate(vary):
-                if ax < 3:
-                    d1[ax], d2[ax] = table[1, :, :, j].T, table[2, :, :, j].T
+        for j, ax in enumerate(vary):
+            if ax < 3:
+                d1[ax], d2[ax] = table[1, :, :, j].T, table[2, :, :, j].T
         coef = self._fitter.fit(d1, d2, self.problem.v_max_mps, np.full(k.size, self.time_law.lateral_acc_mps2),
                                 lv[:, 1], compiled=self.compiled)
         tau_d, w_d = self._dynamics_grid(rho)
-        if fused:
-            mono = _warp_monomials(coef)
-            falling = np.ascontiguousarray(_FALLING[:, :mono.shape[1]])
-            const = np.ascontiguousarray(vals[:, 0, :].T)
-            law, p, peak = law_and_path(tau_d, rho, mono, falling, table, 5, vary, const, self._v_lim)
-            if self._positions_on_dynamics_grid:
-                pos = p[0, :3]
-            else:
-                tau_p = np.ascontiguousarray(np.broadcast_to(self.tau, (b, self.tau.size)))
-                pos = law_and_path(tau_p, rho, mono, falling, table, 1, vary, const, self._v_lim)[1][0, :3]
-        else:
-            law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
+        law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
 
-            def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
-                if not tabulate:
-                    return self.path.evaluate_at(vals, s, orders)
-                pd = hermite_rows(table[:orders + 1], s, orders)  # (orders, B, M, Dv) of the varying axes
-                out = np.zeros((orders, d, b, s.shape[1]))
-                out[0] = vals[:, 0, :].T[:, :, None]
-                out[:, vary] = np.moveaxis(pd, 3, 1)
-                return out
+        def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
+            if not tabulate:
+                return self.path.evaluate_at(vals, s, orders)
+            pd = hermite_rows(table[:orders + 1], s, orders)  # (orders, B, M, Dv) of the varying axes
+            out = np.zeros((orders, d, b, s.shape[1]))
+            out[0] = vals[:, 0, :].T[:, :, None]
+            out[:, vary] = np.moveaxis(pd, 3, 1)
+            return out
 
-            p = path_at(law[0], 5)
-            if self._positions_on_dynamics_grid:
-                pos = p[0, :3]
-            else:
-                pos = path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
-            peak = (np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]).max(axis=(0, 2))
-        # the duration at which the sampled speed touches the (tightened) limit on its worst axis (peak: the largest
+        p = path_at(law[0], 5)
+        pos = p[0, :3] if on_grid else path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
+        # the duration at which the sampled speed touches the (tightened) limit on its worst axis (the peak of
         # |v_i| / v_lim,i at t_f = 1 s); a hair longer so that k = 1 is not a violation by round-off
-        t_v = peak * (1.0 + 1e-9)
-        t_f = np.clip(k * t_v, *self.space.t_f_bounds)
-        tau_pos = tau_d if self._positions_on_dynamics_grid else np.broadcast_to(self.tau, (b, self.tau.size))
+        peak = (np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]).max(axis=(0, 2))
+        t_f = np.clip(k * (peak * (1.0 + 1e-9)), *self.space.t_f_bounds)
+        tau_pos = tau_d if on_grid else uniform
         dt = t_f[:, None] * w_d
         if self.compiled:  # the derivatives and the rotors in one compiled pass
             d_t, *flown = flight(p, law, t_f, dt, self.problem.airframe)
