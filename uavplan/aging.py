@@ -509,15 +509,23 @@ class PhysicalAging(AgingModel):
     def references(self, af: Airframe) -> dict[str, float]:
         """Damage per group of the reference mission: a new airframe hovering reference_hover_s in the standard
         environment (one ground-air-ground cycle per arm)."""
+        last = self.__dict__.get("_last_references")  # the swarm asks for one airframe's, batch after batch
+        if last is not None and last[0] is af:
+            return last[1]  # type: ignore[no-any-return]
         key = (self.parameters, af)
         if key not in _REF_CACHE:
             _REF_CACHE[key] = _references(replace(self, environment=STANDARD_ENVIRONMENT, wear=Damage(),
                                                   pack_degradation=0.0, battery_model="xu", pack_state=None), af)
+        self.__dict__["_last_references"] = (af, _REF_CACHE[key])  # frozen: the instance's dict, as cached_property
         return _REF_CACHE[key]
+
+    @functools.cached_property
+    def _group_weights(self) -> dict[str, Array]:
+        return self.wear.group_weights()
 
     def _f5(self, arm: Array, bearing: Array, battery: Array, exposure: Array, af: Airframe) -> Array:
         """arm, bearing (4, ...) and battery, exposure (...) damages -> normalised f5 (...)."""
-        ref, w = self.references(af), self.wear.group_weights()
+        ref, w = self.references(af), self._group_weights
         wa = w["arm"].reshape((4,) + (1,) * (np.ndim(arm) - 1))
         wb = w["bearing"].reshape((4,) + (1,) * (np.ndim(bearing) - 1))
         return np.asarray(0.25 * (np.max(wa * arm, axis=0) / ref["arm"] + np.max(wb * bearing, axis=0) / ref["bearing"]

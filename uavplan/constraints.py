@@ -10,6 +10,7 @@ tightened by the evaluator's clearance and limit margins so that the dense check
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .angles import wrap_angle
 from .checks import CLEARANCE, GEOFENCE, CheckResult, WorldClearance, WorldGeofence
 from .problem import Constraint, DenseTrace, Infeasibility, MissionProblem, SwarmSamples
@@ -44,7 +46,10 @@ class Obstacles(Constraint):
         r, m = problem.safety_radius_m, clearance_margin_m
         # samples closer than this keep the chord between two of them clear (see planner.swarm_sampling)
         boxes: dict[float, Array] = {}  # penetration boxes by the clearance asked, computed once each
-        return problem.world.scales_m + r, 2.0 * np.sqrt(2.0 * r * m + m * m), boxes
+        # the obstacles that can measure in a compiled kernel (an obstacle of one's own may not take the keyword)
+        compiled = [inspect.signature(o.penetration_xyz).parameters.get("compiled") is not None
+                    for o in problem.world.obstacles]
+        return problem.world.scales_m + r, 2.0 * np.sqrt(2.0 * r * m + m * m), boxes, compiled
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         prob, pos = s.problem, s.positions
@@ -52,12 +57,17 @@ class Obstacles(Constraint):
         if not prob.world.obstacles:
             s.figures["min_clearance_m"] = np.full(s.size, np.inf)
             return out
-        scales, ds_max, box_cache = prepared
+        scales, ds_max, box_cache, takes_compiled = prepared
         r = prob.safety_radius_m
         need = r + s.clearance_margin_m
         # a candidate whose samples lie further apart than the sampling rule assumed (a fast adaptive law, a
         # detour longer than the rule's route) needs the larger clearance that keeps its chords clear
-        step = np.sqrt(np.diff(pos[0]) ** 2 + np.diff(pos[1]) ** 2 + np.diff(pos[2]) ** 2).max(axis=-1)
+        if s.compiled and kernels.AVAILABLE:
+            c_lo, c_hi, step = kernels.extent_and_step(*(np.ascontiguousarray(p, dtype=np.float64) for p in pos))
+        else:
+            step = np.sqrt(np.diff(pos[0]) ** 2 + np.diff(pos[1]) ** 2 + np.diff(pos[2]) ** 2).max(axis=-1)
+            c_lo = np.stack([p.min(axis=-1) for p in pos], axis=-1)  # (B, 3) each candidate's box
+            c_hi = np.stack([p.max(axis=-1) for p in pos], axis=-1)
         wide = step > ds_max
         need_b = r + np.maximum(s.clearance_margin_m, np.sqrt(r * r + 0.25 * step * step) - r)
         # an obstacle whose penetration box (beyond it every point keeps more than the largest clearance asked)
@@ -69,21 +79,25 @@ class Obstacles(Constraint):
         if boxes is None:
             boxes = box_cache[reach] = np.array([np.stack(o.penetration_box_m(reach))
                                                  for o in prob.world.obstacles])  # (O, 2, 3)
-        c_lo = np.stack([p.min(axis=-1) for p in pos], axis=-1)  # (B, 3) each candidate's box
-        c_hi = np.stack([p.max(axis=-1) for p in pos], axis=-1)
-        near = np.all((boxes[None, :, 0] <= c_hi[:, None]) & (c_lo[:, None] <= boxes[None, :, 1]), axis=-1)  # (B, O)
+        if s.compiled and kernels.AVAILABLE:  # (B, O)
+            near = kernels.boxes_meet(c_lo, c_hi, boxes)
+        else:
+            near = np.all((boxes[None, :, 0] <= c_hi[:, None]) & (c_lo[:, None] <= boxes[None, :, 1]), axis=-1)
         min_sd = np.full(s.size, np.inf)
         col = out[:, 0]
         for k in np.flatnonzero(near.any(axis=0)):
             o, scale = prob.world.obstacles[k], scales[k]
             rows = near[:, k]
+            fast = s.compiled and takes_compiled[k]
             if rows.all():
-                pen, o_min = o.penetration_xyz(*pos, need)
-                col += pen.mean(axis=-1) / scale
+                pen, o_min = (o.penetration_xyz(*pos, need, compiled=True) if fast else
+                              o.penetration_xyz(*pos, need))
+                col += pen.sum(axis=-1) / pen.shape[-1] / scale  # the mean, without np.mean's overhead
                 np.minimum(min_sd, o_min, out=min_sd)
             else:
-                pen, o_min = o.penetration_xyz(pos[0][rows], pos[1][rows], pos[2][rows], need)
-                col[rows] += pen.mean(axis=-1) / scale
+                sel = (pos[0][rows], pos[1][rows], pos[2][rows])
+                pen, o_min = o.penetration_xyz(*sel, need, compiled=True) if fast else o.penetration_xyz(*sel, need)
+                col[rows] += pen.sum(axis=-1) / pen.shape[-1] / scale
                 min_sd[rows] = np.minimum(min_sd[rows], o_min)
         if np.any(wide):
             col += np.where(wide, np.maximum(need_b - min_sd, 0.0), 0.0) / float(np.min(scales))
@@ -116,6 +130,8 @@ class Speed(Constraint):
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         v_lim, vel = prepared, s.derivatives[1]
+        if s.compiled and kernels.AVAILABLE:
+            return kernels.speed_excess(s.derivatives, v_lim)  # type: ignore[no-any-return]
         out = np.empty((s.size, 3))
         for i in range(3):
             out[:, i] = np.maximum(np.abs(vel[i]) * (1.0 / v_lim[i]) - 1.0, 0.0).mean(axis=-1)
@@ -150,6 +166,8 @@ class RotorTorque(Constraint):
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         tau_hi, tau_lo, tau_max = prepared
         tau = s.rotor_torques_nm
+        if s.compiled and kernels.AVAILABLE:
+            return kernels.torque_excess(tau, tau_hi, tau_lo, tau_max)[:, None]  # type: ignore[no-any-return]
         tv = np.maximum(tau * (1.0 / tau_hi) - 1.0, 0.0) + np.maximum((tau_lo - tau) * (1.0 / tau_max), 0.0)
         return tv.sum(axis=0).mean(axis=-1)[:, None]
 
@@ -187,7 +205,12 @@ class FlightVolume(Constraint):
         return problem.world.bounded
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
-        return s.problem.world.bounds_excess_xyz(*s.positions).mean(axis=-1)[:, None]
+        w = s.problem.world
+        if s.compiled and kernels.AVAILABLE:
+            x, y, z = (np.ascontiguousarray(p, dtype=np.float64) for p in s.positions)
+            lo, hi = np.asarray(w.bounds_min_m, np.float64), np.asarray(w.bounds_max_m, np.float64)
+            return kernels.bounds_excess(x, y, z, lo, hi)[:, None]  # type: ignore[no-any-return]
+        return w.bounds_excess_xyz(*s.positions).mean(axis=-1)[:, None]
 
     def check(self, trace: DenseTrace) -> CheckResult:
         bex = float(trace.problem.world.bounds_excess(trace.positions_m).max())

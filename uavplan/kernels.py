@@ -553,3 +553,229 @@ def adaptive_flight(table: Array, vary: NDArray[np.intp], const: Array, rho: Arr
                             np.empty((b, 0)) if tau_pos is None else tau_pos, af.mass_kg, af.gravity_mps2,
                             af.ixx_kg_m2, af.iyy_kg_m2, af.izz_kg_m2, af.mixer_inverse, af.torque_ratio_m,
                             af.thrust_coef_ns2)
+
+
+# ---- the swarm's obstacle penalty ---------------------------------------------------------------------------------
+@_jit  # type: ignore[misc]
+def extent_and_step(x: Array, y: Array, z: Array) -> tuple[Array, Array, Array]:  # pragma: no cover - compiled
+    """Per candidate of positions (B, M) each: the box of its samples, lower and upper corner (B, 3) m, and the
+    largest distance between consecutive samples (B,) m."""
+    b_n, m_n = x.shape
+    lo = np.empty((b_n, 3))
+    hi = np.empty((b_n, 3))
+    step = np.empty(b_n)
+    for b in range(b_n):
+        xb, yb, zb = x[b], y[b], z[b]
+        lo[b, 0], hi[b, 0], lo[b, 1], hi[b, 1], lo[b, 2], hi[b, 2] = xb[0], xb[0], yb[0], yb[0], zb[0], zb[0]
+        s = -np.inf
+        for m in range(1, m_n):
+            lo[b, 0], hi[b, 0] = min(lo[b, 0], xb[m]), max(hi[b, 0], xb[m])
+            lo[b, 1], hi[b, 1] = min(lo[b, 1], yb[m]), max(hi[b, 1], yb[m])
+            lo[b, 2], hi[b, 2] = min(lo[b, 2], zb[m]), max(hi[b, 2], zb[m])
+            dx, dy, dz = xb[m] - xb[m - 1], yb[m] - yb[m - 1], zb[m] - zb[m - 1]
+            s = max(s, np.sqrt(dx * dx + dy * dy + dz * dz))
+        step[b] = s
+    return lo, hi, step
+
+
+@_jit  # type: ignore[misc]
+def sphere_penetration(x: Array, y: Array, z: Array, cx: float, cy: float, cz: float, radius: float,
+                       need: float) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """:meth:`uavplan.obstacles.Obstacle.penetration_xyz` of a sphere: max(need - d, 0) (B, M) and each row's
+    smallest distance d (B,)."""
+    b_n, m_n = x.shape
+    pen = np.empty((b_n, m_n))
+    row_min = np.empty(b_n)
+    for b in range(b_n):
+        xb, yb, zb, pb = x[b], y[b], z[b], pen[b]
+        lo = np.inf
+        for m in range(m_n):
+            dx, dy, dz = xb[m] - cx, yb[m] - cy, zb[m] - cz
+            d = np.sqrt(dx * dx + dy * dy + dz * dz) - radius
+            pb[m] = max(need - d, 0.0)
+            lo = min(lo, d)
+        row_min[b] = lo
+    return pen, row_min
+
+
+@_jit  # type: ignore[misc]
+def cylinder_penetration(x: Array, y: Array, z: Array, cx: float, cy: float, radius: float, z_min: float,
+                         z_max: float, need: float) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """:meth:`uavplan.obstacles.Obstacle.penetration_xyz` of a vertical cylinder (z_min, z_max may be infinite)."""
+    b_n, m_n = x.shape
+    pen = np.empty((b_n, m_n))
+    row_min = np.empty(b_n)
+    capped = not (np.isinf(z_min) and np.isinf(z_max))
+    for b in range(b_n):
+        xb, yb, zb, pb = x[b], y[b], z[b], pen[b]
+        lo = np.inf
+        for m in range(m_n):
+            dx, dy = xb[m] - cx, yb[m] - cy
+            d = np.sqrt(dx * dx + dy * dy) - radius
+            if capped:
+                axial = max(z_min - zb[m], zb[m] - z_max)
+                rp, ap = max(d, 0.0), max(axial, 0.0)
+                d = np.sqrt(rp * rp + ap * ap) + min(max(d, axial), 0.0)
+            pb[m] = max(need - d, 0.0)
+            lo = min(lo, d)
+        row_min[b] = lo
+    return pen, row_min
+
+
+@_jit  # type: ignore[misc]
+def box_penetration(x: Array, y: Array, z: Array, cx: float, cy: float, cz: float, cos_yaw: float, sin_yaw: float,
+                    hx: float, hy: float, hz: float, need: float) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """:meth:`uavplan.obstacles.Obstacle.penetration_xyz` of a box with half edges (hx, hy, hz) and yaw."""
+    b_n, m_n = x.shape
+    pen = np.empty((b_n, m_n))
+    row_min = np.empty(b_n)
+    for b in range(b_n):
+        xb, yb, zb, pb = x[b], y[b], z[b], pen[b]
+        lo = np.inf
+        for m in range(m_n):
+            px, py, pz = xb[m] - cx, yb[m] - cy, zb[m] - cz
+            qx = abs(cos_yaw * px + sin_yaw * py) - hx
+            qy = abs(-sin_yaw * px + cos_yaw * py) - hy
+            qz = abs(pz) - hz
+            ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+            d = np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(max(qx, qy), qz), 0.0)
+            pb[m] = max(need - d, 0.0)
+            lo = min(lo, d)
+        row_min[b] = lo
+    return pen, row_min
+
+
+@_jit  # type: ignore[misc]
+def grid_penetration(x: Array, y: Array, z: Array, grid: NDArray[np.float32], origin: Array, upper: Array,
+                     pitch: float, need: float, band: float) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """The penetration of a signed distance grid (value at origin + (i, j, k) pitch, trilinear in between) for
+    points (B, M) inside its box [origin, upper]; outside it the distance is at least ``band`` > need (no
+    penetration): max(need - d, 0) (B, M) and each row's smallest interpolated distance, at most ``band`` (B,)."""
+    b_n, m_n = x.shape
+    ni, nj, nk = grid.shape[0] - 1, grid.shape[1] - 1, grid.shape[2] - 1
+    pen = np.zeros((b_n, m_n))
+    row_min = np.full(b_n, band)
+    for b in range(b_n):
+        xb, yb, zb, pb = x[b], y[b], z[b], pen[b]
+        lo = band
+        for m in range(m_n):
+            px, py, pz = xb[m], yb[m], zb[m]
+            if not (origin[0] <= px <= upper[0] and origin[1] <= py <= upper[1] and origin[2] <= pz <= upper[2]):
+                continue
+            fx, fy, fz = (px - origin[0]) / pitch, (py - origin[1]) / pitch, (pz - origin[2]) / pitch
+            i0 = min(max(int(fx), 0), ni - 1)
+            j0 = min(max(int(fy), 0), nj - 1)
+            k0 = min(max(int(fz), 0), nk - 1)
+            tx, ty, tz = fx - i0, fy - j0, fz - k0
+            c = 0.0
+            for di in range(2):
+                wx = tx if di else 1 - tx
+                for dj in range(2):
+                    wy = ty if dj else 1 - ty
+                    c += wx * wy * ((1 - tz) * grid[i0 + di, j0 + dj, k0] + tz * grid[i0 + di, j0 + dj, k0 + 1])
+            pb[m] = max(need - c, 0.0)
+            lo = min(lo, c)
+        row_min[b] = lo
+    return pen, row_min
+
+
+@_jit  # type: ignore[misc]
+def boxes_meet(lo: Array, hi: Array, boxes: Array) -> NDArray[np.bool_]:  # pragma: no cover - compiled
+    """(B, O) whether candidate b's box [lo[b], hi[b]] (B, 3) meets box o of ``boxes`` (O, 2, 3) (closed boxes)."""
+    b_n, o_n = lo.shape[0], boxes.shape[0]
+    out = np.empty((b_n, o_n), dtype=np.bool_)
+    for b in range(b_n):
+        for o in range(o_n):
+            out[b, o] = (boxes[o, 0, 0] <= hi[b, 0] and lo[b, 0] <= boxes[o, 1, 0] and boxes[o, 0, 1] <= hi[b, 1]
+                         and lo[b, 1] <= boxes[o, 1, 1] and boxes[o, 0, 2] <= hi[b, 2] and lo[b, 2] <= boxes[o, 1, 2])
+    return out
+
+
+# ---- the other built-in objectives and penalties, each a sum over a candidate's samples ---------------------------
+@_jit  # type: ignore[misc]
+def norm_integral(d: Array, order: int, n_axes: int, dt: Array) -> Array:  # pragma: no cover - compiled
+    """Integral of |d^order F / dt^order| over the first ``n_axes`` outputs, per candidate: derivatives
+    (5, 4, B, M), quadrature weights dt (B, M) s -> (B,) (f1 with order 1 and 3 axes, f2 with order 3 and 4)."""
+    b_n, m_n = dt.shape
+    out = np.empty(b_n)
+    for b in range(b_n):
+        acc = 0.0
+        for m in range(m_n):
+            sq = 0.0
+            for a in range(n_axes):
+                v = d[order, a, b, m]
+                sq += v * v
+            acc += np.sqrt(sq) * dt[b, m]
+        out[b] = acc
+    return out
+
+
+@_jit  # type: ignore[misc]
+def weighted_square_integral(tau: Array, r: Array, dt: Array) -> Array:  # pragma: no cover - compiled
+    """Integral of sum_i r_i tau_i^2 dt per candidate (f4): tau (4, B, M), weights r (4,), dt (B, M) -> (B,)."""
+    n, b_n, m_n = tau.shape
+    out = np.empty(b_n)
+    for b in range(b_n):
+        acc = 0.0
+        for m in range(m_n):
+            q = 0.0
+            for i in range(n):
+                q += r[i] * (tau[i, b, m] * tau[i, b, m])
+            acc += q * dt[b, m]
+        out[b] = acc
+    return out
+
+
+@_jit  # type: ignore[misc]
+def speed_excess(d: Array, v_lim: Array) -> Array:  # pragma: no cover - compiled
+    """Mean of max(|v_i| / v_lim,i - 1, 0) over each candidate's samples, per axis: derivatives (5, 4, B, M),
+    v_lim (3,) m/s -> (B, 3)."""
+    b_n, m_n = d.shape[2], d.shape[3]
+    out = np.empty((b_n, 3))
+    for i in range(3):
+        inv = 1.0 / v_lim[i]
+        for b in range(b_n):
+            acc = 0.0
+            for m in range(m_n):
+                acc += max(abs(d[1, i, b, m]) * inv - 1.0, 0.0)
+            out[b, i] = acc / m_n
+    return out
+
+
+@_jit  # type: ignore[misc]
+def torque_excess(tau: Array, tau_hi: float, tau_lo: float, tau_max: float) -> Array:  # pragma: no cover - compiled
+    """Mean over each candidate's samples of the rotors' summed excess max(tau / tau_hi - 1, 0) +
+    max((tau_lo - tau) / tau_max, 0): tau (4, B, M) N m -> (B,)."""
+    n, b_n, m_n = tau.shape
+    inv_hi, inv_max = 1.0 / tau_hi, 1.0 / tau_max
+    out = np.empty(b_n)
+    for b in range(b_n):
+        acc = 0.0
+        for m in range(m_n):
+            e = 0.0
+            for i in range(n):
+                t = tau[i, b, m]
+                e += max(t * inv_hi - 1.0, 0.0) + max((tau_lo - t) * inv_max, 0.0)
+            acc += e
+        out[b] = acc / m_n
+    return out
+
+
+@_jit  # type: ignore[misc]
+def bounds_excess(x: Array, y: Array, z: Array, lo: Array, hi: Array) -> Array:  # pragma: no cover - compiled
+    """Mean over each candidate's samples of how far they lie outside the box [lo, hi] (3,) m (the largest excess
+    over the axes, as :meth:`uavplan.obstacles.World.bounds_excess_xyz`): positions (B, M) each -> (B,)."""
+    b_n, m_n = x.shape
+    out = np.empty(b_n)
+    bounded = np.array([np.isfinite(lo[a]) or np.isfinite(hi[a]) for a in range(3)])
+    for b in range(b_n):
+        acc = 0.0
+        for m in range(m_n):
+            e = 0.0
+            for a in range(3):
+                if bounded[a]:
+                    c = x[b, m] if a == 0 else (y[b, m] if a == 1 else z[b, m])
+                    e = max(e, max(lo[a] - c, 0.0) + max(c - hi[a], 0.0))
+            acc += e
+        out[b] = acc / m_n
+    return out

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
 from .aging import PhysicalAging
 from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
@@ -46,11 +47,15 @@ __all__ = ["OBJECTIVE_EVALUATIONS", "VIOLATIONS", "AdaptiveSamples", "DecisionSp
 
 
 def _length(s: SwarmSamples) -> Array:
+    if s.compiled and kernels.AVAILABLE:
+        return kernels.norm_integral(s.derivatives, 1, 3, s.dt)
     vel = s.derivatives[1]
     return np.sum(np.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2) * s.dt, axis=-1)
 
 
 def _harshness(s: SwarmSamples) -> Array:
+    if s.compiled and kernels.AVAILABLE:
+        return kernels.norm_integral(s.derivatives, 3, 4, s.dt)
     jerk = s.derivatives[3]
     return np.sum(np.sqrt(jerk[0] ** 2 + jerk[1] ** 2 + jerk[2] ** 2 + jerk[3] ** 2) * s.dt, axis=-1)
 
@@ -60,7 +65,9 @@ def _time(s: SwarmSamples) -> Array:
 
 
 def _energy(s: SwarmSamples) -> Array:
-    r = np.asarray(s.problem.torque_weights)
+    r = np.asarray(s.problem.torque_weights, dtype=np.float64)
+    if s.compiled and kernels.AVAILABLE:
+        return kernels.weighted_square_integral(s.rotor_torques_nm, r, s.dt)
     return np.sum(np.tensordot(r, s.rotor_torques_nm ** 2, axes=1) * s.dt, axis=-1)
 
 

@@ -14,6 +14,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
 from .errors import ParameterError
 from .geofence import Geofence
 
@@ -32,6 +33,12 @@ def _vec(owner: str, name: str, value: ArrayLike, n: int) -> tuple[float, ...]:
     if a.shape != (n,) or not np.all(np.isfinite(a)):
         raise ParameterError(f"obstacle {owner!r}: {name} must be {n} finite numbers, got {value!r}")
     return tuple(float(x) for x in a)
+
+
+def _rows(x: Array, y: Array, z: Array) -> tuple[Array, Array, Array]:
+    """Coordinates (B, M) as contiguous float arrays for a compiled kernel."""
+    return (np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(y, dtype=np.float64),
+            np.ascontiguousarray(z, dtype=np.float64))
 
 
 _DISC_QUAD_SEGS = 64  # 256-gon
@@ -57,9 +64,11 @@ class Obstacle(ABC):
     def distance_xyz(self, x: Array, y: Array, z: Array) -> Array:
         """Signed distance (m) of points given as coordinate arrays of one shape."""
 
-    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float) -> tuple[Array, Array]:
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float, *,
+                        compiled: bool = False) -> tuple[Array, Array]:
         """max(need_m - distance, 0) for points (B, M), and a lower bound of each row's smallest distance (B,).
-        Subclasses may skip points that cannot be within need_m."""
+        Subclasses may skip points that cannot be within need_m; with ``compiled`` (the swarm's compiled kernels,
+        :mod:`uavplan.kernels`) they may compute the same figures in a compiled kernel."""
         sd = self.distance_xyz(x, y, z)
         return np.maximum(need_m - sd, 0.0), sd.min(axis=-1)
 
@@ -107,6 +116,12 @@ class Sphere(Obstacle):
         cx, cy, cz = self.center_m
         return np.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) - self.radius_m
 
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float, *,
+                        compiled: bool = False) -> tuple[Array, Array]:
+        if compiled and kernels.AVAILABLE:
+            return kernels.sphere_penetration(*_rows(x, y, z), *self.center_m, self.radius_m, float(need_m))
+        return super().penetration_xyz(x, y, z, need_m)
+
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         dz = z_m - self.center_m[2]
         if abs(dz) >= self.radius_m:
@@ -152,6 +167,13 @@ class VerticalCylinder(Obstacle):
         outside = np.sqrt(np.maximum(radial, 0.0) ** 2 + np.maximum(axial, 0.0) ** 2)
         return outside + np.minimum(np.maximum(radial, axial), 0.0)
 
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float, *,
+                        compiled: bool = False) -> tuple[Array, Array]:
+        if compiled and kernels.AVAILABLE:
+            return kernels.cylinder_penetration(*_rows(x, y, z), *self.center_xy_m, self.radius_m,
+                                                float(self.z_min_m), float(self.z_max_m), float(need_m))
+        return super().penetration_xyz(x, y, z, need_m)
+
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         if not self.z_min_m <= z_m <= self.z_max_m:
             return None
@@ -196,6 +218,14 @@ class Box(Obstacle):
         qz = np.abs(pz) - 0.5 * self.size_m[2]
         outside = np.sqrt(np.maximum(qx, 0.0) ** 2 + np.maximum(qy, 0.0) ** 2 + np.maximum(qz, 0.0) ** 2)
         return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
+
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float, *,
+                        compiled: bool = False) -> tuple[Array, Array]:
+        if compiled and kernels.AVAILABLE:
+            return kernels.box_penetration(*_rows(x, y, z), *self.center_m, math.cos(self.yaw_rad),
+                                           math.sin(self.yaw_rad), 0.5 * self.size_m[0], 0.5 * self.size_m[1],
+                                           0.5 * self.size_m[2], float(need_m))
+        return super().penetration_xyz(x, y, z, need_m)
 
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         if abs(z_m - self.center_m[2]) > 0.5 * self.size_m[2]:
