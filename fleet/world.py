@@ -25,6 +25,7 @@ import shapely
 import trimesh
 from numpy.typing import NDArray
 
+from uavplan import kernels
 from uavplan.io.atomic import atomic_write
 from uavplan.obstacles import Obstacle
 
@@ -174,12 +175,20 @@ class MeshObstacle(Obstacle):
         lo = np.asarray(self._origin, float)
         return lo, lo + (np.asarray(self._grid.shape) - 1) * self.pitch_m
 
-    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float) -> tuple[Array, Array]:
-        """Only points inside the grid can be within need_m (< band_m) of the mesh: interpolate those alone."""
+    def penetration_xyz(self, x: Array, y: Array, z: Array, need_m: float, *,
+                        compiled: bool = False) -> tuple[Array, Array]:
+        """Only points inside the grid can be within need_m (< band_m) of the mesh: interpolate those alone (with
+        ``compiled``, in :func:`uavplan.kernels.grid_penetration`)."""
         if need_m >= self.band_m:
-            return super().penetration_xyz(x, y, z, need_m)
+            return super().penetration_xyz(x, y, z, need_m, compiled=compiled)
         g, p = self._grid, self.pitch_m
         lo, hi = self._origin, self._origin + (np.asarray(g.shape) - 1) * p
+        if compiled and kernels.AVAILABLE and x.ndim == 2:
+            return kernels.grid_penetration(np.ascontiguousarray(x, dtype=np.float64),
+                                            np.ascontiguousarray(y, dtype=np.float64),
+                                            np.ascontiguousarray(z, dtype=np.float64), np.asarray(g),
+                                            np.asarray(lo, np.float64), np.asarray(hi, np.float64), float(p),
+                                            float(need_m), float(self.band_m))
         inside = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
         pen = np.zeros(np.shape(x))
         row_min = np.full(np.shape(x)[0], self.band_m)
