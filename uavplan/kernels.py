@@ -490,48 +490,13 @@ def warp_monomials(warp: Array) -> Array:  # pragma: no cover - compiled
     return c
 
 
-@_jit  # type: ignore[misc]
-def _adaptive_flight(table: Array, vary: NDArray[np.intp], const: Array, rho: Array, strength: Array, k_factor: Array,
-                     v_max: Array, a_lat: Array, grid: Array, proj_t: Array, slope_t: Array, rate_lo: float,
-                     rate_hi: float, ramp: Array, mid: Array, falling: Array, v_lim: Array, t_lo: float, t_hi: float,
-                     tau_pos: Array, mass: float, g: float, ixx: float, iyy: float, izz: float, a_inv: Array, k: float,
-                     b_coef: float) -> tuple[Array, Array, Array, Array, Array, Array, Array, Array, Array]:
-    # pragma: no cover - compiled
-    """See :func:`adaptive_flight`."""
-    b_n, d_v, g_n = table.shape[0], table.shape[1], table.shape[3]
-    d1 = np.zeros((3, b_n, g_n))
-    d2 = np.zeros((3, b_n, g_n))
-    for j in range(d_v):
-        a = vary[j]
-        if a < 3:
-            for b in range(b_n):
-                d1[a, b] = table[b, j, 1]
-                d2[a, b] = table[b, j, 2]
-    warp = warp_fit(d1, d2, v_max, a_lat, strength, grid, proj_t, slope_t, rate_lo, rate_hi)
-    mono = warp_monomials(warp)
-    tau_d, w_d = dynamics_grid(rho, ramp, mid)
-    law, p, peak = law_and_path(tau_d, rho, mono, falling, table, 5, vary, const, v_lim)
-    t_f = np.empty(b_n)
-    dt = np.empty_like(w_d)
-    for b in range(b_n):  # the duration at which the speed touches its limit, a hair longer (see Evaluator)
-        t_f[b] = min(max(k_factor[b] * (peak[b] * (1.0 + 1e-9)), t_lo), t_hi)
-        for m in range(w_d.shape[1]):
-            dt[b, m] = t_f[b] * w_d[b, m]
-    if tau_pos.shape[1] == 0:  # the positions on the dynamics grid
-        pos = np.ascontiguousarray(p[0, :3])
-    else:
-        pos = np.ascontiguousarray(law_and_path(tau_pos, rho, mono, falling, table, 1, vary, const, v_lim)[1][0, :3])
-    d, tau, shaft, torque_sq = _flight(p, law, t_f, dt, False, mass, g, ixx, iyy, izz, a_inv, k, b_coef)
-    return d, t_f, dt, pos, warp, tau_d, tau, shaft, torque_sq
-
-
 def adaptive_flight(table: Array, vary: NDArray[np.intp], const: Array, rho: Array, strength: Array, k_factor: Array,
                     v_max: Array, a_lat: float, fitter: Any, ramp: Array, mid: Array, falling: Array, v_lim: Array,
                     t_f_bounds: tuple[float, float], tau_pos: Array | None, airframe: Airframe
                     ) -> tuple[Array, Array, Array, Array, Array, Array, Array, Array, Array]:
     """The swarm's adaptive laws flown, from the tabulated paths on: the warps fitted (:func:`warp_fit`), the
     dynamics grids (:func:`dynamics_grid`), laws and paths there (:func:`law_and_path`), t_f from each candidate's
-    time factor and peak rate, the flight (:func:`flight`) and the positions, in one compiled call.
+    time factor and peak rate, the flight (:func:`flight`) and the positions.
 
     table (B, Dv, 6, G) the varying axes' path and derivatives on ``fitter.grid`` (a
     :class:`uavplan.trajectory.WarpFitter`); const (4, B) the other axes' values; rho, strength, k_factor (B,) each
@@ -541,18 +506,33 @@ def adaptive_flight(table: Array, vary: NDArray[np.intp], const: Array, rho: Arr
 
     Returns derivatives (5, 4, B, Md), t_f (B,), dt (B, Md), positions (3, B, Mp), warp terms (B, K), tau of the
     dynamics grid (B, Md), rotor torques (4, B, Md), shaft energy (B,), body torque integral (B,).
+
+    The kernels are called one after the other from here rather than from one compiled driver: a driver would
+    have LLVM optimise their loops again inside it (11 s more of cold compile for 0.1 ms a batch).
     """
     from .trajectory import WARP_RATE_BOUNDS
 
-    af = airframe
-    b = rho.size
-    return _adaptive_flight(table, vary, const, rho, np.ascontiguousarray(strength, dtype=np.float64),
-                            np.ascontiguousarray(k_factor, dtype=np.float64), np.asarray(v_max, np.float64),
-                            np.full(b, float(a_lat)), fitter.grid, fitter._proj_t, fitter._slope_t, *WARP_RATE_BOUNDS,
-                            ramp, mid, falling, v_lim, float(t_f_bounds[0]), float(t_f_bounds[1]),
-                            np.empty((b, 0)) if tau_pos is None else tau_pos, af.mass_kg, af.gravity_mps2,
-                            af.ixx_kg_m2, af.iyy_kg_m2, af.izz_kg_m2, af.mixer_inverse, af.torque_ratio_m,
-                            af.thrust_coef_ns2)
+    b, g = rho.size, table.shape[3]
+    d1 = np.zeros((3, b, g))
+    d2 = np.zeros((3, b, g))
+    for j, a in enumerate(vary):
+        if a < 3:
+            d1[a], d2[a] = table[:, j, 1], table[:, j, 2]
+    warp = warp_fit(d1, d2, np.asarray(v_max, np.float64), np.full(b, float(a_lat)),
+                    np.ascontiguousarray(strength, dtype=np.float64), fitter.grid, fitter._proj_t, fitter._slope_t,
+                    *WARP_RATE_BOUNDS)
+    mono = warp_monomials(warp)
+    tau_d, w_d = dynamics_grid(rho, ramp, mid)
+    law, p, peak = law_and_path(tau_d, rho, mono, falling, table, 5, vary, const, v_lim)
+    # the duration at which the speed touches its limit, a hair longer (as Evaluator._adaptive)
+    t_f = np.clip(k_factor * (peak * (1.0 + 1e-9)), *t_f_bounds)
+    dt = t_f[:, None] * w_d
+    if tau_pos is None:
+        pos = p[0, :3]
+    else:
+        pos = law_and_path(tau_pos, rho, mono, falling, table, 1, vary, const, v_lim)[1][0, :3]
+    d, tau, shaft, torque_sq = flight(p, law, t_f, dt, airframe)
+    return d, t_f, dt, pos, warp, tau_d, tau, shaft, torque_sq
 
 
 # ---- the swarm's obstacle penalty ---------------------------------------------------------------------------------
