@@ -571,10 +571,16 @@ class PhysicalAging(AgingModel):
         arm, cycles, max_range = [], [], 0.0
         for i in range(4):
             series = np.concatenate(([0.0], f[i], [0.0]))
-            counted = rainflow.count_cycles(series)
-            arm.append(scale * sum(n * r**p.sn_slope for r, n in counted))
-            cycles.append(float(sum(n for _, n in counted)))
-            max_range = max(max_range, max((r for r, _ in counted), default=0.0) * stress_per_n)
+            if kernels.AVAILABLE:  # the package's count, compiled (the same figures bit for bit: a test)
+                total, n_cycles, top = kernels.rainflow(series, float(p.sn_slope))
+            else:
+                counted = rainflow.count_cycles(series)
+                total = sum(n * r**p.sn_slope for r, n in counted)
+                n_cycles = float(sum(n for _, n in counted))
+                top = max((r for r, _ in counted), default=0.0)
+            arm.append(scale * total)
+            cycles.append(float(n_cycles))
+            max_range = max(max_range, top * stress_per_n)
         bearing, energy_a = self._bearing_and_energy(f, dt, airframe)
         energy = float(energy_a)
         battery, dod, f_d = self._battery(np.asarray(energy), np.asarray(t_f))

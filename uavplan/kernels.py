@@ -759,3 +759,77 @@ def bounds_excess(x: Array, y: Array, z: Array, lo: Array, hi: Array) -> Array: 
             acc += e
         out[b] = acc / m_n
     return out
+
+
+# ---- the certificate's exact aging figures ------------------------------------------------------------------------
+@_jit  # type: ignore[misc]
+def rainflow(series: Array, m: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Rainflow counting (ASTM E1049-85 5.4.4) of ``series`` (n,) as the ``rainflow`` package 3.3 counts it
+    (``count_cycles``: its reversals, its three-point rule, half cycles 0.5 and equal ranges merged): returns
+    sum_j n_j range_j^m over the ranges in increasing order, sum_j n_j and the largest range (0 without cycles)."""
+    n = series.size
+    if n < 2:
+        return 0.0, 0.0, 0.0
+    rev = np.empty(n)  # the package's reversals: first point, each change of slope sign, last point
+    k = 0
+    x_last, x = series[0], series[1]
+    d_last = x - x_last
+    rev[k] = x_last
+    k += 1
+    for i in range(2, n):
+        x_next = series[i]
+        if x_next == x:
+            continue
+        d_next = x_next - x
+        if d_last * d_next < 0:
+            rev[k] = x
+            k += 1
+        x_last, x = x, x_next
+        d_last = d_next
+    rev[k] = series[n - 1]
+    k += 1
+    pts = np.empty(k)  # the package's deque: pts[head:size]
+    ranges = np.empty(k)
+    counts = np.empty(k)
+    c = 0
+    head = 0
+    size = 0
+    for j in range(k):
+        pts[size] = rev[j]
+        size += 1
+        while size - head >= 3:
+            x1, x2, x3 = pts[size - 3], pts[size - 2], pts[size - 1]
+            if abs(x3 - x2) < abs(x2 - x1):
+                break
+            if size - head == 3:  # Y holds the starting point: half a cycle, the first point dropped
+                ranges[c], counts[c] = abs(pts[head] - pts[head + 1]), 0.5
+                c += 1
+                head += 1
+            else:  # a full cycle: its peak and valley dropped
+                ranges[c], counts[c] = abs(x1 - x2), 1.0
+                c += 1
+                last = pts[size - 1]
+                size -= 3
+                pts[size] = last
+                size += 1
+    while size - head > 1:  # the residue: half cycles
+        ranges[c], counts[c] = abs(pts[head] - pts[head + 1]), 0.5
+        c += 1
+        head += 1
+    if c == 0:
+        return 0.0, 0.0, 0.0
+    order = np.argsort(ranges[:c], kind="mergesort")
+    total = 0.0
+    cycles = 0.0
+    r_cur = ranges[order[0]]
+    n_cur = 0.0
+    for q in range(c):
+        r = ranges[order[q]]
+        if r != r_cur:  # sorted(counts.items()): one term per distinct range
+            total += n_cur * r_cur**m
+            cycles += n_cur
+            r_cur, n_cur = r, 0.0
+        n_cur += counts[order[q]]
+    total += n_cur * r_cur**m
+    cycles += n_cur
+    return total, cycles, r_cur

@@ -315,3 +315,22 @@ def test_mesh_penetration_compiled_equals_the_reference(rng):
     np.testing.assert_allclose(pen, pen_ref, rtol=0, atol=1e-9)
     np.testing.assert_allclose(low, low_ref, rtol=0, atol=1e-9)
     assert (pen > 0).any() and math.isfinite(float(low.max()))
+
+
+def test_rainflow_equals_the_package(rng):
+    """The rainflow package's count (reversals, three-point rule, half cycles, equal ranges merged), bit for bit:
+    short series, flats and ties (integer values), random walks, the padded thrust histories assess counts."""
+    rainflow = pytest.importorskip("rainflow")
+
+    def package(s, m):
+        c = rainflow.count_cycles(s)
+        return sum(n * r**m for r, n in c), float(sum(n for _, n in c)), max((r for r, _ in c), default=0.0)
+
+    cases = [np.array([]), np.array([1.0]), np.array([1.0, 2.0]), np.array([1.0, 1.0]), np.array([2.0, 2.0, 2.0])]
+    for n in (3, 4, 7, 40, 300):
+        cases += [rng.integers(0, 5, n).astype(float) for _ in range(60)]
+        cases += [np.cumsum(rng.normal(size=n)) for _ in range(20)]
+    cases.append(np.concatenate(([0.0], 1.6 + np.cumsum(rng.normal(0.0, 0.01, 3000)), [0.0])))
+    for s in cases:
+        for m in (3.0, 4.1):
+            assert kernels.rainflow(s, m) == package(s, m), s
