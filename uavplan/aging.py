@@ -533,11 +533,16 @@ class PhysicalAging(AgingModel):
                                   + w["exposure"] * exposure / ref["exposure"]))
 
     # ---- the AgingModel interface --------------------------------------------------------------------------
-    def objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe, *,
-                  compiled: bool = False) -> Array:
-        """See :meth:`AgingModel.objective`; ``compiled``: the surrogate and the bearing and energy integrals by the
-        compiled kernels (:func:`uavplan.kernels.fatigue_surrogate`, :func:`uavplan.kernels.bearing_and_energy`),
-        the same figures to round-off."""
+    def objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe) -> Array:
+        return self._objective(rotor_thrusts_n, dt_weights_s, airframe, compiled=False)
+
+    def compiled_objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe) -> Array:
+        """:meth:`objective` with the surrogate and the bearing and energy integrals by the compiled kernels
+        (:func:`uavplan.kernels.fatigue_surrogate`, :func:`uavplan.kernels.bearing_and_energy`): the same figures
+        to round-off (the swarm's, when the evaluator runs compiled)."""
+        return self._objective(rotor_thrusts_n, dt_weights_s, airframe, compiled=True)
+
+    def _objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe, compiled: bool) -> Array:
         f = np.asarray(rotor_thrusts_n, float)
         dt = np.asarray(dt_weights_s, float)
         t_f = dt.sum(axis=-1)

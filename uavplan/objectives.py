@@ -73,8 +73,9 @@ def _energy(s: SwarmSamples) -> Array:
 
 def _aging(s: SwarmSamples) -> Array:
     af, model = s.problem.airframe, s.problem.aging
-    if s.compiled and isinstance(model, PhysicalAging):
-        return model.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af, compiled=True)
+    # the compiled figures only where the model's objective is PhysicalAging's own (a subclass may redefine it)
+    if s.compiled and isinstance(model, PhysicalAging) and type(model).objective is PhysicalAging.objective:
+        return model.compiled_objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
     return model.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
 
 

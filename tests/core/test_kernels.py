@@ -260,7 +260,7 @@ def test_aging_objective_equals_the_reference(exponent, rng):
     f[:, :2, :5] = -0.1  # negative thrust: no speed, no bearing load
     dt = rng.uniform(0.05, 0.2, (16, 70))
     ref = model.objective(f, dt, TABLE1)
-    _close(model.objective(f, dt, TABLE1, compiled=True), ref, "f5")
+    _close(model.compiled_objective(f, dt, TABLE1), ref, "f5")
     brg, energy = kernels.bearing_and_energy(f, dt, 1.0 / TABLE1.thrust_coef_ns2, exponent, TABLE1.torque_ratio_m,
                                              1.0 / model.parameters.drive_efficiency,
                                              model.parameters.avionics_power_w)
