@@ -818,18 +818,44 @@ def rainflow(series: Array, m: float) -> tuple[float, float, float]:  # pragma: 
         head += 1
     if c == 0:
         return 0.0, 0.0, 0.0
-    order = np.argsort(ranges[:c], kind="mergesort")
+    _heapsort_pairs(ranges, counts, c)  # any order of equal ranges: their counts (halves) add exactly
     total = 0.0
     cycles = 0.0
-    r_cur = ranges[order[0]]
+    r_cur = ranges[0]
     n_cur = 0.0
     for q in range(c):
-        r = ranges[order[q]]
+        r = ranges[q]
         if r != r_cur:  # sorted(counts.items()): one term per distinct range
             total += n_cur * r_cur**m
             cycles += n_cur
             r_cur, n_cur = r, 0.0
-        n_cur += counts[order[q]]
+        n_cur += counts[q]
     total += n_cur * r_cur**m
     cycles += n_cur
     return total, cycles, r_cur
+
+
+@_jit  # type: ignore[misc]
+def _heapsort_pairs(key: Array, value: Array, n: int) -> None:  # pragma: no cover - compiled
+    """Sort key[:n] increasing in place, value[:n] along (a heap sort: np.argsort costs 1.4 s more to compile)."""
+    for start in range(n // 2 - 1, -1, -1):
+        _sift(key, value, start, n)
+    for end in range(n - 1, 0, -1):
+        key[0], key[end] = key[end], key[0]
+        value[0], value[end] = value[end], value[0]
+        _sift(key, value, 0, end)
+
+
+@_jit  # type: ignore[misc]
+def _sift(key: Array, value: Array, root: int, n: int) -> None:  # pragma: no cover - compiled
+    while True:
+        child = 2 * root + 1
+        if child >= n:
+            return
+        if child + 1 < n and key[child + 1] > key[child]:
+            child += 1
+        if key[root] >= key[child]:
+            return
+        key[root], key[child] = key[child], key[root]
+        value[root], value[child] = value[child], value[root]
+        root = child
