@@ -1,15 +1,20 @@
-"""Compiled kernels of the swarm's evaluation (numba): the adaptive time laws and the tabulated paths, and the
-flight they imply (time derivatives, flatness, rotor thrusts and torques), sample by sample for a whole swarm in
-one pass, without the temporaries of the array form.
+"""Compiled kernels of the swarm's evaluation (numba), each a loop over candidates and samples without the
+temporaries of the array form: the adaptive time laws and tabulated paths (:func:`law_and_path`,
+:func:`dynamics_grid`, :func:`warp_fit`), the flight they imply (:func:`flight`: time derivatives, flatness, rotor
+thrusts and torques, shaft energy, body torques), the aging objective (:func:`fatigue_surrogate`,
+:func:`bearing_and_energy`), the built-in objectives' and penalties' sums and the obstacles' penetration, and
+the certificate's rainflow count (:func:`rainflow`).
 
-Each kernel computes exactly what its NumPy reference computes, in the same formulas (the references stay the
-definition and the fallback: :func:`uavplan.trajectory.adaptive_derivatives`, :func:`uavplan.trajectory.hermite_rows`,
-:func:`uavplan.trajectory.compose` and :func:`uavplan.flatness.state_components`); the results agree to round-off
-(tests compare them on random candidates). Compiled on first use and cached on disk by numba; without numba the
-references run. The kernels use numpy's error model (a division by zero gives inf or nan as in the reference, not
-an exception), which also lets LLVM vectorise their sample loops.
+Each kernel computes what its reference computes, in the same formulas and, where the order is visible, in the
+same order (the references stay the definition and the fallback: :func:`uavplan.trajectory.adaptive_derivatives`,
+:func:`uavplan.trajectory.hermite_rows`, :func:`uavplan.trajectory.compose`,
+:func:`uavplan.flatness.state_components`, :meth:`uavplan.trajectory.WarpFitter.fit`, the ``aging`` functions and
+the constraints' array forms): the results agree to round-off, tests compare them. The evaluator runs them when
+:attr:`uavplan.objectives.Evaluator.compiled` is True (the default where numba imports). Compiled on first use and
+cached on disk by numba (about 10 s of CPU once per source version; a process then loads them in about 0.3 s).
+The kernels use numpy's error model (a division by zero gives inf or nan as in the reference, not an exception),
+which also lets LLVM vectorise their sample loops.
 """
-
 from __future__ import annotations
 
 from typing import Any

@@ -284,8 +284,9 @@ class Evaluator:
         self.evaluations = 0
         self.eval_time_s = 0.0
         self.compiled = _COMPILED
-        """Evaluate the adaptive laws and tabulated paths with the compiled kernel (:mod:`uavplan.kernels`); False:
-        the NumPy reference (the same figures to round-off)."""
+        """Evaluate with the compiled kernels (:mod:`uavplan.kernels`): the laws, paths and warps, the flight and the
+        rotors, the built-in objectives and penalties (through :attr:`SwarmSamples.compiled`); False: the NumPy
+        reference (the same figures to round-off)."""
 
     @property
     def t_f_floor_s(self) -> float:
