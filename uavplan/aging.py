@@ -46,6 +46,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
 from ._validation import Interval, Options, check_params
 from .airframe import Airframe
 from .errors import MissionError
@@ -462,6 +463,12 @@ class PhysicalAging(AgingModel):
         return (af.arm_m / p.arm_section_modulus_m3 / p.sn_detail_category_pa) ** p.sn_slope \
             / p.sn_cycles_at_category * self.factors["corrosivity"]
 
+    def _bearing_scale(self) -> float:
+        """Bearing damage per unit of integral of w f^p dt: the corrosivity factor over 2 pi C^p 10^6."""
+        p = self.parameters
+        return float(self.factors["corrosivity"] / (2.0 * math.pi * p.bearing_dynamic_load_n ** p.bearing_life_exponent
+                                                    * 1e6))
+
     def _bearing_and_energy(self, f: Array, dt: Array, af: Airframe) -> tuple[Array, Array]:
         """f (4, ..., M), dt (..., M) -> bearing damage (4, ...) and electrical energy J (...).
 
@@ -475,9 +482,7 @@ class PhysicalAging(AgingModel):
             brg = fw * fp * fp
         else:
             brg = w * fp**p.bearing_life_exponent
-        scale = self.factors["corrosivity"] / (2.0 * math.pi * p.bearing_dynamic_load_n ** p.bearing_life_exponent
-                                               * 1e6)
-        bearing = np.sum(brg * dt, axis=-1) * scale
+        bearing = np.sum(brg * dt, axis=-1) * self._bearing_scale()
         shaft = np.sum(fw, axis=0) * af.torque_ratio_m
         energy = np.sum((shaft * (1.0 / p.drive_efficiency) + p.avionics_power_w) * dt, axis=-1)
         return np.asarray(bearing), np.asarray(energy)
@@ -504,15 +509,23 @@ class PhysicalAging(AgingModel):
     def references(self, af: Airframe) -> dict[str, float]:
         """Damage per group of the reference mission: a new airframe hovering reference_hover_s in the standard
         environment (one ground-air-ground cycle per arm)."""
+        last = self.__dict__.get("_last_references")  # the swarm asks for one airframe's, batch after batch
+        if last is not None and last[0] is af:
+            return last[1]  # type: ignore[no-any-return]
         key = (self.parameters, af)
         if key not in _REF_CACHE:
             _REF_CACHE[key] = _references(replace(self, environment=STANDARD_ENVIRONMENT, wear=Damage(),
                                                   pack_degradation=0.0, battery_model="xu", pack_state=None), af)
+        self.__dict__["_last_references"] = (af, _REF_CACHE[key])  # frozen: the instance's dict, as cached_property
         return _REF_CACHE[key]
+
+    @functools.cached_property
+    def _group_weights(self) -> dict[str, Array]:
+        return self.wear.group_weights()
 
     def _f5(self, arm: Array, bearing: Array, battery: Array, exposure: Array, af: Airframe) -> Array:
         """arm, bearing (4, ...) and battery, exposure (...) damages -> normalised f5 (...)."""
-        ref, w = self.references(af), self.wear.group_weights()
+        ref, w = self.references(af), self._group_weights
         wa = w["arm"].reshape((4,) + (1,) * (np.ndim(arm) - 1))
         wb = w["bearing"].reshape((4,) + (1,) * (np.ndim(bearing) - 1))
         return np.asarray(0.25 * (np.max(wa * arm, axis=0) / ref["arm"] + np.max(wb * bearing, axis=0) / ref["bearing"]
@@ -521,12 +534,30 @@ class PhysicalAging(AgingModel):
 
     # ---- the AgingModel interface --------------------------------------------------------------------------
     def objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe) -> Array:
+        return self._objective(rotor_thrusts_n, dt_weights_s, airframe, compiled=False)
+
+    def compiled_objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe) -> Array:
+        """:meth:`objective` with the surrogate and the bearing and energy integrals by the compiled kernels
+        (:func:`uavplan.kernels.fatigue_surrogate`, :func:`uavplan.kernels.bearing_and_energy`): the same figures
+        to round-off (the swarm's, when the evaluator runs compiled)."""
+        return self._objective(rotor_thrusts_n, dt_weights_s, airframe, compiled=True)
+
+    def _objective(self, rotor_thrusts_n: Array, dt_weights_s: Array, airframe: Airframe, compiled: bool) -> Array:
         f = np.asarray(rotor_thrusts_n, float)
         dt = np.asarray(dt_weights_s, float)
         t_f = dt.sum(axis=-1)
         m = self.parameters.sn_slope
-        arm = _fatigue_surrogate(f, m) * self._stress_scale(airframe)
-        bearing, energy = self._bearing_and_energy(f, dt, airframe)
+        if compiled and kernels.AVAILABLE and f.ndim == 3:
+            p, af = self.parameters, airframe
+            fc, dtc = np.ascontiguousarray(f), np.ascontiguousarray(dt)
+            arm = kernels.fatigue_surrogate(fc.reshape(-1, f.shape[-1]), m).reshape(f.shape[:-1]) \
+                * self._stress_scale(af)
+            brg, energy = kernels.bearing_and_energy(fc, dtc, 1.0 / af.thrust_coef_ns2, p.bearing_life_exponent,
+                                                     af.torque_ratio_m, 1.0 / p.drive_efficiency, p.avionics_power_w)
+            bearing = brg * self._bearing_scale()
+        else:
+            arm = _fatigue_surrogate(f, m) * self._stress_scale(airframe)
+            bearing, energy = self._bearing_and_energy(f, dt, airframe)
         battery, _, _ = self._battery(energy, t_f)
         return self._f5(arm, bearing, battery, self._exposure(t_f), airframe)
 
@@ -545,10 +576,16 @@ class PhysicalAging(AgingModel):
         arm, cycles, max_range = [], [], 0.0
         for i in range(4):
             series = np.concatenate(([0.0], f[i], [0.0]))
-            counted = rainflow.count_cycles(series)
-            arm.append(scale * sum(n * r**p.sn_slope for r, n in counted))
-            cycles.append(float(sum(n for _, n in counted)))
-            max_range = max(max_range, max((r for r, _ in counted), default=0.0) * stress_per_n)
+            if kernels.AVAILABLE:  # the package's count, compiled (the same figures bit for bit: a test)
+                total, n_cycles, top = kernels.rainflow(series, float(p.sn_slope))
+            else:
+                counted = rainflow.count_cycles(series)
+                total = sum(n * r**p.sn_slope for r, n in counted)
+                n_cycles = float(sum(n for _, n in counted))
+                top = max((r for r, _ in counted), default=0.0)
+            arm.append(scale * total)
+            cycles.append(float(n_cycles))
+            max_range = max(max_range, top * stress_per_n)
         bearing, energy_a = self._bearing_and_energy(f, dt, airframe)
         energy = float(energy_a)
         battery, dod, f_d = self._battery(np.asarray(energy), np.asarray(t_f))

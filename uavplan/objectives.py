@@ -13,11 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
+from .aging import PhysicalAging
 from .constraints import VIOLATIONS, columns_of, constraints_of
 from .errors import MissionError
 from .flatness import state_components
 from .kernels import AVAILABLE as _COMPILED
-from .kernels import law_and_path
+from .kernels import adaptive_flight, dynamics_grid, flight
 from .problem import OBJECTIVES, MissionProblem, SwarmSamples
 from .trajectory import (
     _FALLING,
@@ -28,7 +30,6 @@ from .trajectory import (
     TimeLaw,
     Trajectory,
     WarpFitter,
-    _warp_monomials,
     adaptive_derivatives,
     apply_weights,
     compose,
@@ -46,11 +47,15 @@ __all__ = ["OBJECTIVE_EVALUATIONS", "VIOLATIONS", "AdaptiveSamples", "DecisionSp
 
 
 def _length(s: SwarmSamples) -> Array:
+    if s.compiled and kernels.AVAILABLE:
+        return kernels.norm_integral(s.derivatives, 1, 3, s.dt)
     vel = s.derivatives[1]
     return np.sum(np.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2) * s.dt, axis=-1)
 
 
 def _harshness(s: SwarmSamples) -> Array:
+    if s.compiled and kernels.AVAILABLE:
+        return kernels.norm_integral(s.derivatives, 3, 4, s.dt)
     jerk = s.derivatives[3]
     return np.sum(np.sqrt(jerk[0] ** 2 + jerk[1] ** 2 + jerk[2] ** 2 + jerk[3] ** 2) * s.dt, axis=-1)
 
@@ -60,13 +65,18 @@ def _time(s: SwarmSamples) -> Array:
 
 
 def _energy(s: SwarmSamples) -> Array:
-    r = np.asarray(s.problem.torque_weights)
+    r = np.asarray(s.problem.torque_weights, dtype=np.float64)
+    if s.compiled and kernels.AVAILABLE:
+        return kernels.weighted_square_integral(s.rotor_torques_nm, r, s.dt)
     return np.sum(np.tensordot(r, s.rotor_torques_nm ** 2, axes=1) * s.dt, axis=-1)
 
 
 def _aging(s: SwarmSamples) -> Array:
-    af = s.problem.airframe
-    return s.problem.aging.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
+    af, model = s.problem.airframe, s.problem.aging
+    # the compiled figures only where the model's objective is PhysicalAging's own (a subclass may redefine it)
+    if s.compiled and isinstance(model, PhysicalAging) and type(model).objective is PhysicalAging.objective:
+        return model.compiled_objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
+    return model.objective(s.rotor_torques_nm / af.torque_ratio_m, s.dt, af)
 
 
 OBJECTIVE_EVALUATIONS = {"length": _length, "harshness": _harshness, "time": _time, "energy": _energy,
@@ -120,6 +130,9 @@ class AdaptiveSamples:
     warp: Array
     positions_tau: Array
     """(B, Mp) tau of the position samples (the uniform grid, or the dynamics grid where it serves)."""
+    flown: tuple[Array, Array, Array] | None = None
+    """Rotor torques (4, B, Md) N m, shaft energy (B,) J and body torque integral (B,) N^2 m^2 s where the compiled
+    kernel computed them with the derivatives (:func:`uavplan.kernels.flight`), else None."""
 
 
 class DecisionSpace:
@@ -249,6 +262,10 @@ class Evaluator:
             self._positions_on_dynamics_grid = chord_samples is not None and chord_samples <= 1.25 * (
                 2 * RAMP_SAMPLES + PLATEAU_SAMPLES)
             self._table_weights = np.stack([path.weights(self._fitter.grid, k) for k in range(6)])  # (6, G, n)
+            self._table_weights_t = np.ascontiguousarray(self._table_weights.reshape(-1, path.knots.size).T)
+            self._ramp = np.linspace(0.0, 1.0, RAMP_SAMPLES)
+            self._mid = np.linspace(0.0, 1.0, PLATEAU_SAMPLES + 2)[1:-1]
+            self._falling = np.ascontiguousarray(_FALLING[:, :self._fitter.n_modes + 2])
         else:
             self.law = time_law.derivatives(self.tau)
             self._weights = np.stack([path.weights(self.law[0], k) for k in range(5)])  # (5, M, n_knots)
@@ -267,8 +284,9 @@ class Evaluator:
         self.evaluations = 0
         self.eval_time_s = 0.0
         self.compiled = _COMPILED
-        """Evaluate the adaptive laws and tabulated paths with the compiled kernel (:mod:`uavplan.kernels`); False:
-        the NumPy reference (the same figures to round-off)."""
+        """Evaluate with the compiled kernels (:mod:`uavplan.kernels`): the laws, paths and warps, the flight and the
+        rotors, the built-in objectives and penalties (through :attr:`SwarmSamples.compiled`); False: the NumPy
+        reference (the same figures to round-off)."""
 
     @property
     def t_f_floor_s(self) -> float:
@@ -281,9 +299,10 @@ class Evaluator:
     def _dynamics_grid(self, rho: Array) -> tuple[Array, Array]:
         """Per candidate (B,): tau (B, Md) of the dynamics samples, dense in the ramps (RAMP_SAMPLES each,
         ends included) and PLATEAU_SAMPLES between, and their trapezoid weights (B, Md) on [0, 1]."""
+        if self.compiled:
+            return dynamics_grid(rho, self._ramp, self._mid)
         r = rho[:, None]
-        ramp = np.linspace(0.0, 1.0, RAMP_SAMPLES)[None, :]
-        mid = np.linspace(0.0, 1.0, PLATEAU_SAMPLES + 2)[None, 1:-1]
+        ramp, mid = self._ramp[None, :], self._mid[None, :]
         tau = np.hstack((r * ramp, r + (1.0 - 2.0 * r) * mid, 1.0 - r * ramp[:, ::-1]))
         gap = np.diff(tau, axis=1)
         w = np.zeros_like(tau)
@@ -300,9 +319,19 @@ class Evaluator:
         b, d = vals.shape[0], vals.shape[2]
         vary = np.flatnonzero(np.ptp(vals, axis=1).max(axis=0) > 0.0)  # fixed altitude or yaw: constant
         sub = np.ascontiguousarray(vals[:, :, vary])
-        tabulate = isinstance(self.path, SVRPath) and bool(np.all(
-            self.path.engine.is_linear_for(np.moveaxis(sub, 1, 2).reshape(-1, sub.shape[1]))))
+        rows = np.moveaxis(sub, 1, 2).reshape(-1, sub.shape[1])  # (B Dv, n_knots)
+        tabulate = isinstance(self.path, SVRPath) and bool(np.all(self.path.engine.is_linear_for(rows)))
         g = self._fitter.grid.size
+        on_grid = self._positions_on_dynamics_grid
+        uniform = np.broadcast_to(self.tau, (b, self.tau.size))
+        if tabulate and self.compiled:  # from the tabulated paths (B, Dv, 6, G) on, one compiled call
+            table = (rows @ self._table_weights_t).reshape(b, vary.size, 6, g)
+            d_t, t_f, dt, pos, coef, tau_d, tau, shaft, torque = adaptive_flight(
+                table, vary, np.ascontiguousarray(vals[:, 0, :].T), rho, lv[:, 1], k,
+                np.asarray(self.problem.v_max_mps), self.time_law.lateral_acc_mps2, self._fitter, self._ramp,
+                self._mid, self._falling, self._v_lim, self.space.t_f_bounds,
+                None if on_grid else np.ascontiguousarray(uniform), self.problem.airframe)
+            return AdaptiveSamples(d_t, t_f, dt, pos, rho, coef, tau_d if on_grid else uniform, (tau, shaft, torque))
         if tabulate:  # (6, G, B, Dv)
             table = (self._table_weights.reshape(6 * g, -1) @ np.moveaxis(sub, 1, 0).reshape(sub.shape[1], -1)
                      ).reshape(6, g, b, vary.size)
@@ -314,45 +343,31 @@ class Evaluator:
             if ax < 3:
                 d1[ax], d2[ax] = table[1, :, :, j].T, table[2, :, :, j].T
         coef = self._fitter.fit(d1, d2, self.problem.v_max_mps, np.full(k.size, self.time_law.lateral_acc_mps2),
-                                lv[:, 1])
+                                lv[:, 1], compiled=self.compiled)
         tau_d, w_d = self._dynamics_grid(rho)
+        law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
 
-        def placed(pd: Array) -> Array:  # (orders, B, M, Dv) of the varying axes -> (orders, 4, B, M)
-            p = np.zeros((pd.shape[0], d, b, pd.shape[2]))
-            p[0] = vals[:, 0, :].T[:, :, None]
-            p[:, vary] = np.moveaxis(pd, 3, 1)
-            return p
+        def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
+            if not tabulate:
+                return self.path.evaluate_at(vals, s, orders)
+            pd = hermite_rows(table[:orders + 1], s, orders)  # (orders, B, M, Dv) of the varying axes
+            out = np.zeros((orders, d, b, s.shape[1]))
+            out[0] = vals[:, 0, :].T[:, :, None]
+            out[:, vary] = np.moveaxis(pd, 3, 1)
+            return out
 
-        if tabulate and self.compiled:  # one compiled pass: law, warp and path (uavplan.kernels)
-            mono = _warp_monomials(coef)
-            falling = np.ascontiguousarray(_FALLING[:, :mono.shape[1]])
-            law, pd = law_and_path(tau_d, rho, mono, falling, table, 5)
-            p = placed(pd)
-            if self._positions_on_dynamics_grid:
-                pos = p[0, :3]
-            else:
-                tau_p = np.ascontiguousarray(np.broadcast_to(self.tau, (b, self.tau.size)))
-                pos = placed(law_and_path(tau_p, rho, mono, falling, table, 1)[1])[0, :3]
-        else:
-            law = adaptive_derivatives(tau_d, rho, coef)  # (5, B, Md)
-
-            def path_at(s: Array, orders: int) -> Array:  # (orders, 4, B, M)
-                if not tabulate:
-                    return self.path.evaluate_at(vals, s, orders)
-                return placed(hermite_rows(table[:orders + 1], s, orders))
-
-            p = path_at(law[0], 5)
-            if self._positions_on_dynamics_grid:
-                pos = p[0, :3]
-            else:
-                pos = path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
-        # the duration at which the sampled speed touches the (tightened) limit on its worst axis; a hair
-        # longer so that k = 1 is not a violation by round-off
-        rate = np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]  # (3, B, M) at t_f = 1 s
-        t_v = rate.max(axis=(0, 2)) * (1.0 + 1e-9)
-        t_f = np.clip(k * t_v, *self.space.t_f_bounds)
-        tau_pos = tau_d if self._positions_on_dynamics_grid else np.broadcast_to(self.tau, (b, self.tau.size))
-        return AdaptiveSamples(compose(p, law, t_f), t_f, t_f[:, None] * w_d, pos, rho, coef, tau_pos)
+        p = path_at(law[0], 5)
+        pos = p[0, :3] if on_grid else path_at(adaptive_derivatives(self.tau, rho, coef, orders=1)[0], 1)[0, :3]
+        # the duration at which the sampled speed touches the (tightened) limit on its worst axis (the peak of
+        # |v_i| / v_lim,i at t_f = 1 s); a hair longer so that k = 1 is not a violation by round-off
+        peak = (np.abs(p[1, :3] * law[1][None]) / self._v_lim[:, None, None]).max(axis=(0, 2))
+        t_f = np.clip(k * (peak * (1.0 + 1e-9)), *self.space.t_f_bounds)
+        tau_pos = tau_d if on_grid else uniform
+        dt = t_f[:, None] * w_d
+        if self.compiled:  # the derivatives and the rotors in one compiled pass
+            d_t, *flown = flight(p, law, t_f, dt, self.problem.airframe)
+            return AdaptiveSamples(d_t, t_f, dt, pos, rho, coef, tau_pos, (flown[0], flown[1], flown[2]))
+        return AdaptiveSamples(compose(p, law, t_f), t_f, dt, pos, rho, coef, tau_pos)
 
     def derivatives(self, x: ArrayLike) -> tuple[Array, Array]:
         """(5, 4, B, M) time derivatives of (x, y, z, yaw) on the grid, and t_f (B,). For the adaptive laws the
@@ -376,27 +391,36 @@ class Evaluator:
             self.eval_time_s += time.perf_counter() - t0
 
     def _evaluate(self, x: ArrayLike) -> Evaluation:
+        prob, af = self.problem, self.problem.airframe
         if self.adaptive:  # dynamics on each candidate's own grid, positions on the uniform one
             a = self._adaptive(x)
             d, t_f, dt = a.derivatives, a.t_f, a.dt
             pos = (a.positions[0], a.positions[1], a.positions[2])
             tau_pos = a.positions_tau
+            flown = a.flown
         else:
             d, t_f = self.derivatives(x)
             dt = t_f[:, None] * self.quad[None, :]  # (B, M) quadrature weights in s
             pos = (d[0, 0], d[0, 1], d[0, 2])
             tau_pos = self.tau[None, :]
-        prob, af = self.problem, self.problem.airframe
-        acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[2:])
-        st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
+            flown = None
+            if self.compiled:
+                _, tau_c, shaft_c, torque_c = flight(d, None, t_f, dt, af)
+                flown = (tau_c, shaft_c, torque_c)
+        if flown is None:  # the NumPy reference
+            acc, jerk, snap = ((dk[0], dk[1], dk[2]) for dk in d[2:])
+            st = state_components(acc, jerk, snap, d[0, 3], d[1, 3], d[2, 3], af)
+            k = af.torque_ratio_m
+            tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
+            speeds = np.sqrt(np.maximum(tau / k, 0.0) / af.thrust_coef_ns2)
+            shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
+            torque_integral = np.sum((st.torques[0] ** 2 + st.torques[1] ** 2 + st.torques[2] ** 2) * dt, axis=-1)
+        else:
+            tau, shaft_energy, torque_integral = flown
         b = t_f.size
         self.evaluations += b
-        k = af.torque_ratio_m
-        tau = np.stack(st.rotor_thrusts_n) * k  # (4, B, M)
-        speeds = np.sqrt(np.maximum(tau / k, 0.0) / af.thrust_coef_ns2)
-        shaft_energy = np.sum(np.sum(tau * speeds, axis=0) * dt, axis=-1)
         samples = SwarmSamples(prob, pos, tau_pos, t_f, d, dt, tau, shaft_energy, self.space.route,
-                               self.clearance_margin_m, self.limit_margin)
+                               self.clearance_margin_m, self.limit_margin, compiled=self.compiled)
         objectives = np.stack([OBJECTIVE_EVALUATIONS[name](samples) for name in OBJECTIVES], axis=-1)
         parts = np.zeros((b, len(self.columns)))
         for first, constraint, prepared in self._penalties:
@@ -404,13 +428,12 @@ class Evaluator:
         violation = parts @ self._omega
         relaxed = objectives.copy()
         relaxed[:, 0] *= 1.0 + prob.weighting.beta * violation
-        m_sq = st.torques[0] ** 2 + st.torques[1] ** 2 + st.torques[2] ** 2
         return Evaluation(
             objectives=objectives,
             relaxed=relaxed,
             violation=violation,
             parts=parts,
-            body_torque_integral=np.sum(m_sq * dt, axis=-1),
+            body_torque_integral=torque_integral,
             shaft_energy_j=shaft_energy,
             min_clearance_m=samples.figures.get("min_clearance_m", np.full(b, np.inf)),
         )
