@@ -28,6 +28,8 @@ MOVER_DT_S = 0.02
 """Tabulation step of other vehicles' plans in the swarm's separation penalty, s."""
 MOVER_CHUNK = 16
 """Moving obstacles measured at once by the separation penalty (bounded temporaries)."""
+MOVER_WINDOW = 50
+"""Tabulation samples per window of the separation penalty's broad phase (1 s)."""
 
 
 def _samples_of(why: Infeasibility, n: int = 2001) -> Array:
@@ -293,40 +295,65 @@ class Separation(Constraint):
         padded = np.zeros((len(tables), int(sizes.max(initial=1)), 3))  # every track, held at its end
         for a, (_, tg, pg, _) in enumerate(tables):
             padded[a, :tg.size], padded[a, tg.size:] = pg, pg[-1]
-        boxes = np.array([[pg.min(axis=0), pg.max(axis=0)] for _, _, pg, _ in tables])  # (A, 2, 3)
+        # each track's box per window of MOVER_WINDOW samples (and the first sample of the next: interpolation
+        # between two windows reads both), so that a mover far from every candidate at the time is skipped
+        n_w = -(-padded.shape[1] // MOVER_WINDOW)
+        ext = np.concatenate([padded, np.repeat(padded[:, -1:], n_w * MOVER_WINDOW + 1 - padded.shape[1], axis=1)],
+                             axis=1)
+        idx = np.arange(n_w)[:, None] * MOVER_WINDOW + np.arange(MOVER_WINDOW + 1)[None, :]  # (NW, W + 1)
+        win = ext[:, idx]  # (A, NW, W + 1, 3)
+        boxes = np.stack([win.min(axis=2), win.max(axis=2)], axis=2)  # (A, NW, 2, 3)
         return tables, sizes, padded, boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of the
-        others' closest approach to this vehicle's goal after its own t_f (it hovers there). The movers whose
-        track comes within reach of the candidates' samples are measured together (a chunk at a time); a mover
-        whose track's box keeps further than its separation from every sample adds exactly nothing."""
+        others' closest approach to this vehicle's goal after its own t_f (it hovers there). The movers that come
+        within reach of the candidates' samples at about the same time are measured together (a chunk at a time);
+        a mover whose track keeps, in every window of time, further than its separation from the box of every
+        candidate sample in that window adds exactly nothing."""
         tables, sizes, padded, boxes = prepared
         pos, t_f = s.positions, s.t_f
         t = t_f[:, None] * s.positions_tau  # (B, M) absolute times of the position samples
         total = np.zeros(t_f.size)
         seps = np.array([sep for sep, _, _, _ in tables])
         needs = seps + s.clearance_margin_m + 1e-3  # + the tabulation's interpolation error
-        lo = np.array([p.min() for p in pos])
-        hi = np.array([p.max() for p in pos])
-        reach = np.all((boxes[:, 0] - needs[:, None] <= hi) & (lo <= boxes[:, 1] + needs[:, None]), axis=1)
+        # the candidates' samples' box per window of time (a row's windows are runs of its increasing times)
+        n_w = boxes.shape[1]
+        w_of = np.minimum((t / (MOVER_DT_S * MOVER_WINDOW)).astype(np.intp), n_w - 1)  # (B, M)
+        starts = np.ones(w_of.shape, bool)
+        starts[:, 1:] = w_of[:, 1:] != w_of[:, :-1]
+        first = np.flatnonzero(starts.ravel())
+        seg_w = w_of.ravel()[first]
+        c_lo = np.full((n_w, 3), np.inf)
+        c_hi = np.full((n_w, 3), -np.inf)
+        for k in range(3):
+            np.minimum.at(c_lo[:, k], seg_w, np.minimum.reduceat(pos[k].ravel(), first))
+            np.maximum.at(c_hi[:, k], seg_w, np.maximum.reduceat(pos[k].ravel(), first))
+        g = needs[:, None, None]
+        reach = np.any(np.all((boxes[:, :, 0] - g <= c_hi[None]) & (c_lo[None] <= boxes[:, :, 1] + g), axis=-1),
+                       axis=1)
         after = [suffix[np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, tg.size - 1)]
                  for _, tg, _, suffix in tables]
         near = np.flatnonzero(reach)
         mean = np.zeros((len(tables), t_f.size))
-        for c0 in range(0, near.size, MOVER_CHUNK):
-            a = near[c0:c0 + MOVER_CHUNK]
-            top = (sizes[a] - 1.0)[:, None, None]
-            f = np.clip(t[None] / MOVER_DT_S, 0.0, top)  # (A, B, M)
-            i0 = np.minimum(f.astype(np.intp), np.maximum(sizes[a] - 2, 0)[:, None, None])
-            w = np.where(top > 0, f - i0, 0.0)
-            i1 = np.minimum(i0 + 1, (sizes[a] - 1)[:, None, None])
-            rows = a[:, None, None]
-            d2 = 0.0
-            for k in range(3):
-                q = padded[rows, i0, k] * (1.0 - w) + padded[rows, i1, k] * w
-                d2 = d2 + (pos[k][None] - q) ** 2
-            mean[a] = np.maximum(needs[a, None, None] - np.sqrt(d2), 0.0).mean(axis=-1)
+        if s.compiled and kernels.AVAILABLE:
+            x, y, z = (np.ascontiguousarray(p, dtype=np.float64) for p in pos)
+            mean[near] = kernels.separation_shortfall(padded, sizes, near, needs, np.ascontiguousarray(t), x, y, z,
+                                                      MOVER_DT_S)
+        else:
+            for c0 in range(0, near.size, MOVER_CHUNK):
+                a = near[c0:c0 + MOVER_CHUNK]
+                top = (sizes[a] - 1.0)[:, None, None]
+                f = np.clip(t[None] / MOVER_DT_S, 0.0, top)  # (A, B, M)
+                i0 = np.minimum(f.astype(np.intp), np.maximum(sizes[a] - 2, 0)[:, None, None])
+                w = np.where(top > 0, f - i0, 0.0)
+                i1 = np.minimum(i0 + 1, (sizes[a] - 1)[:, None, None])
+                rows = a[:, None, None]
+                d2 = 0.0
+                for k in range(3):
+                    q = padded[rows, i0, k] * (1.0 - w) + padded[rows, i1, k] * w
+                    d2 = d2 + (pos[k][None] - q) ** 2
+                mean[a] = np.maximum(needs[a, None, None] - np.sqrt(d2), 0.0).mean(axis=-1)
         for m in range(len(tables)):  # in the movers' order, as the sum was always taken
             total += mean[m] / seps[m]
             total += np.maximum(needs[m] - after[m], 0.0) / seps[m]

@@ -17,6 +17,7 @@ which also lets LLVM vectorise their sample loops.
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -763,6 +764,36 @@ def bounds_excess(x: Array, y: Array, z: Array, lo: Array, hi: Array) -> Array: 
                     e = max(e, max(lo[a] - c, 0.0) + max(c - hi[a], 0.0))
             acc += e
         out[b] = acc / m_n
+    return out
+
+
+@_jit  # type: ignore[misc]
+def separation_shortfall(padded: Array, sizes: NDArray[np.intp], movers: NDArray[np.intp], needs: Array, t: Array,
+                         x: Array, y: Array, z: Array, dt: float) -> Array:  # pragma: no cover - compiled
+    """Mean over each candidate's samples of max(need - distance, 0) to each of ``movers``: tracks ``padded``
+    (A, N, 3) m tabulated every ``dt`` s (``sizes`` (A,) samples each, held at the end), linearly interpolated at
+    the samples' times ``t`` (B, M) s; positions (B, M) each -> (len(movers), B), as
+    :meth:`uavplan.constraints.Separation.penalty`'s array form."""
+    b_n, m_n = x.shape
+    out = np.empty((movers.size, b_n))
+    for j in range(movers.size):
+        a = movers[j]
+        top = sizes[a] - 1.0
+        cap0, cap1 = max(sizes[a] - 2, 0), sizes[a] - 1
+        need = needs[a]
+        for b in range(b_n):
+            acc = 0.0
+            for m in range(m_n):
+                f = min(max(t[b, m] / dt, 0.0), top)
+                i0 = min(int(f), cap0)
+                w = f - i0 if top > 0 else 0.0
+                i1 = min(i0 + 1, cap1)
+                qx = padded[a, i0, 0] * (1.0 - w) + padded[a, i1, 0] * w
+                qy = padded[a, i0, 1] * (1.0 - w) + padded[a, i1, 1] * w
+                qz = padded[a, i0, 2] * (1.0 - w) + padded[a, i1, 2] * w
+                d2 = (x[b, m] - qx) ** 2 + (y[b, m] - qy) ** 2 + (z[b, m] - qz) ** 2
+                acc += max(need - math.sqrt(d2), 0.0)
+            out[j, b] = acc / m_n
     return out
 
 

@@ -334,3 +334,77 @@ def test_rainflow_equals_the_package(rng):
     for s in cases:
         for m in (3.0, 4.1):
             assert kernels.rainflow(s, m) == package(s, m), s
+
+
+def test_separation_penalty_with_many_movers_equals_every_mover_measured(rng):
+    """Twelve other vehicles, some crossing the route at the swarm's time, some far away, some done early and
+    hovering: the penalty (its time-window prescreen, compiled and array form) equals the mean shortfall against
+    every mover measured directly (np.interp of each tabulated track at every sample's time, no prescreen)."""
+    from uavplan.constraints import MOVER_DT_S, Separation
+    from uavplan.problem import SwarmSamples
+
+    base = _site()
+    movers = []
+    for k in range(12):
+        y0 = rng.uniform(-12.0, 12.0)
+        far = 40.0 * (k % 3 == 0)  # every third keeps far from the route
+        x0, x1 = rng.uniform(0.0, 30.0, 2)
+        knots = np.array([[x0, y0 - 8.0, 2.0 + far, 0.0], [x0, y0 - 6.0, 2.0 + far, 0.0], [15.0, y0, 4.0 + far, 0.0],
+                          [x1, y0 + 6.0, 5.0 + far, 0.0], [x1, y0 + 8.0, 5.0 + far, 0.0]])
+        t_f = rng.uniform(2.0, 30.0)
+        movers.append(MovingObstacle(f"m{k}", Trajectory(SVRPath(3), AdaptiveTimeLaw(0.3, (0.0,) * 8), knots, t_f),
+                                     rng.uniform(0.8, 3.0)))
+    problem = replace(base, moving_obstacles=tuple(movers))
+    ev = make_evaluator(problem, PlannerSettings())
+    caught = {}
+    real = Separation.penalty
+
+    def spy(self, s, prepared):
+        caught["s"] = s
+        return real(self, s, prepared)
+
+    lo, hi = ev.space.lower, ev.space.upper
+    x = lo + rng.random((48, lo.size)) * (hi - lo)
+    try:
+        Separation.penalty = spy
+        ev.evaluate(x)
+    finally:
+        Separation.penalty = real
+    s: SwarmSamples = caught["s"]
+    sep = Separation()
+    prepared = sep.prepare(problem, s.clearance_margin_m, s.limit_margin)
+    t = s.t_f[:, None] * s.positions_tau
+    pos = np.stack(s.positions, axis=-1)  # (B, M, 3)
+    direct = np.zeros(s.t_f.size)
+    goal = np.asarray(problem.goal[:3])
+    for mo in movers:
+        grid, track, suffix = mo.tabulate(goal, MOVER_DT_S)
+        q = np.stack([np.interp(t, grid, track[:, k]) for k in range(3)], axis=-1)
+        need = mo.separation_m + s.clearance_margin_m + 1e-3
+        direct += np.maximum(need - np.linalg.norm(pos - q, axis=-1), 0.0).mean(axis=1) / mo.separation_m
+        after = suffix[np.clip(np.ceil(s.t_f / MOVER_DT_S).astype(np.intp), 0, grid.size - 1)]
+        direct += np.maximum(need - after, 0.0) / mo.separation_m
+    assert (direct > 0).sum() > 5 and (direct == 0).sum() > 0  # both kinds of candidates are there
+    for compiled in (True, False):
+        got = sep.penalty(replace(s, compiled=compiled), prepared)[:, 0]
+        np.testing.assert_allclose(got, direct, rtol=1e-12, atol=1e-15)
+    # a fast mover near the candidates for a moment only: the mover along x at up to 6 m/s through the centre at
+    # t = 8 s, the candidates' samples crossing its line there along y at 1 m/s
+    centre = np.array([15.0, 0.0, 4.0])
+    line = centre + np.linspace(-1.0, 1.0, 5)[:, None] * np.array([30.0, 0.0, 0.0])
+    fast = MovingObstacle("fast", Trajectory(SVRPath(3), AdaptiveTimeLaw(0.3, (0.0,) * 8),
+                                             np.column_stack([line, np.zeros(5)]), 16.0), 2.0)
+    head_on = (np.full_like(t, centre[0]), centre[1] + 1.0 * (t - 8.0), np.full_like(t, centre[2]))
+    held = replace(s, positions=head_on,
+                   problem=replace(problem, moving_obstacles=(fast,)))
+    grid, track, suffix = fast.tabulate(goal, MOVER_DT_S)
+    q = np.stack([np.interp(t, grid, track[:, k]) for k in range(3)], axis=-1)
+    need = 2.0 + s.clearance_margin_m + 1e-3
+    direct = np.maximum(need - np.linalg.norm(np.stack(head_on, axis=-1) - q, axis=-1), 0.0).mean(axis=1)
+    assert (direct > 0).all()  # every candidate meets it
+    after = suffix[np.clip(np.ceil(s.t_f / MOVER_DT_S).astype(np.intp), 0, grid.size - 1)]
+    direct = (direct + np.maximum(need - after, 0.0)) / 2.0
+    prepared = sep.prepare(held.problem, s.clearance_margin_m, s.limit_margin)
+    for compiled in (True, False):
+        got = sep.penalty(replace(held, compiled=compiled), prepared)[:, 0]
+        np.testing.assert_allclose(got, direct, rtol=1e-12, atol=1e-15)
