@@ -290,57 +290,57 @@ class Separation(Constraint):
         # by at most |a| dt^2 / 8 < 1e-3 m for |a| < 20 m/s^2) and their closest approach to this vehicle's goal
         # from each instant on
         goal = np.asarray(problem.goal[:3])
-        tables = [(mo.separation_m, *mo.tabulate(goal, MOVER_DT_S)) for mo in problem.moving_obstacles]
-        sizes = np.array([tg.size for _, tg, _, _ in tables], np.intp)
-        padded = np.zeros((len(tables), int(sizes.max(initial=1)), 3))  # every track, held at its end
-        for a, (_, tg, pg, _) in enumerate(tables):
+        tables = [mo.tabulate(goal, MOVER_DT_S) for mo in problem.moving_obstacles]
+        seps = np.array([mo.separation_m for mo in problem.moving_obstacles])
+        sizes = np.array([tg.size for tg, _, _ in tables], np.intp)
+        n = int(sizes.max(initial=1))
+        padded = np.zeros((len(tables), n, 3))  # every track, held at its end
+        suffixes = np.zeros((len(tables), n))
+        for a, (tg, pg, suffix) in enumerate(tables):
             padded[a, :tg.size], padded[a, tg.size:] = pg, pg[-1]
+            suffixes[a, :tg.size], suffixes[a, tg.size:] = suffix, suffix[-1]
         # each track's box per window of MOVER_WINDOW samples (and the first sample of the next: interpolation
         # between two windows reads both), so that a mover far from every candidate at the time is skipped
-        n_w = -(-padded.shape[1] // MOVER_WINDOW)
-        ext = np.concatenate([padded, np.repeat(padded[:, -1:], n_w * MOVER_WINDOW + 1 - padded.shape[1], axis=1)],
-                             axis=1)
+        n_w = -(-n // MOVER_WINDOW)
+        ext = np.concatenate([padded, np.repeat(padded[:, -1:], n_w * MOVER_WINDOW + 1 - n, axis=1)], axis=1)
         idx = np.arange(n_w)[:, None] * MOVER_WINDOW + np.arange(MOVER_WINDOW + 1)[None, :]  # (NW, W + 1)
         win = ext[:, idx]  # (A, NW, W + 1, 3)
         boxes = np.stack([win.min(axis=2), win.max(axis=2)], axis=2)  # (A, NW, 2, 3)
-        return tables, sizes, padded, boxes
+        return seps, sizes, padded, suffixes, boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:
         """Mean shortfall of separation from every moving obstacle, over the samples, plus the shortfall of the
-        others' closest approach to this vehicle's goal after its own t_f (it hovers there). The movers that come
-        within reach of the candidates' samples at about the same time are measured together (a chunk at a time);
-        a mover whose track keeps, in every window of time, further than its separation from the box of every
-        candidate sample in that window adds exactly nothing."""
-        tables, sizes, padded, boxes = prepared
+        others' closest approach to this vehicle's goal after its own t_f (it hovers there). Only what comes
+        within reach at about the same time is measured: a mover whose track keeps, over a window of
+        MOVER_WINDOW tabulation steps, further than its separation from the box of the candidates' samples in
+        that window adds exactly nothing there (the compiled kernel tests each candidate's run of samples in a
+        window; the array form each mover over all candidates, a chunk of movers at a time)."""
+        seps, sizes, padded, suffixes, boxes = prepared
         pos, t_f = s.positions, s.t_f
         t = t_f[:, None] * s.positions_tau  # (B, M) absolute times of the position samples
-        total = np.zeros(t_f.size)
-        seps = np.array([sep for sep, _, _, _ in tables])
         needs = seps + s.clearance_margin_m + 1e-3  # + the tabulation's interpolation error
-        # the candidates' samples' box per window of time (a row's windows are runs of its increasing times)
-        n_w = boxes.shape[1]
-        w_of = np.minimum((t / (MOVER_DT_S * MOVER_WINDOW)).astype(np.intp), n_w - 1)  # (B, M)
-        starts = np.ones(w_of.shape, bool)
-        starts[:, 1:] = w_of[:, 1:] != w_of[:, :-1]
-        first = np.flatnonzero(starts.ravel())
-        seg_w = w_of.ravel()[first]
-        c_lo = np.full((n_w, 3), np.inf)
-        c_hi = np.full((n_w, 3), -np.inf)
-        for k in range(3):
-            np.minimum.at(c_lo[:, k], seg_w, np.minimum.reduceat(pos[k].ravel(), first))
-            np.maximum.at(c_hi[:, k], seg_w, np.maximum.reduceat(pos[k].ravel(), first))
-        g = needs[:, None, None]
-        reach = np.any(np.all((boxes[:, :, 0] - g <= c_hi[None]) & (c_lo[None] <= boxes[:, :, 1] + g), axis=-1),
-                       axis=1)
-        after = [suffix[np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, tg.size - 1)]
-                 for _, tg, _, suffix in tables]
-        near = np.flatnonzero(reach)
-        mean = np.zeros((len(tables), t_f.size))
+        n_a = seps.size
+        mean = np.zeros((n_a, t_f.size))
         if s.compiled and kernels.AVAILABLE:
             x, y, z = (np.ascontiguousarray(p, dtype=np.float64) for p in pos)
-            mean[near] = kernels.separation_shortfall(padded, sizes, near, needs, np.ascontiguousarray(t), x, y, z,
-                                                      MOVER_DT_S)
+            mean[:] = kernels.separation_shortfall(padded, sizes, boxes, MOVER_WINDOW, np.arange(n_a), needs,
+                                                   np.ascontiguousarray(t), x, y, z, MOVER_DT_S)
         else:
+            # the candidates' samples' box per window of time (a row's windows are runs of its increasing times)
+            n_w = boxes.shape[1]
+            w_of = np.minimum((t / (MOVER_DT_S * MOVER_WINDOW)).astype(np.intp), n_w - 1)  # (B, M)
+            starts = np.ones(w_of.shape, bool)
+            starts[:, 1:] = w_of[:, 1:] != w_of[:, :-1]
+            first = np.flatnonzero(starts.ravel())
+            seg_w = w_of.ravel()[first]
+            c_lo = np.full((n_w, 3), np.inf)
+            c_hi = np.full((n_w, 3), -np.inf)
+            for k in range(3):
+                np.minimum.at(c_lo[:, k], seg_w, np.minimum.reduceat(pos[k].ravel(), first))
+                np.maximum.at(c_hi[:, k], seg_w, np.maximum.reduceat(pos[k].ravel(), first))
+            g = needs[:, None, None]
+            near = np.flatnonzero(np.any(np.all((boxes[:, :, 0] - g <= c_hi[None]) & (c_lo[None] <= boxes[:, :, 1] + g),
+                                                axis=-1), axis=1))
             for c0 in range(0, near.size, MOVER_CHUNK):
                 a = near[c0:c0 + MOVER_CHUNK]
                 top = (sizes[a] - 1.0)[:, None, None]
@@ -354,9 +354,12 @@ class Separation(Constraint):
                     q = padded[rows, i0, k] * (1.0 - w) + padded[rows, i1, k] * w
                     d2 = d2 + (pos[k][None] - q) ** 2
                 mean[a] = np.maximum(needs[a, None, None] - np.sqrt(d2), 0.0).mean(axis=-1)
-        for m in range(len(tables)):  # in the movers' order, as the sum was always taken
+        k_after = np.minimum(np.clip(np.ceil(t_f / MOVER_DT_S).astype(np.intp), 0, None)[None], (sizes - 1)[:, None])
+        after = np.maximum(needs[:, None] - np.take_along_axis(suffixes, k_after, axis=1), 0.0)  # (A, B)
+        total = np.zeros(t_f.size)
+        for m in range(n_a):  # in the movers' order, as the sum was always taken
             total += mean[m] / seps[m]
-            total += np.maximum(needs[m] - after[m], 0.0) / seps[m]
+            total += after[m] / seps[m]
         return total[:, None]
 
     def check(self, trace: DenseTrace) -> CheckResult:

@@ -516,8 +516,6 @@ def adaptive_flight(table: Array, vary: NDArray[np.intp], const: Array, rho: Arr
     The kernels are called one after the other from here rather than from one compiled driver: a driver would
     have LLVM optimise their loops again inside it (11 s more of cold compile for 0.1 ms a batch).
     """
-    from .trajectory import WARP_RATE_BOUNDS
-
     b, g = rho.size, table.shape[3]
     d1 = np.zeros((3, b, g))
     d2 = np.zeros((3, b, g))
@@ -526,7 +524,7 @@ def adaptive_flight(table: Array, vary: NDArray[np.intp], const: Array, rho: Arr
             d1[a], d2[a] = table[:, j, 1], table[:, j, 2]
     warp = warp_fit(d1, d2, np.asarray(v_max, np.float64), np.full(b, float(a_lat)),
                     np.ascontiguousarray(strength, dtype=np.float64), fitter.grid, fitter._proj_t, fitter._slope_t,
-                    *WARP_RATE_BOUNDS)
+                    *fitter.rate_bounds)
     mono = warp_monomials(warp)
     tau_d, w_d = dynamics_grid(rho, ramp, mid)
     law, p, peak = law_and_path(tau_d, rho, mono, falling, table, 5, vary, const, v_lim)
@@ -768,32 +766,56 @@ def bounds_excess(x: Array, y: Array, z: Array, lo: Array, hi: Array) -> Array: 
 
 
 @_jit  # type: ignore[misc]
-def separation_shortfall(padded: Array, sizes: NDArray[np.intp], movers: NDArray[np.intp], needs: Array, t: Array,
-                         x: Array, y: Array, z: Array, dt: float) -> Array:  # pragma: no cover - compiled
+def separation_shortfall(padded: Array, sizes: NDArray[np.intp], boxes: Array, window: int, movers: NDArray[np.intp],
+                         needs: Array, t: Array, x: Array, y: Array, z: Array,
+                         dt: float) -> Array:  # pragma: no cover - compiled
     """Mean over each candidate's samples of max(need - distance, 0) to each of ``movers``: tracks ``padded``
     (A, N, 3) m tabulated every ``dt`` s (``sizes`` (A,) samples each, held at the end), linearly interpolated at
-    the samples' times ``t`` (B, M) s; positions (B, M) each -> (len(movers), B), as
-    :meth:`uavplan.constraints.Separation.penalty`'s array form."""
+    the samples' times ``t`` (B, M) s (increasing along a row); positions (B, M) each -> (len(movers), B), as
+    :meth:`uavplan.constraints.Separation.penalty`'s array form. A candidate's run of samples within one window
+    of ``window`` tabulation steps is skipped for a mover whose box over that window (``boxes`` (A, NW, 2, 3))
+    keeps further than its need from the run's box: each of those samples adds exactly 0."""
     b_n, m_n = x.shape
-    out = np.empty((movers.size, b_n))
+    n_w = boxes.shape[1]
+    span = dt * window
+    out = np.zeros((movers.size, b_n))
+    for b in range(b_n):
+        m0 = 0
+        while m0 < m_n:
+            w_b = min(int(t[b, m0] / span), n_w - 1)
+            m1 = m0 + 1
+            while m1 < m_n and min(int(t[b, m1] / span), n_w - 1) == w_b:
+                m1 += 1
+            lx, hx, ly, hy, lz, hz = x[b, m0], x[b, m0], y[b, m0], y[b, m0], z[b, m0], z[b, m0]
+            for m in range(m0 + 1, m1):
+                lx, hx = min(lx, x[b, m]), max(hx, x[b, m])
+                ly, hy = min(ly, y[b, m]), max(hy, y[b, m])
+                lz, hz = min(lz, z[b, m]), max(hz, z[b, m])
+            for j in range(movers.size):
+                a = movers[j]
+                need = needs[a]
+                bx = boxes[a, w_b]
+                if (bx[0, 0] - need > hx or lx > bx[1, 0] + need or bx[0, 1] - need > hy or ly > bx[1, 1] + need
+                        or bx[0, 2] - need > hz or lz > bx[1, 2] + need):
+                    continue
+                top = sizes[a] - 1.0
+                cap0, cap1 = max(sizes[a] - 2, 0), sizes[a] - 1
+                acc = out[j, b]
+                for m in range(m0, m1):
+                    f = min(max(t[b, m] / dt, 0.0), top)
+                    i0 = min(int(f), cap0)
+                    w = f - i0 if top > 0 else 0.0
+                    i1 = min(i0 + 1, cap1)
+                    qx = padded[a, i0, 0] * (1.0 - w) + padded[a, i1, 0] * w
+                    qy = padded[a, i0, 1] * (1.0 - w) + padded[a, i1, 1] * w
+                    qz = padded[a, i0, 2] * (1.0 - w) + padded[a, i1, 2] * w
+                    d2 = (x[b, m] - qx) ** 2 + (y[b, m] - qy) ** 2 + (z[b, m] - qz) ** 2
+                    acc += max(need - math.sqrt(d2), 0.0)
+                out[j, b] = acc
+            m0 = m1
     for j in range(movers.size):
-        a = movers[j]
-        top = sizes[a] - 1.0
-        cap0, cap1 = max(sizes[a] - 2, 0), sizes[a] - 1
-        need = needs[a]
         for b in range(b_n):
-            acc = 0.0
-            for m in range(m_n):
-                f = min(max(t[b, m] / dt, 0.0), top)
-                i0 = min(int(f), cap0)
-                w = f - i0 if top > 0 else 0.0
-                i1 = min(i0 + 1, cap1)
-                qx = padded[a, i0, 0] * (1.0 - w) + padded[a, i1, 0] * w
-                qy = padded[a, i0, 1] * (1.0 - w) + padded[a, i1, 1] * w
-                qz = padded[a, i0, 2] * (1.0 - w) + padded[a, i1, 2] * w
-                d2 = (x[b, m] - qx) ** 2 + (y[b, m] - qy) ** 2 + (z[b, m] - qz) ** 2
-                acc += max(need - math.sqrt(d2), 0.0)
-            out[j, b] = acc / m_n
+            out[j, b] /= m_n
     return out
 
 

@@ -171,10 +171,18 @@ class MovingObstacle:
     name: str
     trajectory: Trajectory
     separation_m: float
+    _tracks: dict[float, tuple[Array, Array]] = field(default_factory=dict, init=False, repr=False, compare=False)
+    """Positions tabulated per step (:meth:`tabulate`), kept for the evaluators and the certificate of one plan."""
 
     def __post_init__(self) -> None:
         if not (self.separation_m > 0 and math.isfinite(self.separation_m)):
             raise ParameterError(f"moving obstacle {self.name!r}: separation_m must be > 0, got {self.separation_m}")
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_tracks"}  # tabulations are rebuilt, not sent
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state, _tracks={})
 
     def positions(self, t_s: ArrayLike) -> Array:
         """(..., 3) positions (m) at times t_s (s), held at the ends outside [0, t_f]."""
@@ -183,8 +191,14 @@ class MovingObstacle:
     def tabulate(self, point_m: ArrayLike, dt_s: float) -> tuple[Array, Array, Array]:
         """Times every dt_s over [0, t_f] (T,), positions there (T, 3), and the closest approach to a point
         from each of those times on (T,): min over t' >= t_k of |position(t') - point|."""
-        grid = np.arange(0.0, self.trajectory.t_f + dt_s, dt_s)
-        pos = self.positions(grid)
+        track = self._tracks.get(dt_s)
+        if track is None:
+            grid = np.arange(0.0, self.trajectory.t_f + dt_s, dt_s)
+            pos = self.positions(grid)
+            grid.setflags(write=False)
+            pos.setflags(write=False)
+            track = self._tracks[dt_s] = (grid, pos)
+        grid, pos = track
         d = np.linalg.norm(pos - np.asarray(point_m, float), axis=-1)
         return grid, pos, np.minimum.accumulate(d[::-1])[::-1]
 

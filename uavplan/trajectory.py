@@ -303,6 +303,9 @@ class WarpFitter:
     w' within WARP_RATE_BOUNDS. The overall speed is left to t_f (and the torque limits to the swarm).
     """
 
+    rate_bounds = WARP_RATE_BOUNDS
+    """The range of the warp's rate w' (the compiled fit reads it here)."""
+
     def __init__(self, n_grid: int = 65, n_modes: int = WARP_MODES) -> None:
         self.grid = np.linspace(0.0, 1.0, n_grid)
         self.n_modes = n_modes
