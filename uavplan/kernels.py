@@ -819,6 +819,27 @@ def separation_shortfall(padded: Array, sizes: NDArray[np.intp], boxes: Array, w
     return out
 
 
+# ---- the certificate's sampling ----------------------------------------------------------------------------------
+@_jit  # type: ignore[misc]
+def thin_arc(arc: Array, step: float) -> NDArray[np.intp]:  # pragma: no cover - compiled
+    """:meth:`uavplan.resolution.Resolution.thin` on the cumulative arc length ``arc`` (N,) m: from each kept
+    sample, the last one at most ``step`` m further along (at least the next one), to the end."""
+    n = arc.size
+    keep = np.empty(n, np.intp)
+    keep[0] = 0
+    k, j = 1, 0
+    while keep[k - 1] < n - 1:
+        last = keep[k - 1]
+        reach = arc[last] + step
+        j = max(j, last + 1)
+        while j + 1 < n and arc[j + 1] <= reach:
+            j += 1
+        nxt = j if arc[j] <= reach else last + 1
+        keep[k] = max(nxt, last + 1)
+        k += 1
+    return keep[:k]
+
+
 # ---- the certificate's exact aging figures ------------------------------------------------------------------------
 @_jit  # type: ignore[misc]
 def rainflow(series: Array, m: float) -> tuple[float, float, float]:  # pragma: no cover - compiled

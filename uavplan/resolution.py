@@ -65,8 +65,18 @@ class Resolution:
         if n <= 2:
             return np.arange(n)
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        keep = [0]
-        while keep[-1] < n - 1:
-            nxt = int(np.searchsorted(arc, arc[keep[-1]] + step_m, side="right")) - 1
-            keep.append(max(nxt, keep[-1] + 1))  # a gap wider than step_m is kept as it is
-        return np.asarray(keep, dtype=np.intp)
+        from . import kernels  # numba loads with the first certificate, not with this module
+
+        if kernels.AVAILABLE:
+            return kernels.thin_arc(arc, float(step_m))  # type: ignore[no-any-return]
+        return thin_arc(arc, step_m)
+
+
+def thin_arc(arc: NDArray[np.float64], step_m: float) -> NDArray[np.intp]:
+    """:meth:`Resolution.thin` on the cumulative arc length (N,) m (the reference of the compiled kernel)."""
+    n = arc.size
+    keep = [0]
+    while keep[-1] < n - 1:
+        nxt = int(np.searchsorted(arc, arc[keep[-1]] + step_m, side="right")) - 1
+        keep.append(max(nxt, keep[-1] + 1))  # a gap wider than step_m is kept as it is
+    return np.asarray(keep, dtype=np.intp)

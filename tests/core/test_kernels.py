@@ -408,3 +408,19 @@ def test_separation_penalty_with_many_movers_equals_every_mover_measured(rng):
     for compiled in (True, False):
         got = sep.penalty(replace(held, compiled=compiled), prepared)[:, 0]
         np.testing.assert_allclose(got, direct, rtol=1e-12, atol=1e-15)
+
+
+def test_thin_arc_equals_the_reference(rng):
+    """The certificate's thinning of its samples (every kept sample at most a step along the polyline after the
+    previous one, gaps wider than the step kept): the compiled scan equals the search-sorted reference on random
+    polylines, with repeated points and wide gaps."""
+    from uavplan.resolution import thin_arc
+
+    for trial in range(200):
+        n = int(rng.integers(3, 400))
+        d = rng.exponential(0.02, n - 1) * (rng.random(n - 1) < 0.9)
+        if trial % 7 == 0:
+            d[rng.integers(0, n - 1, 3)] = 0.5
+        arc = np.concatenate([[0.0], np.cumsum(d)])
+        step = float(rng.choice([0.01, 0.05, 0.1]))
+        np.testing.assert_array_equal(kernels.thin_arc(arc, step), thin_arc(arc, step))
