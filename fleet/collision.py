@@ -85,14 +85,21 @@ class FCLWorld:
         surrogate grid is no bound for features thinner than its cells)."""
         out = np.full(points.shape[0], np.inf)
         for o in self.world.obstacles:
-            if isinstance(o, MeshObstacle):
-                lo, hi = o.aabb_m
-                gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
-                d = np.sqrt(np.sum(gap * gap, axis=1))
-            else:
-                d = o.signed_distance(points)
-            np.minimum(out, d, out=out)
+            np.minimum(out, self._bound(o, points), out=out)
         return out - BOUND_SLACK_M
+
+    def obstacle_bounds(self, points: Array) -> Array:
+        """:meth:`lower_bounds` per obstacle (O, N), m."""
+        return np.array([self._bound(o, points) for o in self.world.obstacles]).reshape(-1, points.shape[0]) \
+            - BOUND_SLACK_M
+
+    @staticmethod
+    def _bound(o: Obstacle, points: Array) -> Array:
+        if isinstance(o, MeshObstacle):
+            lo, hi = o.aabb_m
+            gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+            return np.sqrt(np.sum(gap * gap, axis=1))  # type: ignore[no-any-return]
+        return o.signed_distance(points)
 
     def nearest(self, points: Array) -> tuple[int, float]:
         """The point (index) nearest to an obstacle surface and its exact distance (m), as FCL measures every
@@ -122,9 +129,14 @@ class FCLWorld:
         best_i, nearest = self.nearest(points)
         best = nearest - safety_radius_m
         probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
-        probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample
-        per = [fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult()) for obj in self.objects]
-        best_name = self.world.obstacles[int(np.argmin(per))].name
+        probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample: FCL asks only the
+        # obstacles whose lower bound there does not exceed the nearest distance (the others are further)
+        per_bound = self.obstacle_bounds(points[best_i][None])[:, 0]
+        asked = np.flatnonzero(per_bound <= nearest + 1e-9)
+        if asked.size == 0:
+            asked = np.arange(len(self.objects))
+        per = [fcl.distance(probe, self.objects[k], fcl.DistanceRequest(), fcl.DistanceResult()) for k in asked]
+        best_name = self.world.obstacles[int(asked[int(np.argmin(per))])].name
         inside = next((m.name for m in self.meshes if np.any(m.occupied(points))), None)
         if inside is not None:
             best, best_name = -math.inf, inside

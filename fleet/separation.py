@@ -22,6 +22,7 @@ import fcl
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uavplan import kernels
 from uavplan.resolution import Resolution
 from uavplan.trajectory import Trajectory
 
@@ -391,6 +392,23 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
     order = np.argsort(gap[near], kind="stable")
     gap_q = gap[near][order]
     qi, qj, qbi, qbj, pid = qi[order], qj[order], qbi[order], qbj[order], pid[order]
+    if kernels.AVAILABLE:  # one block pair at a time, each pruned against its pair's best so far
+        best = kernels.block_pair_minima(np.ascontiguousarray(pos, dtype=np.float64), qi, qj, qbi, qbj,
+                                         pid.astype(np.intp), gap_q, np.ascontiguousarray(shifts, dtype=np.intp),
+                                         block, c0, c1, pair.size)
+    else:
+        _fine_minima(best, pos, qi, qj, qbi, qbj, pid, gap_q, shifts, block, c0, c1)
+    ii, jj = (pair // v).astype(np.intp), (pair % v).astype(np.intp)
+    close = best <= need_m[ii, jj] + pad_m
+    return ShiftedMinima(ii[close], jj[close], best[close], pad_m, n_candidates)
+
+
+def _fine_minima(best: NDArray[np.float64], pos: NDArray[np.float64], qi: NDArray[np.intp], qj: NDArray[np.intp],
+                 qbi: NDArray[np.intp], qbj: NDArray[np.intp], pid: NDArray[np.intp], gap_q: NDArray[np.float64],
+                 shifts: NDArray[np.intp], block: int, c0: int, c1: int) -> None:
+    """The array form of :func:`uavplan.kernels.block_pair_minima` (its reference), into ``best``: block pairs
+    _FINE_CHUNK at a time, a chunk's pairs pruned against the bests before it."""
+    t_total = pos.shape[1]
     steps = np.arange(block)
     for s0 in range(0, qi.size, _FINE_CHUNK):
         sl = np.arange(s0, min(s0 + _FINE_CHUNK, qi.size))
@@ -408,9 +426,6 @@ def shifted_minima(pos: NDArray[np.float64], core: slice, shifts: NDArray[np.int
         valid = ok_i[:, :, None] & ok_j[:, None, :] & (
             np.abs(ti[:, :, None] - tj[:, None, :]) <= shifts[qi[sl], qj[sl]][:, None, None])
         np.minimum.at(best, pid[sl], np.where(valid, d, np.inf).min(axis=(1, 2)))
-    ii, jj = (pair // v).astype(np.intp), (pair % v).astype(np.intp)
-    close = best <= need_m[ii, jj] + pad_m
-    return ShiftedMinima(ii[close], jj[close], best[close], pad_m, n_candidates)
 
 
 class FlownSeparation:

@@ -66,6 +66,7 @@ class MeshObstacle(Obstacle):
     _mesh: trimesh.Trimesh = field(init=False, repr=False)
     build_time_s: float = field(init=False, default=0.0)
     from_cache: bool = field(init=False, default=False)
+    _aabb: tuple[Array, Array] = field(init=False, repr=False)
     open_edges: int = field(init=False, default=0)
     """Edges used by one face only: 0 for a closed mesh; otherwise inside/outside is by winding number."""
 
@@ -75,6 +76,10 @@ class MeshObstacle(Obstacle):
         t0 = time.perf_counter()
         mesh = trimesh.Trimesh(np.asarray(self.vertices, float), np.asarray(self.faces, np.int64), process=True)
         object.__setattr__(self, "_mesh", mesh)
+        lo, hi = (np.array(b, float) for b in mesh.bounds)
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        object.__setattr__(self, "_aabb", (lo, hi))
         object.__setattr__(self, "open_edges", open_edge_count(mesh))
         grid, origin, cached = self._build_grid(mesh)
         object.__setattr__(self, "_grid", grid)
@@ -154,8 +159,7 @@ class MeshObstacle(Obstacle):
 
     @property
     def aabb_m(self) -> tuple[Array, Array]:
-        lo, hi = self._mesh.bounds
-        return np.asarray(lo, float), np.asarray(hi, float)
+        return self._aabb  # the mesh's bounds, read-only (trimesh's cached bounds cost a hash of the mesh a call)
 
     @property
     def n_triangles(self) -> int:
@@ -230,8 +234,14 @@ class MeshObstacle(Obstacle):
 
     def occupied(self, points: Array) -> NDArray[np.bool_]:
         """Whether points (N, 3) lie inside the (filled) mesh according to the grid (exact beyond one cell
-        of the surface; nearer the surface FCL's distance decides)."""
-        return self.distance_xyz(points[:, 0], points[:, 1], points[:, 2]) < -SURROGATE_ERROR_FACTOR * self.pitch_m
+        of the surface; nearer the surface FCL's distance decides). Only points within the mesh's box can be."""
+        lo, hi = self._aabb
+        out = np.zeros(points.shape[0], bool)
+        box = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+        if box.size:
+            q = points[box]
+            out[box] = self.distance_xyz(q[:, 0], q[:, 1], q[:, 2]) < -SURROGATE_ERROR_FACTOR * self.pitch_m
+        return out
 
     def cross_section(self, z_m: float, *, outer: bool = False) -> shapely.Geometry | None:
         lo, hi = self._mesh.bounds

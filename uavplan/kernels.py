@@ -840,6 +840,42 @@ def thin_arc(arc: Array, step: float) -> NDArray[np.intp]:  # pragma: no cover -
     return keep[:k]
 
 
+# ---- the fleet's separation as flown -------------------------------------------------------------------------
+@_jit  # type: ignore[misc]
+def block_pair_minima(pos: Array, qi: NDArray[np.intp], qj: NDArray[np.intp], qbi: NDArray[np.intp],
+                      qbj: NDArray[np.intp], pid: NDArray[np.intp], gap: Array, shifts: NDArray[np.intp], block: int,
+                      c0: int, c1: int, n_pairs: int) -> Array:  # pragma: no cover - compiled
+    """The fine phase of :func:`uavplan.fleet.separation.shifted_minima`: for each candidate block pair (vehicle
+    qi's block qbi against vehicle qj's block qbj, in order of their box gap ``gap``), the smallest
+    |pos[qi, t] - pos[qj, t']| over t in the block and in [c0, c1), t' in the other block (within the T samples)
+    and |t - t'| <= shifts[qi, qj]; minimised into its pair ``pid``: (n_pairs,) m, inf where nothing qualifies.
+    A block pair whose gap is not below its pair's best so far cannot lower it and is skipped."""
+    t_total = pos.shape[1]
+    best = np.full(n_pairs, np.inf)
+    for q in range(qi.size):
+        p = pid[q]
+        if not gap[q] < best[p]:
+            continue
+        i, j = qi[q], qj[q]
+        sh = shifts[i, j]
+        t0i, t0j = qbi[q] * block, qbj[q] * block
+        m = best[p]
+        for a in range(block):
+            ti = t0i + a
+            if ti < c0 or ti >= c1:
+                continue
+            xi, yi, zi = pos[i, ti, 0], pos[i, ti, 1], pos[i, ti, 2]
+            for b in range(block):
+                tj = t0j + b
+                if tj >= t_total or abs(ti - tj) > sh:
+                    continue
+                d = math.sqrt((xi - pos[j, tj, 0]) ** 2 + (yi - pos[j, tj, 1]) ** 2 + (zi - pos[j, tj, 2]) ** 2)
+                if d < m:
+                    m = d
+        best[p] = m
+    return best
+
+
 # ---- the certificate's exact aging figures ------------------------------------------------------------------------
 @_jit  # type: ignore[misc]
 def rainflow(series: Array, m: float) -> tuple[float, float, float]:  # pragma: no cover - compiled

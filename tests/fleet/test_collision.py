@@ -30,3 +30,29 @@ def test_nearest_equals_fcl_on_every_point(site, seed):
         every = site.fcl.distances(points)
         i, d = site.fcl.nearest(points)
         assert d == every.min() and every[i] == d
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_clearance_names_the_nearest_obstacle_and_what_contains_a_point(site, seed):
+    """At the worst sample, the obstacle named is the one FCL puts nearest among all of them (the pruned search
+    asks only those whose lower bound can compete); the mesh named as containing a point is the first whose
+    surrogate grid says so for some point, as the grid on every point (no box pruning) says."""
+    import fcl
+
+    from uavplan.fleet.world import SURROGATE_ERROR_FACTOR
+
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(site.world.bounds_min_m), np.asarray(site.world.bounds_max_m)
+    for k in range(12):
+        walk = np.clip(rng.uniform(lo, hi, 3) + np.cumsum(rng.normal(0.0, 0.4, (400, 3)), axis=0), lo, hi)
+        res = site.fcl.clearance(walk, 0.3)
+        i, _ = site.fcl.nearest(walk)
+        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
+        probe.setTranslation(walk[i])
+        every = [fcl.distance(probe, o, fcl.DistanceRequest(), fcl.DistanceResult()) for o in site.fcl.objects]
+        inside = next((m.name for m in site.fcl.meshes
+                       if np.any(m.distance_xyz(*walk.T) < -SURROGATE_ERROR_FACTOR * m.pitch_m)), None)
+        if inside is None:
+            assert res.binding == site.world.obstacles[int(np.argmin(every))].name
+        else:
+            assert res.binding == inside and res.margin_m == -np.inf
