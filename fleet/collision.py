@@ -101,33 +101,39 @@ class FCLWorld:
             return np.sqrt(np.sum(gap * gap, axis=1))  # type: ignore[no-any-return]
         return o.signed_distance(points)
 
-    def nearest(self, points: Array) -> tuple[int, float]:
+    def nearest(self, points: Array, radii_m: Array | None = None) -> tuple[int, float]:
         """The point (index) nearest to an obstacle surface and its exact distance (m), as FCL measures every
         point, with FCL asked only where it can matter: every point is bounded from below
         (:meth:`lower_bounds`), and the points are measured in increasing order of that bound until it exceeds the
-        smallest exact distance found."""
-        bound = self.lower_bounds(points)
-        order = np.argsort(bound, kind="stable")
-        best_i, best = int(order[0]), math.inf
+        smallest exact distance found. With ``radii_m`` (N,): the point of least distance - radius instead (its
+        distance returned), each point's own radius (one check for samples with different allowances)."""
+        r = np.zeros(points.shape[0]) if radii_m is None else np.broadcast_to(np.asarray(radii_m, float),
+                                                                             (points.shape[0],))
+        key = self.lower_bounds(points) - r
+        order = np.argsort(key, kind="stable")
+        best_i, best, best_d = int(order[0]), math.inf, math.inf
         for c0 in range(0, order.size, NEAREST_BATCH):
             idx = order[c0:c0 + NEAREST_BATCH]
-            if bound[idx[0]] >= best:
+            if key[idx[0]] >= best:
                 break
-            idx = idx[bound[idx] < best]
+            idx = idx[key[idx] < best]
             d = self.distances(points[idx])
-            k = int(np.argmin(d))
-            if d[k] < best:
-                best_i, best = int(idx[k]), float(d[k])
-        return best_i, best
+            k = int(np.argmin(d - r[idx]))
+            if d[k] - r[idx[k]] < best:
+                best_i, best, best_d = int(idx[k]), float(d[k] - r[idx[k]]), float(d[k])
+        return best_i, best_d
 
-    def clearance(self, points: Array, safety_radius_m: float) -> CheckResult:
+    def clearance(self, points: Array, safety_radius_m: float | Array) -> CheckResult:
         """Exact minimum over points (N, 3) of (distance to the nearest obstacle surface) - safety_radius_m (FCL,
-        :meth:`nearest`); a point inside a solid counts as -inf (and names that obstacle)."""
+        :meth:`nearest`; one radius or one per point (N,)); a point inside a solid counts as -inf (and names that
+        obstacle)."""
         n = points.shape[0]
         if not self.objects:
             return CheckResult(CLEARANCE, True, math.inf, n_samples=n)
-        best_i, nearest = self.nearest(points)
-        best = nearest - safety_radius_m
+        per_point = np.ndim(safety_radius_m) > 0
+        best_i, nearest = self.nearest(points, np.asarray(safety_radius_m, float) if per_point else None)
+        radius = float(np.asarray(safety_radius_m, float)[best_i]) if per_point else float(safety_radius_m)
+        best = nearest - radius
         probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform())
         probe.setTranslation(points[best_i])  # name the nearest obstacle at the worst sample: FCL asks only the
         # obstacles whose lower bound there does not exceed the nearest distance (the others are further)
@@ -142,7 +148,7 @@ class FCLWorld:
             best, best_name = -math.inf, inside
         reason = None if best >= 0.0 else (
             f"inside obstacle {inside!r}" if inside is not None else
-            f"clearance {best:.4f} m below the safety radius {safety_radius_m} m (FCL, obstacle {best_name!r})")
+            f"clearance {best:.4f} m below the safety radius {radius} m (FCL, obstacle {best_name!r})")
         return CheckResult(CLEARANCE, best >= 0.0, best, best_name, reason, n, inside)
 
 

@@ -56,3 +56,21 @@ def test_clearance_names_the_nearest_obstacle_and_what_contains_a_point(site, se
             assert res.binding == site.world.obstacles[int(np.argmin(every))].name
         else:
             assert res.binding == inside and res.margin_m == -np.inf
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_clearance_with_a_radius_per_point_equals_fcl_on_every_point(site, seed):
+    """Samples with their own safety radius (a flight's corners carry their corner cut): the margin is the least
+    FCL distance minus that point's radius over all points, and the same as one check per radius."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(site.world.bounds_min_m), np.asarray(site.world.bounds_max_m)
+    walk = np.clip(rng.uniform(lo, hi, 3) + np.cumsum(rng.normal(0.0, 0.3, (1200, 3)), axis=0), lo, hi)
+    radii = rng.choice([0.3, 0.45, 0.9], walk.shape[0])
+    every = site.fcl.distances(walk)
+    got = site.fcl.clearance(walk, radii)
+    if got.inside is None:
+        assert got.margin_m == float((every - radii).min())
+        per_radius = min(site.fcl.clearance(walk[radii == r], float(r)).margin_m for r in np.unique(radii))
+        assert got.margin_m == per_radius
+    i, d = site.fcl.nearest(walk, radii)
+    assert d == every[i] and every[i] - radii[i] == float((every - radii).min())
