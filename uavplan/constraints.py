@@ -30,6 +30,9 @@ MOVER_CHUNK = 16
 """Moving obstacles measured at once by the separation penalty (bounded temporaries)."""
 MOVER_WINDOW = 50
 """Tabulation samples per window of the separation penalty's broad phase (1 s)."""
+MOVER_CHORD_PAD_M = 0.1
+"""How far a mover's path may stray between two samples of its tabulation (m), in the certificate's bounds:
+|a| dt^2 / 8 is 1e-3 m at 20 m/s^2 for MOVER_DT_S; the pad holds for |a| up to 2000 m/s^2."""
 
 
 def _samples_of(why: Infeasibility, n: int = 2001) -> Array:
@@ -363,18 +366,53 @@ class Separation(Constraint):
         return total[:, None]
 
     def check(self, trace: DenseTrace) -> CheckResult:
-        sep = math.inf
+        """The smallest margin over every mover, exactly (each mover's positions at the trace's own times, and
+        its approach to this vehicle's goal after t_f every 10 ms). Movers are measured nearest first, by a
+        lower bound of their margin from their tabulation (the box gap per window to the trace's samples there,
+        less MOVER_CHORD_PAD_M for the path between tabulated samples), until the bound exceeds the smallest
+        margin found: the others cannot lower it."""
+        problem = trace.problem
+        movers = problem.moving_obstacles
         t = trace.t_s
-        for i0 in range(0, t.size, trace.chunk):  # the certificate's own blocks of samples
-            tt = t[i0:i0 + trace.chunk]
-            for mo in trace.problem.moving_obstacles:
+        bounds = self._lower_bounds(trace)
+        sep = math.inf
+        for a in np.argsort(bounds, kind="stable"):
+            if bounds[a] >= sep:
+                break
+            mo = movers[a]
+            for i0 in range(0, t.size, trace.chunk):  # the certificate's own blocks of samples
+                tt = t[i0:i0 + trace.chunk]
                 d = np.linalg.norm(trace.positions_m[i0:i0 + trace.chunk] - mo.positions(tt), axis=-1)
                 sep = min(sep, float((d - mo.separation_m).min()))
-        for mo in trace.problem.moving_obstacles:  # the others' approach to this vehicle hovering at its goal
-            after = float(mo.suffix_min_distance(trace.problem.goal[:3], [trace.trajectory.t_f])[0]) - mo.separation_m
+            # the others' approach to this vehicle hovering at its goal
+            after = float(mo.suffix_min_distance(problem.goal[:3], [trace.trajectory.t_f])[0]) - mo.separation_m
             sep = min(sep, after)
         reason = None if sep >= 0 else f"separation from another vehicle {sep:.4f} m short of the required distance"
         return CheckResult(self.name, sep >= 0, sep, None, reason, t.size)
+
+    def _lower_bounds(self, trace: DenseTrace) -> Array:
+        """Per mover, a lower bound of its margin over the trace (m): from the tabulation of :meth:`prepare`, the
+        least box gap over the windows between the trace's samples and the track there, and the track's least
+        distance to the goal after t_f, each less MOVER_CHORD_PAD_M, less the separation."""
+        seps, sizes, padded, suffixes, boxes = self.prepare(trace.problem, 0.0, 0.0)
+        n_w = boxes.shape[1]
+        t, pos = trace.t_s, trace.positions_m
+        w_of = np.minimum((t / (MOVER_DT_S * MOVER_WINDOW)).astype(np.intp), n_w - 1)
+        lo = np.full((n_w, 3), np.inf)
+        hi = np.full((n_w, 3), -np.inf)
+        for k in range(3):
+            np.minimum.at(lo[:, k], w_of, pos[:, k])
+            np.maximum.at(hi[:, k], w_of, pos[:, k])
+        used = np.isfinite(lo[:, 0])
+        # a window's box holds its samples and the chords between them (and to the next window's first sample)
+        gap = np.maximum(np.maximum(boxes[:, used, 0] - hi[None, used], lo[None, used] - boxes[:, used, 1]), 0.0)
+        near = np.sqrt((gap * gap).sum(axis=-1)).min(axis=1)  # (A,)
+        # after t_f: the track's least distance to the goal from the sample at or before t_f on; a point of a
+        # chord is no nearer than its nearer end less half the chord
+        k0 = np.minimum(int(trace.trajectory.t_f / MOVER_DT_S), sizes - 1)
+        half_chord = 0.5 * np.linalg.norm(np.diff(padded, axis=1), axis=-1).max(axis=1, initial=0.0)
+        after = suffixes[np.arange(sizes.size), k0] - half_chord
+        return np.minimum(near, after) - MOVER_CHORD_PAD_M - seps
 
     def explain(self, why: Infeasibility) -> str:
         return "separation from a higher-priority vehicle's plan: another priority or start time relaxes it"
