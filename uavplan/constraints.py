@@ -28,8 +28,9 @@ MOVER_DT_S = 0.02
 """Tabulation step of other vehicles' plans in the swarm's separation penalty, s."""
 MOVER_CHUNK = 16
 """Moving obstacles measured at once by the separation penalty (bounded temporaries)."""
-MOVER_WINDOW = 50
-"""Tabulation samples per window of the separation penalty's broad phase (1 s)."""
+MOVER_WINDOW = 100
+"""Tabulation samples per window of the separation penalty's broad phase (2 s: on a 300-vehicle replan finer
+windows cost more box tests than they save distances)."""
 MOVER_CHORD_PAD_M = 0.1
 """How far a mover's path may stray between two samples of its tabulation (m), in the certificate's bounds:
 |a| dt^2 / 8 is 1e-3 m at 20 m/s^2 for MOVER_DT_S; the pad holds for |a| up to 2000 m/s^2."""
@@ -306,9 +307,9 @@ class Separation(Constraint):
         # between two windows reads both), so that a mover far from every candidate at the time is skipped
         n_w = -(-n // MOVER_WINDOW)
         ext = np.concatenate([padded, np.repeat(padded[:, -1:], n_w * MOVER_WINDOW + 1 - n, axis=1)], axis=1)
-        idx = np.arange(n_w)[:, None] * MOVER_WINDOW + np.arange(MOVER_WINDOW + 1)[None, :]  # (NW, W + 1)
-        win = ext[:, idx]  # (A, NW, W + 1, 3)
-        boxes = np.stack([win.min(axis=2), win.max(axis=2)], axis=2)  # (A, NW, 2, 3)
+        win = ext[:, :-1].reshape(len(tables), n_w, MOVER_WINDOW, 3)
+        after = ext[:, MOVER_WINDOW::MOVER_WINDOW]  # (A, NW, 3) the next window's first sample
+        boxes = np.stack([np.minimum(win.min(axis=2), after), np.maximum(win.max(axis=2), after)], axis=2)
         return seps, sizes, padded, suffixes, boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:

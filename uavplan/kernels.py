@@ -794,9 +794,9 @@ def separation_shortfall(padded: Array, sizes: NDArray[np.intp], boxes: Array, w
             for j in range(movers.size):
                 a = movers[j]
                 need = needs[a]
-                bx = boxes[a, w_b]
-                if (bx[0, 0] - need > hx or lx > bx[1, 0] + need or bx[0, 1] - need > hy or ly > bx[1, 1] + need
-                        or bx[0, 2] - need > hz or lz > bx[1, 2] + need):
+                if (boxes[a, w_b, 0, 0] - need > hx or lx > boxes[a, w_b, 1, 0] + need
+                        or boxes[a, w_b, 0, 1] - need > hy or ly > boxes[a, w_b, 1, 1] + need
+                        or boxes[a, w_b, 0, 2] - need > hz or lz > boxes[a, w_b, 1, 2] + need):
                     continue
                 top = sizes[a] - 1.0
                 cap0, cap1 = max(sizes[a] - 2, 0), sizes[a] - 1

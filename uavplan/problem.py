@@ -4,8 +4,12 @@ interface its limits are written in (the built-in constraints are in :mod:`uavpl
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pickle
+import threading
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -163,6 +167,32 @@ class Weighting:
         return cls(preference=tuple(float(x) for x in lam), **kw)
 
 
+_TRACKS: OrderedDict[bytes, tuple[Array, Array]] = OrderedDict()
+_TRACKS_LOCK = threading.Lock()
+TRACK_CACHE_SIZE = 4096
+"""Tabulated tracks a process keeps (:func:`_track`; about 40 kB each for a 30 s flight at 20 ms)."""
+
+
+def _track(trajectory: Trajectory, dt_s: float) -> tuple[Array, Array]:
+    """Times every dt_s over [0, t_f] and the positions there, read-only; kept per process by the trajectory's
+    content (a worker that plans many vehicles against the same others tabulates each of them once)."""
+    key = hashlib.blake2b(pickle.dumps((trajectory, dt_s), protocol=5), digest_size=16).digest()
+    with _TRACKS_LOCK:
+        hit = _TRACKS.get(key)
+        if hit is not None:
+            _TRACKS.move_to_end(key)
+            return hit
+    grid = np.arange(0.0, trajectory.t_f + dt_s, dt_s)
+    pos = trajectory.positions(grid)
+    grid.setflags(write=False)
+    pos.setflags(write=False)
+    with _TRACKS_LOCK:
+        _TRACKS[key] = (grid, pos)
+        while len(_TRACKS) > TRACK_CACHE_SIZE:
+            _TRACKS.popitem(last=False)
+    return grid, pos
+
+
 @dataclass(frozen=True)
 class MovingObstacle:
     """Another vehicle's planned trajectory, which this one must keep ``separation_m`` from (centre to centre,
@@ -193,11 +223,7 @@ class MovingObstacle:
         from each of those times on (T,): min over t' >= t_k of |position(t') - point|."""
         track = self._tracks.get(dt_s)
         if track is None:
-            grid = np.arange(0.0, self.trajectory.t_f + dt_s, dt_s)
-            pos = self.positions(grid)
-            grid.setflags(write=False)
-            pos.setflags(write=False)
-            track = self._tracks[dt_s] = (grid, pos)
+            track = self._tracks[dt_s] = _track(self.trajectory, dt_s)
         grid, pos = track
         d = np.linalg.norm(pos - np.asarray(point_m, float), axis=-1)
         return grid, pos, np.minimum.accumulate(d[::-1])[::-1]
