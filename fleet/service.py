@@ -357,8 +357,10 @@ class PlannerService:
                 w.wait_ready(120.0, stop or threading.Event())  # one whose request waits for its imports)
             for t in self._threads:
                 t.start()
-            self._token = session.liveliness().declare_token(planner_token(site))
+            # the queryable before the token: a client that sees the token may ask at once, and the two
+            # declarations travel in order, so its query is routed to a queryable that exists
             self._queryable = session.declare_queryable(self.key, self._on_query)
+            self._token = session.liveliness().declare_token(planner_token(site))
         except BaseException:
             self.close()
             raise

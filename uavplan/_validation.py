@@ -29,13 +29,10 @@ class Interval:
         v = float(value)  # type: ignore[arg-type]
         if not math.isfinite(v):  # no parameter of ours is meaningful at nan or +-inf
             return False
-        if self.left is not None:
-            if v < self.left or (v == self.left and self.closed in ("right", "neither")):
-                return False
-        if self.right is not None:
-            if v > self.right or (v == self.right and self.closed in ("left", "neither")):
-                return False
-        return True
+        if self.left is not None and (v < self.left or (v == self.left and self.closed in ("right", "neither"))):
+            return False
+        return not (self.right is not None
+                    and (v > self.right or (v == self.right and self.closed in ("left", "neither"))))
 
     def as_bounds(self) -> dict[str, float]:
         """The range as comparison keywords (``ge``, ``gt``, ``le``, ``lt``), e.g. for a schema's field."""

@@ -179,32 +179,40 @@ def describe(err: ErrorDetails, root: type[BaseModel]) -> list[tuple[Loc, str]]:
                 what = f"a list of {n}"
         return [(loc, f"must be {what}, {_got(found, with_kind=True)}{_number_hint(kind, found)}")]
     if kind in ("too_short", "too_long"):
-        n = _fixed_length(annotation_at(root, loc))
-        actual = ctx.get("actual_length")
-        if n is not None:
-            need = f"exactly {_items(n)}"
-        elif kind == "too_short":
-            need = f"at least {_items(int(ctx.get('min_length', 0)))}"
-        else:
-            need = f"at most {_items(int(ctx.get('max_length', 0)))}"
-        return [(loc, f"must have {need}, got {actual if actual is not None else show(found)}")]
-    if kind == "string_too_short":
-        return [(loc, "must not be empty" if ctx.get("min_length") == 1 else
-                 f"must have at least {ctx.get('min_length')} characters, {_got(found)}")]
-    if kind == "string_too_long":
-        return [(loc, f"must have at most {ctx.get('max_length')} characters, got {len(str(found))}")]
-    if kind == "string_pattern_mismatch":
-        pattern = str(ctx.get("pattern"))
-        if pattern == NAME_PATTERN:
-            return [(loc, f"must be a lower-case name (a letter, then letters, digits, '_' or '-'; "
-                          f"{pattern}), {_got(found)}")]
-        return [(loc, f"must match {pattern}, {_got(found)}")]
+        return [(loc, _length_text(kind, ctx, found, _fixed_length(annotation_at(root, loc))))]
+    if kind in ("string_too_short", "string_too_long", "string_pattern_mismatch"):
+        return [(loc, _string_text(kind, ctx, found))]
     if kind in ("literal_error", "enum"):
         return [(loc, f"must be one of {ctx.get('expected')}, {_got(found)}")]
     if kind == "recursion_loop":
         return [(loc, "must not refer to itself (a recursive YAML alias)")]
     msg = err["msg"]
     return [(loc, f"{msg[:1].lower()}{msg[1:]}, {_got(found)}")]
+
+
+def _length_text(kind: str, ctx: dict[str, Any], found: Any, n: int | None) -> str:
+    """A list of the wrong length: exactly n items (a fixed-length tuple), or the bound it breaks."""
+    actual = ctx.get("actual_length")
+    if n is not None:
+        need = f"exactly {_items(n)}"
+    elif kind == "too_short":
+        need = f"at least {_items(int(ctx.get('min_length', 0)))}"
+    else:
+        need = f"at most {_items(int(ctx.get('max_length', 0)))}"
+    return f"must have {need}, got {actual if actual is not None else show(found)}"
+
+
+def _string_text(kind: str, ctx: dict[str, Any], found: Any) -> str:
+    """A string too short, too long or not of the pattern (names: the name rule in words)."""
+    if kind == "string_too_short":
+        return "must not be empty" if ctx.get("min_length") == 1 else \
+            f"must have at least {ctx.get('min_length')} characters, {_got(found)}"
+    if kind == "string_too_long":
+        return f"must have at most {ctx.get('max_length')} characters, got {len(str(found))}"
+    pattern = str(ctx.get("pattern"))  # string_pattern_mismatch
+    if pattern == NAME_PATTERN:
+        return f"must be a lower-case name (a letter, then letters, digits, '_' or '-'; {pattern}), {_got(found)}"
+    return f"must match {pattern}, {_got(found)}"
 
 
 def _number_hint(kind: str, found: Any) -> str:

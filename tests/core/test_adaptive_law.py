@@ -149,7 +149,7 @@ def test_time_weighted_plan_flies_at_a_limit_and_within_all_of_them(time_weighte
     flat = sel.trajectory.flat_outputs(t)
     tau = vehicle_state(flat, prob.airframe).rotor_torques_nm
     v = np.abs(flat.vel).max(axis=0)
-    assert np.all(v <= np.asarray(prob.v_max_mps)) and 0.0 <= tau.min() and tau.max() <= prob.airframe.tau_max_nm
+    assert np.all(v <= np.asarray(prob.v_max_mps)) and tau.min() >= 0.0 and tau.max() <= prob.airframe.tau_max_nm
     # at the limit: some axis within 3 % of its speed limit or some rotor within 3 % of tau_max (the swarm
     # tightens both by 1 %, the refinement's finest step in the time factor is 1.5 %), else the law would be
     # leaving time on the table

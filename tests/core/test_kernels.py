@@ -88,7 +88,7 @@ def _meshed() -> MissionProblem:
 PROBLEMS = {"paper": paper_problem, "site": _site, "fenced": _fenced, "meshed": _meshed}
 
 
-@pytest.mark.parametrize("case, settings", [
+@pytest.mark.parametrize(("case", "settings"), [
     ("paper", {}), ("site", {}), ("fenced", {}), ("meshed", {}),
     ("site", {"method": "bspline"}),  # adaptive laws on a path that is not tabulated
     ("paper", {"svr_C": 100.0}),  # the QP path (active box constraints): evaluated directly

@@ -100,10 +100,12 @@ def test_site_is_sent_once_and_tasks_carry_no_world(reference, dask_executor):
     site, specs, _ = reference
     res = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=3, executor=dask_executor)
     rep = res.execution
-    world_bytes = len(pickle.dumps(site.world, protocol=5))  # the mesh with its distance grid
+    world_bytes = len(pickle.dumps(site.world, protocol=5))  # the mesh's triangles (its grid comes from the cache)
+    grid_bytes = sum(o._grid.nbytes for o in site.world.obstacles if isinstance(o, MeshObstacle))
+    assert world_bytes < grid_bytes / 2  # the distance grid is not pickled: workers memory-map it from the cache
     assert rep.site_bytes >= world_bytes and rep.tasks == len(rep.task_payload_bytes) >= len(specs)
-    # a task is a small fraction of the world it no longer carries (the grid alone is ~37,000 float32)
-    assert max(rep.task_payload_bytes) < world_bytes / 10
+    # a task carrying the world would be at least the world's size; a replan's task carries the movers' plans only
+    assert max(rep.task_payload_bytes) < world_bytes
     # the one scattered site is held by every worker (a LocalCluster starts with all of them)
     who = dask_executor.client.who_has(dask_executor._site)
     assert set(next(iter(who.values()))) == set(dask_executor.client.ncores())

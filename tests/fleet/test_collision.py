@@ -43,7 +43,7 @@ def test_clearance_names_the_nearest_obstacle_and_what_contains_a_point(site, se
 
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(site.world.bounds_min_m), np.asarray(site.world.bounds_max_m)
-    for k in range(12):
+    for _ in range(12):
         walk = np.clip(rng.uniform(lo, hi, 3) + np.cumsum(rng.normal(0.0, 0.4, (400, 3)), axis=0), lo, hi)
         res = site.fcl.clearance(walk, 0.3)
         i, _ = site.fcl.nearest(walk)

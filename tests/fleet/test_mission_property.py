@@ -70,7 +70,8 @@ def _load(path: Path) -> Mission | None:
     except MissionFileError as exc:
         msg = str(exc)
         assert msg.startswith(str(path)) and "\n" not in msg, msg
-        assert exc.errors and all(isinstance(p, str) and isinstance(t, str) for _, p, t in exc.errors)
+        errors = exc.errors  # the property reads the error it caught (not a pytest.raises case)
+        assert errors and all(isinstance(p, str) and isinstance(t, str) for _, p, t in errors)
         return None
 
 

@@ -161,7 +161,7 @@ def _exact_flown(flights, margin_m, resolution, t0_s, t1_s):
     return best, pair, conflicts
 
 
-@pytest.mark.parametrize("seed, compiled", [(0, True), (1, True), (2, True), (3, True), (0, False), (1, False)])
+@pytest.mark.parametrize(("seed", "compiled"), [(0, True), (1, True), (2, True), (3, True), (0, False), (1, False)])
 def test_flown_separation_equals_the_exact_loop_over_every_shift(seed, compiled, monkeypatch):
     """Crossing and head-on straight flights, some with timing windows (mission files) and some without
     (setpoint streams): the same smallest margin, closest pair and conflicts, bit for bit (with the compiled

@@ -55,12 +55,16 @@ def test_nan_is_null_in_json(tmp_path: Path) -> None:
 
 def test_a_failed_write_leaves_nothing(tmp_path: Path) -> None:
     path = tmp_path / "a.mcap"
-    with pytest.raises(TypeError, match="not JSON serializable"):
+
+    def fill() -> None:
         with ArchiveWriter(path) as w:
             w.schema("test.Point", SCHEMA)
             w.channel("/a", "test.Point")
             w.put("/a", 0, {"x": 1.0})
             w.put("/a", 1, {"x": object()})  # no JSON for it: the write fails midway
+
+    with pytest.raises(TypeError, match="not JSON serializable"):
+        fill()
     assert list(tmp_path.iterdir()) == []  # neither the archive nor its temporary file
 
 
@@ -68,9 +72,8 @@ def test_an_earlier_archive_survives_a_failed_rewrite(tmp_path: Path) -> None:
     path = tmp_path / "a.mcap"
     write(path, 4)
     before = path.read_bytes()
-    with pytest.raises(KeyError):
-        with ArchiveWriter(path) as w:
-            w.put("/undeclared", 0, {})
+    with pytest.raises(KeyError), ArchiveWriter(path) as w:
+        w.put("/undeclared", 0, {})
     assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap"]
 
 

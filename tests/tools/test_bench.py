@@ -154,7 +154,7 @@ def test_quick_benchmark_respects_the_physical_limits(quick_run):
                     continue
                 c = r["certificate"]
                 assert c["min_clearance_m"] >= 0 and max(c["max_speed_mps"]) <= 2.0
-                assert 0.0 <= c["rotor_torque_nm"][0] and c["rotor_torque_nm"][1] <= 0.05
+                assert c["rotor_torque_nm"][0] >= 0.0 and c["rotor_torque_nm"][1] <= 0.05
                 # no flyable path is shorter than the shortest path around the inflated obstacles; 1e-4 covers
                 # the 1000-sample quadrature of the length
                 assert r["objectives"]["length"] >= lb * (1 - 1e-4), (m, r["objectives"]["length"], lb)

@@ -85,6 +85,30 @@ def _evals_to(hist_e: np.ndarray, g: np.ndarray, target: float) -> float:
     return float(hist_e[hit[0]]) if hit.size else math.nan
 
 
+def _physical_limit(prob: Any, fw: FCLWorld, time_weighted: list[dict[str, Any]], with_ocp: bool, log: Any
+                    ) -> dict[str, Any]:
+    """The OCP's time-optimal limit, warm-started from the first certified time-weighted plan, and each
+    time-weighted plan's ratio to it (into ``time_weighted``, which loses its trajectories here)."""
+    limit: dict[str, Any] = {"supported": ocp.supported(prob) is None, "ran": False}
+    warm = next((r["_traj"] for r in time_weighted if r["certified"]), None)
+    if with_ocp and limit["supported"] and warm is not None:
+        o = ocp.solve(prob, warm, n_intervals=OCP_INTERVALS,
+                      certifier=lambda tr: (lambda c: (c["ok"], c["reasons"]))(shared_certificate(tr, prob, fw)))
+        limit.update(ran=True, converged=o.converged, status=o.status, certified=o.certified,
+                     t_f_optimum_s=o.t_f_optimum_s, t_f_s=o.t_f_s, stretch=o.stretch, wall_s=o.wall_s,
+                     n_intervals=o.n_intervals, reasons=o.reasons, notes=o.notes,
+                     warm_start_t_f_s=float(warm.t_f))
+        log(f"  OCP: {o.status}, t_f* {o.t_f_optimum_s:.4f} s, certified {o.certified} "
+            f"(x {o.stretch}) in {o.wall_s:.1f} s")
+    elif not limit["supported"]:
+        limit["reasons"] = [ocp.supported(prob)]
+    for r in time_weighted:
+        r.pop("_traj", None)
+        ok = limit.get("certified") and r["certified"]
+        r["ratio_to_limit"] = r["t_f_s"] / limit["t_f_s"] if ok else None
+    return limit
+
+
 def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log: Any, *, with_ocp: bool = True,
                 pymoo_algos: tuple[str, ...] = PYMOO) -> dict[str, Any]:
     prob = bp.problem
@@ -131,23 +155,7 @@ def run_problem(bp: suite.BenchProblem, seeds: list[int], one_second: bool, log:
                     time_weighted.append({"seed": seed, "t_f_s": None, "certified": False, "reasons": [str(e)]})
     budget = _med([r["wall_s"] for r in runs["svr"]])
     log(f"  uavplan done: median plan {budget:.3f} s")
-    limit: dict[str, Any] = {"supported": ocp.supported(prob) is None, "ran": False}
-    warm = next((r["_traj"] for r in time_weighted if r["certified"]), None)
-    if with_ocp and limit["supported"] and warm is not None:
-        o = ocp.solve(prob, warm, n_intervals=OCP_INTERVALS,
-                      certifier=lambda tr: (lambda c: (c["ok"], c["reasons"]))(shared_certificate(tr, prob, fw)))
-        limit.update(ran=True, converged=o.converged, status=o.status, certified=o.certified,
-                     t_f_optimum_s=o.t_f_optimum_s, t_f_s=o.t_f_s, stretch=o.stretch, wall_s=o.wall_s,
-                     n_intervals=o.n_intervals, reasons=o.reasons, notes=o.notes,
-                     warm_start_t_f_s=float(warm.t_f))
-        log(f"  OCP: {o.status}, t_f* {o.t_f_optimum_s:.4f} s, certified {o.certified} "
-            f"(x {o.stretch}) in {o.wall_s:.1f} s")
-    elif not limit["supported"]:
-        limit["reasons"] = [ocp.supported(prob)]
-    for r in time_weighted:
-        r.pop("_traj", None)
-        ok = limit.get("certified") and r["certified"]
-        r["ratio_to_limit"] = r["t_f_s"] / limit["t_f_s"] if ok else None
+    limit = _physical_limit(prob, fw, time_weighted, with_ocp, log)
     # B: OMPL + minimum snap
     budgets = [("med", budget)] + ([("1s", 1.0)] if one_second else [])
     for seed in seeds:
