@@ -1,20 +1,29 @@
 """What the fleet flies, certified: each vehicle's waypoint mission under the autopilot model
 (:mod:`uavplan.autopilot`) and its setpoint stream, on one mission clock.
 
-For every certified plan:
+For every certified plan, a mission file is searched for before it is refused (the setpoint streams stay exactly
+as they are). Each vehicle's mission has a :class:`Form`: how its plan becomes waypoints, speeds and holds.
 
-1. The plan is reduced to waypoints (Douglas-Peucker) with a tolerance that follows from its certified margins:
-   half the fleet's separation margin and its own clearance margin, within [TOL_MIN_M, TOL_MAX_M]; the legs get
-   the speeds that pass each waypoint at the plan's time (:func:`uavplan.autopilot.timed_mission`).
-2. Its nominal flight is certified (:func:`uavplan.autopilot.certify_flown`) with the site's checks (exact FCL
-   clearance, geofence) at the site's resolution, the safety radius inflated by the spatial allowance. If it
-   fails, the tolerance is halved (down to TOL_MIN_M); still failing, the mission file is refused.
-3. The fleet is certified as it would fly: mission files where exported, setpoint streams otherwise
+1. **As reduced.** The plan is reduced to waypoints (Douglas-Peucker) with a tolerance that follows from its
+   certified margins (half its clearance beyond the allowance and a quarter of the fleet's separation margin,
+   within [TOL_MIN_M, TOL_MAX_M]); the legs get the speeds that pass each waypoint at the plan's time
+   (:func:`uavplan.autopilot.timed_mission`). Its nominal flight is certified
+   (:func:`uavplan.autopilot.certify_flown`) with the site's checks at the site's resolution, the safety radius
+   inflated by the allowance where it applies.
+2. **Where the certificate fails** (the flown segments it names), in order of cost: **denser waypoints** there
+   (a smaller tolerance locally, DENSER, the plan's timing kept as well), then **lower leg speeds** there
+   (SLOWER: DO_CHANGE_SPEED per leg; smaller turn and stop excursions).
+3. **The fleet as it would fly**: mission files where exported, setpoint streams otherwise
    (:func:`uavplan.fleet.separation.flown_separation`, each vehicle within its spatial and timing allowance).
-   While a pair conflicts, the lower-ranked vehicle with a mission file is separated in space: its route (same
-   waypoints, same timing) moves to an altitude layer above or below (LAYERS) if that flight is certified
-   too; if no layer is, its mission file is refused (named with the pair); its setpoint stream stays
-   available.
+   While a pair conflicts, the lower-ranked vehicle with a mission file is mended at the conflict's instant
+   (found from the two flights): denser waypoints around it (its timing follows the plan's, which was
+   deconflicted), then a **hold** that separates the pair in time (a NAV_WAYPOINT hold time at its last
+   waypoint before the instant, HOLDS_S; or a longer NAV_DELAY at the start, DELAYS_S), then an **altitude
+   layer** (LAYERS) that separates it in space.
+
+The first form the as-flown certificate accepts is kept; a mission file is refused only when none is, naming
+every form tried and why it failed (:class:`uavplan.fleet.summary.MissionAttempt`, in the summary); its setpoint
+stream stays available. Each vehicle's final decision is one line (:attr:`FlightPlan.messages`).
 
 Setpoint streams are the certified plans themselves: planned with the safety radius plus the tracking allowance
 (:func:`uavplan.fleet.pipeline.vehicle_tasks`), so the plan's certificate covers them as flown.
@@ -28,6 +37,7 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from uavplan.autopilot import (
     AutopilotModel,
@@ -40,27 +50,82 @@ from uavplan.autopilot import (
 )
 from uavplan.frames import Origin
 from uavplan.io.mavlink import Firmware, MissionItem, MissionStart, mission_items
+from uavplan.problem import MissionProblem
+from uavplan.resolution import Resolution
+from uavplan.trajectory import Trajectory
 from uavplan.waypoints import plan_waypoints
 
 from .deconflict import FleetResult
 from .mission import Mission
 from .separation import Flight, SeparationReport, flown_separation
 from .site import Site
-from .summary import FlownSummary, MissionFileSummary, VehicleFlownSummary
+from .summary import FlownSummary, MissionAttempt, MissionFileSummary, VehicleFlownSummary
 from .task import VehicleTask
 
+Array = NDArray[np.float64]
 TOL_MIN_M, TOL_MAX_M = 0.02, 0.5
 """Range of the waypoint tolerance, m: below 2 cm the waypoints stop being a simplification; above 0.5 m the
 legs' timing drifts from the plan's between waypoints."""
 SETPOINTS = "setpoint-stream/1"
 """Name of the model the setpoint streams are certified under: the plan itself, planned with the safety radius
 plus the tracking allowance, followed on the mission clock."""
+DENSER = (0.5, 0.25, 0.0)
+"""Denser waypoints where the certificate fails: these shares of the base tolerance (0: TOL_MIN_M), in order."""
+SLOWER = (0.7, 0.5, 0.35)
+"""Lower leg speeds where it fails: these shares of the legs' speeds, in order (with the densest waypoints)."""
+HOLDS_S = (1.0, 2.0, 4.0, 8.0)
+"""Hold times tried at the last waypoint before a conflict, s."""
+DELAYS_S = (1.0, 2.0, 4.0, 8.0, 16.0)
+"""Waits beyond the common start tried in the NAV_DELAY, s (whole seconds: ArduPilot's NAV_DELAY waits for a
+time of day in whole seconds)."""
+CONFLICT_WINDOW_S = 6.0
+"""Half-width of the plan-time window around a conflict's instant in which denser waypoints keep the timing, s."""
+MENDS_PER_VEHICLE = 4
+"""A vehicle's mission file is mended for at most this many conflicts; one still conflicting is refused."""
+LAYERS = (1, -1, 2, -2)
+"""Altitude layers a mission file may move to, in steps of :func:`_layer_step`, in this order."""
+MIN_LAYER_HEIGHT_M = 2.0
+"""A layer below the plan's altitude keeps every waypoint at least this high above the ground (or at the plan's
+own lowest altitude, if that is lower)."""
+
+
+@dataclass(frozen=True)
+class Form:
+    """How a vehicle's plan becomes its mission: the reduction tolerance (m), plan-time windows reduced more
+    finely with their timing kept (from s, to s, tolerance m), windows whose legs fly at a share of their speed
+    (from s, to s, share), a hold at the last waypoint at or before a plan time (plan time s, hold s; time 0: the
+    start, as a longer NAV_DELAY), and an altitude offset (m)."""
+
+    tolerance_m: float
+    tight: tuple[tuple[float, float, float], ...] = ()
+    slow: tuple[tuple[float, float, float], ...] = ()
+    hold: tuple[float, float] | None = None
+    layer_m: float = 0.0
+
+    def describe(self, holds_s: Array | None = None) -> str:
+        """The form in words: 'as reduced (tolerance 0.21 m)', 'denser waypoints at 3.0-9.5 s (tolerance 0.05
+        m); hold 2 s at waypoint 4', ..."""
+        parts = [f"as reduced (tolerance {self.tolerance_m:.2f} m)"] if not (self.tight or self.slow or self.hold
+                                                                              or self.layer_m) else []
+        if self.tight:
+            parts.append("denser waypoints at " + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b, _ in self.tight)
+                         + f" (tolerance {min(x for _, _, x in self.tight):.2f} m)")
+        if self.slow:
+            parts.append("legs at " + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b, _ in self.slow)
+                         + f" at {100 * min(x for _, _, x in self.slow):.0f} % speed")
+        if self.hold is not None:
+            j = None if holds_s is None else int(np.flatnonzero(holds_s > 0)[0]) if np.any(holds_s > 0) else None
+            parts.append(f"NAV_DELAY {self.hold[1]:g} s beyond the start" if j == 0 or self.hold[0] <= 0 else
+                         f"hold {self.hold[1]:g} s at waypoint {j if j is not None else '?'}")
+        if self.layer_m:
+            parts.append(f"altitude layer {self.layer_m:+g} m")
+        return "; ".join(parts)
 
 
 @dataclass(frozen=True)
 class VehicleFlight:
     """One vehicle's exports as flown: its mission (if any), the nominal flight and its certificate, and why
-    the mission file is refused (None when it is exported)."""
+    the mission file is refused (None when it is exported); the form exported and every form tried."""
 
     id: str
     system_id: int
@@ -73,30 +138,50 @@ class VehicleFlight:
     """Altitude of the plan's start (ENU z), m: the take-off climbs there (plus the layer)."""
     layer_m: float = 0.0
     """Altitude offset of the mission file's route from the plan's (a layer that separates it in space), m."""
+    form: Form | None = None
+    attempts: tuple[MissionAttempt, ...] = ()
+    plan_times_s: Array | None = None
+    """(K,) the plan's times at the mission's waypoints, s."""
 
     @property
     def mission_file(self) -> bool:
         """The mission file is certified and exported."""
         return self.refused is None and self.mission is not None
 
+    @property
+    def decision(self) -> str:
+        """The final mission-file decision in one line."""
+        if not self.mission_file or self.mission is None or self.form is None:
+            return f"{self.id}: {self.refused or 'no mission file'}"
+        tried = [a for a in self.attempts if not a.certified]
+        first = "; tried first: " + "; ".join(f"{a.form}: {a.reason}" for a in tried) if tried else ""
+        return (f"{self.id}: mission file certified, {self.form.describe(self.mission.holds_s)} "
+                f"({len(self.mission.waypoints_m)} waypoints){first}")
+
     def summary(self) -> VehicleFlownSummary:
         c = self.certificate
+        m = self.mission
         return VehicleFlownSummary(self.system_id, SETPOINTS, MissionFileSummary(
             certified=self.mission_file, model=c.model if c is not None else None, refused=self.refused,
             tolerance_m=self.tolerance_m, layer_m=self.layer_m,
-            waypoints=None if self.mission is None else int(len(self.mission.waypoints_m)),
+            waypoints=None if m is None else int(len(m.waypoints_m)),
             min_clearance_m=None if c is None or not math.isfinite(c.min_clearance_m) else c.min_clearance_m,
             nearest_obstacle=None if c is None else c.binding,
             spatial_allowance_m=None if c is None else c.spatial_allowance_m,
             max_timing_error_s=None if c is None else c.max_timing_error_s,
             max_speed_mps=None if c is None else list(c.max_speed_mps),
-            launch_s=None if c is None else c.launch_s, touchdown_s=None if c is None else c.touchdown_s))
+            launch_s=None if c is None else c.launch_s, touchdown_s=None if c is None else c.touchdown_s,
+            form=self.form.describe(m.holds_s if m is not None else None) if self.mission_file and self.form
+            else None,
+            attempts=self.attempts, holds_s=None if m is None else [float(h) for h in m.holds_s],
+            flight_time_s=None if self.path is None else self.path.flight_time_s, decision=self.decision))
 
 
 @dataclass(frozen=True)
 class FlightPlan:
     """The fleet's flights: the autopilot model, the mission clock (``start_at`` is t = 0; the take-offs begin
-    at ``launch_s``), every vehicle's flight, and the separation of the fleet as it would fly."""
+    at ``launch_s``), every vehicle's flight, and the separation of the fleet as it would fly. ``messages``: one
+    line per vehicle, its final mission-file decision."""
 
     model: AutopilotModel
     start_at: datetime
@@ -137,19 +222,10 @@ def _iso(t: datetime) -> str:
     return t.isoformat().replace("+00:00", "Z")
 
 
-LAYERS = (1, -1, 2, -2)
-"""Altitude layers a mission file may move to, in steps of :func:`_layer_step`, in this order."""
-MIN_LAYER_HEIGHT_M = 2.0
-"""A layer below the plan's altitude keeps every waypoint at least this high above the ground (or at the plan's
-own lowest altitude, if that is lower)."""
-
-
-def _layer_step(mission: Mission, tasks: list[VehicleTask], model: AutopilotModel) -> float:
-    """Height of one altitude layer, m: the largest separation two vehicles need under the model (their safety
-    radii, the margin and twice the spatial allowance), rounded up to 0.5 m."""
-    radii = sorted(mission.vehicle(t.id).safety_radius_m for t in tasks)[-2:]
-    need = sum(radii) + mission.deconfliction.separation_margin_m + 2 * (model.mission_tracking_allowance_m
-                                                                      + model.acceptance_radius_m)
+def _layer_step(radii_m: list[float], margin_m: float, allowance_m: float) -> float:
+    """Height of one altitude layer, m: the largest separation two vehicles need (their safety radii, the margin
+    and twice the largest spatial allowance of a mission), rounded up to 0.5 m."""
+    need = sum(sorted(radii_m)[-2:]) + margin_m + 2 * allowance_m
     return 0.5 * math.ceil(need / 0.5)
 
 
@@ -159,22 +235,145 @@ def _tolerance(clearance_m: float, separation_m: float) -> float:
     return float(np.clip(0.5 * room if math.isfinite(room) else TOL_MAX_M, TOL_MIN_M, TOL_MAX_M))
 
 
+def _merge(windows: list[tuple[float, float, float]]) -> tuple[tuple[float, float, float], ...]:
+    """Overlapping (from, to, value) windows as one each, with the smaller value."""
+    out: list[tuple[float, float, float]] = []
+    for a, b, x in sorted(windows):
+        if out and a <= out[-1][1]:
+            pa, pb, px = out[-1]
+            out[-1] = (pa, max(pb, b), min(px, x))
+        else:
+            out.append((a, b, x))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class _Vehicle:
+    """What the search needs of one vehicle: its plan, its problem (own safety radius), the model and clock."""
+
+    id: str
+    system_id: int
+    traj: Trajectory
+    problem: MissionProblem
+    model: AutopilotModel
+    resolution: Resolution
+
+    def build(self, form: Form) -> tuple[WaypointMission, Array]:
+        """The mission of ``form`` and the plan's times at its waypoints (s)."""
+        tight = form.tight
+
+        def tol(t: Array) -> Array:
+            out = np.full(t.shape, form.tolerance_m)
+            for a, b, x in tight:
+                out[(t >= a) & (t <= b)] = np.minimum(out[(t >= a) & (t <= b)], x)
+            return out
+
+        def sync(t: Array) -> NDArray[np.bool_]:
+            m = np.zeros(t.shape, bool)
+            for a, b, _ in tight:
+                m |= (t >= a) & (t <= b)
+            return m
+
+        wp, times, yaw = plan_waypoints(self.traj, tol if tight else form.tolerance_m,
+                                        synchronised=sync if tight else None)
+        holds = np.zeros(len(wp))
+        if form.hold is not None:
+            j = 0 if form.hold[0] <= 0 else min(max(int(np.searchsorted(times, form.hold[0], "right")) - 1, 0),
+                                               len(wp) - 2)
+            holds[j] = form.hold[1]
+        v_max = self.problem.v_max_mps
+        wm = timed_mission(wp, times, yaw, v_max, self.model, holds_s=holds)
+        if form.slow:
+            caps = np.full(len(wp) - 1, np.inf)
+            for a, b, share in form.slow:
+                legs = (times[:-1] <= b) & (times[1:] >= a)
+                caps = np.where(legs, np.minimum(caps, share * wm.speeds_mps), caps)
+            wm = timed_mission(wp, times, yaw, v_max, self.model, speed_caps_mps=caps, holds_s=holds)
+        if form.layer_m:
+            wm = replace(wm, waypoints_m=wm.waypoints_m + np.array([0.0, 0.0, form.layer_m]))
+        return wm, times
+
+    def attempt(self, form: Form, launch_s: float | None) -> tuple[WaypointMission, FlownPath, FlownCertificate,
+                                                                    Array]:
+        """The mission of ``form``, its nominal flight from ``launch_s`` and that flight's certificate."""
+        wm, times = self.build(form)
+        path = fly(wm, self.model, launch_s=launch_s)
+        shift = np.concatenate([[wm.holds_s[0]], np.cumsum(wm.holds_s)[:-1]])  # the holds delay what follows
+        cert = certify_flown(path, self.problem, plan_times_s=times + shift, resolution=self.resolution,
+                             vertical_speeds_mps=(self.model.takeoff_speed_mps, self.model.landing_speed_mps))
+        return wm, path, cert, times
+
+    def flight(self, form: Form, tolerance_m: float, attempts: list[MissionAttempt], launch_s: float | None,
+               start_z_m: float) -> tuple[VehicleFlight, FlownCertificate]:
+        """Try ``form``: the VehicleFlight it gives (refused with its certificate's reason) and the certificate;
+        the attempt is appended to ``attempts``."""
+        wm, path, cert, times = self.attempt(form, launch_s)
+        why = None if cert.ok else f"{cert.reasons[0]} (model {cert.model})"
+        attempts.append(MissionAttempt(form.describe(wm.holds_s), cert.ok, why))
+        return VehicleFlight(self.id, self.system_id, tolerance_m, wm, path, cert, why, start_z_m, form.layer_m,
+                             form, tuple(attempts), times), cert
+
+
+def _failing_windows(cert: FlownCertificate, times: Array) -> list[tuple[float, float]]:
+    """The plan-time windows (s) around the flown segments where ``cert`` fails: each failing leg with its
+    neighbours (the excursions of its waypoints reach into them); the climb's and landing's end waypoints."""
+    seg = np.asarray(cert.segment_margins_m)
+    k = len(times)
+    out = []
+    for i in np.flatnonzero(seg < 0):  # segment i: the climb (0), mission leg i - 1, the landing (k)
+        lo, hi = max(int(i) - 2, 0), min(int(i) + 1, k - 1)
+        out.append((float(times[lo]), float(times[hi])))
+    return out
+
+
+def _alone(v: _Vehicle, tol: float, start_z_m: float) -> VehicleFlight:
+    """A vehicle's mission certified on its own (obstacles, geofence, flight volume, speeds, turns): the first
+    form the certificate accepts (module docstring, step 2), else refused naming every form tried."""
+    attempts: list[MissionAttempt] = []
+    base = Form(tol)
+    flight, cert = v.flight(base, tol, attempts, None, start_z_m)
+    if cert.ok:
+        return flight
+    assert flight.plan_times_s is not None
+    windows = _failing_windows(cert, flight.plan_times_s)
+    form = base
+    for share in DENSER:
+        t = max(share * tol, TOL_MIN_M)
+        if t >= tol and share > 0:
+            continue
+        form = replace(base, tight=_merge([(a, b, t) for a, b in windows]))
+        flight, cert = v.flight(form, tol, attempts, None, start_z_m)
+        if cert.ok:
+            return flight
+        assert flight.plan_times_s is not None
+        windows += _failing_windows(cert, flight.plan_times_s)
+    for share in SLOWER:
+        slow = replace(form, slow=_merge([(a, b, share) for a, b in windows]))
+        flight, cert = v.flight(slow, tol, attempts, None, start_z_m)
+        if cert.ok:
+            return flight
+    return replace(flight, refused=_refusal(attempts))
+
+
+def _refusal(attempts: list[MissionAttempt] | tuple[MissionAttempt, ...]) -> str:
+    tried = "; ".join(f"{a.form}: {a.reason}" for a in attempts if not a.certified)
+    return f"mission file refused (fly its setpoint stream): tried {tried}"
+
+
 def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: FleetResult, start_at: datetime,
                model: AutopilotModel | None = None) -> FlightPlan:
     """Every certified vehicle's mission and flight under ``model`` (default: the mission's
-    ``outputs.autopilot``), certified one by one and as a fleet (see the module docstring)."""
+    ``outputs.autopilot``), searched for, certified one by one and as a fleet (see the module docstring)."""
     model = mission.outputs.autopilot.model() if model is None else model
     res = site.resolution
     ids = mission.system_ids()
+    margin = mission.deconfliction.separation_margin_m
     rank = {t.id: r for r, t in enumerate(sorted(tasks, key=lambda s: (-s.priority, s.index)))}
     plans = {t.id: result.plans[t.id] for t in tasks}
-    layer = _layer_step(mission, tasks, model)
-    # one launch for the fleet: time for the highest climb, a layer of LAYERS above its start included
-    climbs = [model.climb_time_s(t.problem.start[2] + max(LAYERS) * layer - model.ground_z_m) for t in tasks]
-    launch_s = -float(math.ceil(max(climbs, default=0.0) + model.settle_s))
     fleet_sep = result.min_separation_m
+    vehicles: dict[str, _Vehicle] = {}
     flights: dict[str, VehicleFlight] = {}
-    for task in tasks:
+    for task in tasks:  # 1. each vehicle on its own
         plan = plans[task.id]
         traj = plan.trajectory
         radius = mission.vehicle(task.id).safety_radius_m
@@ -185,76 +384,139 @@ def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: F
         # the plan's margins beyond the vehicle's own safety radius (it was planned with the allowance added)
         clear = plan.certificate.min_clearance_m + (task.problem.safety_radius_m - radius)
         tol = _tolerance(clear - model.mission_tracking_allowance_m, fleet_sep)
-        problem = replace(task.attached(site, []), safety_radius_m=radius)
+        v = _Vehicle(task.id, ids[task.id], traj, replace(task.attached(site, []), safety_radius_m=radius), model,
+                     res)
+        vehicles[task.id] = v
+        flights[task.id] = _alone(v, tol, task.problem.start[2])
+    # 2. one launch for the fleet: time for the highest climb, two layers above its start included
+    allowance = max((f.path.spatial_allowance_m for f in flights.values() if f.path is not None and f.mission_file),
+                    default=model.mission_tracking_allowance_m)
+    layer = _layer_step([mission.vehicle(t.id).safety_radius_m for t in tasks], margin, allowance)
+    climbs = [model.climb_time_s(t.problem.start[2] + max(LAYERS) * layer - model.ground_z_m) for t in tasks]
+    launch_s = -float(math.ceil(max(climbs, default=0.0) + model.settle_s))
+    for vid, f in flights.items():  # the same missions on the fleet's launch (a longer wait at the start)
+        if f.mission is not None and f.certificate is not None:
+            path = fly(f.mission, model, launch_s=launch_s)
+            flights[vid] = replace(f, path=path, certificate=replace(f.certificate, launch_s=path.t0_s,
+                                                                     touchdown_s=path.t_f))
+    # 3. the fleet as it would fly
+    fleet = _Fleet(mission, tasks, plans, vehicles, flights, model, res, launch_s, layer, margin)
+    report = fleet.deconflict(rank)
+    messages = tuple(flights[t.id].decision for t in tasks)
+    return FlightPlan(model, start_at, launch_s, dict(fleet.flights), report, messages)
+
+
+@dataclass
+class _Fleet:
+    """The fleet's flights while conflicts are mended (module docstring, step 3)."""
+
+    mission: Mission
+    tasks: list[VehicleTask]
+    plans: dict[str, Any]
+    vehicles: dict[str, _Vehicle]
+    flights: dict[str, VehicleFlight]
+    model: AutopilotModel
+    resolution: Resolution
+    launch_s: float
+    layer_m: float
+    margin_m: float
+
+    def flight_of(self, f: VehicleFlight) -> Flight:
+        """The vehicle as it would fly: its mission file's nominal flight where exported, else its setpoint
+        stream (the plan, hovering at the start before t = 0 and at the goal after t_f)."""
+        radius = self.mission.vehicle(f.id).safety_radius_m
+        if f.mission_file and f.path is not None:
+            return Flight(f.id, f.path, radius, f.path.spatial_allowance_m, f.path.timing_allowance_s)
+        return Flight(f.id, self.plans[f.id].trajectory, radius, self.model.tracking_allowance_m, 0.0)
+
+    def fleet(self) -> list[Flight]:
+        return [self.flight_of(self.flights[t.id]) for t in self.tasks if self.plans[t.id].trajectory is not None]
+
+    def separation(self, flights: list[Flight]) -> SeparationReport:
+        horizon = max(f.motion.t_f for f in flights) if flights else 0.0
+        return flown_separation(flights, self.margin_m, self.resolution, t0_s=self.launch_s, t1_s=horizon)
+
+    def deconflict(self, rank: dict[str, int]) -> SeparationReport:
+        mends: dict[str, int] = {}
         while True:
-            wp, times, yaw = plan_waypoints(traj, tol)
-            wm = timed_mission(wp, times, yaw, problem.v_max_mps, model)
-            path = fly(wm, model, launch_s=launch_s)
-            cert = certify_flown(path, problem, plan_times_s=times, resolution=res,
-                                 vertical_speeds_mps=(model.takeoff_speed_mps, model.landing_speed_mps))
-            if cert.ok or tol <= TOL_MIN_M:
-                break
-            tol = max(0.5 * tol, TOL_MIN_M)
-        why = None if cert.ok else f"mission file refused: {cert.reasons[0]} (model {cert.model})"
-        flights[task.id] = VehicleFlight(task.id, ids[task.id], tol, wm, path, cert, why, task.problem.start[2])
-    messages: list[str] = []
-    tries: dict[str, set[float]] = {}
-    while True:
-        fleet = [_flight(flights[t.id], plans[t.id].trajectory, mission.vehicle(t.id).safety_radius_m, model)
-                 for t in tasks if plans[t.id].trajectory is not None]
-        horizon = max(f.motion.t_f for f in fleet) if fleet else 0.0
-        report = flown_separation(fleet, mission.deconfliction.separation_margin_m, res, t0_s=launch_s,
-                                  t1_s=horizon)
-        movable = [c for c in report.conflicts
-                   if flights[fleet[c.i].id].mission_file or flights[fleet[c.j].id].mission_file]
-        if not movable:
-            break
-        c = min(movable, key=lambda c: c.shortfall_m)
-        a, b = fleet[c.i].id, fleet[c.j].id
-        pick = [v for v in (a, b) if flights[v].mission_file]
-        loser = max(pick, key=rank.__getitem__)
-        other = b if loser == a else a
-        tried = tries.setdefault(loser, set())
-        moved = None
-        for k in LAYERS:  # separate in space first: the same route and timing on another altitude layer
-            dz = k * layer
-            if dz in tried:
+            fleet = self.fleet()
+            report = self.separation(fleet)
+            movable = [c for c in report.conflicts
+                       if self.flights[fleet[c.i].id].mission_file or self.flights[fleet[c.j].id].mission_file]
+            if not movable:
+                return report
+            c = min(movable, key=lambda c: c.shortfall_m)
+            a, b = fleet[c.i], fleet[c.j]
+            pick = [x for x in (a.id, b.id) if self.flights[x].mission_file]
+            loser = max(pick, key=rank.__getitem__)
+            other = b if loser == a.id else a
+            mends[loser] = mends.get(loser, 0) + 1
+            mended = self.mend(loser, other, c.shortfall_m, fleet) if mends[loser] <= MENDS_PER_VEHICLE else None
+            if mended is not None:
+                self.flights[loser] = mended
                 continue
-            tried.add(dz)
-            f = flights[loser]
-            if f.mission is None:
-                break
-            base = f.mission.waypoints_m - np.array([0.0, 0.0, f.layer_m])  # the plan's own altitude
-            if base[:, 2].min() + dz < min(base[:, 2].min(), model.ground_z_m + MIN_LAYER_HEIGHT_M):
-                continue  # not down to the ground
-            wm = replace(f.mission, waypoints_m=base + np.array([0.0, 0.0, dz]))
-            path = fly(wm, model, launch_s=launch_s)
-            problem = replace(tasks[[t.id for t in tasks].index(loser)].attached(site, []),
-                              safety_radius_m=mission.vehicle(loser).safety_radius_m)
-            cert = certify_flown(path, problem, plan_times_s=f.path.waypoint_times_s if f.path else None,
-                                 resolution=res,
-                                 vertical_speeds_mps=(model.takeoff_speed_mps, model.landing_speed_mps))
-            if cert.ok:
-                moved = replace(f, mission=wm, path=path, certificate=cert, layer_m=dz)
-                break
-        if moved is not None:
-            flights[loser] = moved
-            where = "above" if moved.layer_m > 0 else "below"
-            messages.append(f"{loser}: mission file flown {abs(moved.layer_m):g} m {where} the plan's altitude, clear "
-                            f"of {other!r} (which it would otherwise come {-c.shortfall_m:.2f} m too close to)")
-            continue
-        why = (f"mission file refused: flown as a waypoint mission it comes {-c.shortfall_m:.2f} m closer to "
-               f"{other!r} than the {mission.deconfliction.separation_margin_m:g} m margin allows, on every "
-               f"altitude layer tried (model {model.name}, timing allowance {model.timing_allowance_s:g} s); fly "
-               f"its setpoint stream")
-        flights[loser] = replace(flights[loser], refused=why)
-        messages.append(f"{loser} and {other}: {why}")
-    return FlightPlan(model, start_at, launch_s, flights, report, tuple(messages))
+            f = self.flights[loser]
+            why = (f"comes {-c.shortfall_m:.2f} m closer to {other.id!r} than the {self.margin_m:g} m margin "
+                   f"allows")
+            attempts = f.attempts if mends[loser] <= MENDS_PER_VEHICLE else (
+                *f.attempts, MissionAttempt(f"{MENDS_PER_VEHICLE} conflicts mended already", False, why))
+            self.flights[loser] = replace(f, refused=_refusal(attempts), attempts=tuple(attempts))
+
+    def candidates(self, f: VehicleFlight, t_c: float) -> list[Form]:
+        """Forms that may mend a conflict at mission time t_c, in order of cost (module docstring, step 3)."""
+        assert f.form is not None and f.path is not None and f.plan_times_s is not None and f.mission is not None
+        form = f.form
+        out: list[Form] = []
+        for share in DENSER:
+            t = max(share * form.tolerance_m, TOL_MIN_M)
+            out.append(replace(form, tight=_merge([*form.tight, (max(t_c - CONFLICT_WINDOW_S, 0.0),
+                                                                 t_c + CONFLICT_WINDOW_S, t)])))
+        before = np.flatnonzero(f.path.waypoint_times_s[:-1] <= t_c - 1.0)
+        if before.size and before[-1] > 0:
+            at = float(f.plan_times_s[before[-1]])
+            out += [replace(form, hold=(at, h)) for h in HOLDS_S]
+        out += [replace(form, hold=(0.0, h)) for h in DELAYS_S]
+        base = f.mission.waypoints_m[:, 2] - f.layer_m
+        floor = min(float(base.min()), self.model.ground_z_m + MIN_LAYER_HEIGHT_M)
+        out += [replace(form, layer_m=k * self.layer_m) for k in LAYERS if base.min() + k * self.layer_m >= floor]
+        return out
+
+    def mend(self, loser: str, other: Flight, shortfall_m: float, fleet: list[Flight]) -> VehicleFlight | None:
+        """The first candidate form of ``loser`` whose flight is certified and keeps its separation from every
+        other vehicle, or None (the attempts recorded on the vehicle's flight either way)."""
+        f = self.flights[loser]
+        v = self.vehicles[loser]
+        mine = next(x for x in fleet if x.id == loser)
+        t_c = _closest_instant(mine, other, self.launch_s)
+        attempts = list(f.attempts)
+        attempts.append(MissionAttempt(f.form.describe(f.mission.holds_s) if f.form and f.mission is not None
+                                       else "as before", False,
+                                       f"comes {-shortfall_m:.2f} m closer to {other.id!r} than the "
+                                       f"{self.margin_m:g} m margin allows at t = {t_c:.1f} s"))
+        for form in self.candidates(f, t_c):
+            trial, cert = v.flight(form, f.tolerance_m, attempts, self.launch_s, f.start_z_m)
+            if not cert.ok:
+                continue
+            mine = self.flight_of(trial)
+            worst = None
+            for o in fleet:
+                if o.id == loser:
+                    continue
+                rep = self.separation([mine, o])
+                if rep.conflicts and (worst is None or rep.min_margin_m < worst[1]):
+                    worst = (o.id, rep.min_margin_m)
+            if worst is None:
+                return replace(trial, attempts=tuple(attempts))
+            attempts[-1] = replace(attempts[-1], certified=False,
+                                   reason=f"comes {-worst[1]:.2f} m closer to {worst[0]!r} than the "
+                                          f"{self.margin_m:g} m margin allows")
+        self.flights[loser] = replace(f, attempts=tuple(attempts))
+        return None
 
 
-def _flight(f: VehicleFlight, traj: Any, radius_m: float, model: AutopilotModel) -> Flight:
-    """The vehicle as it would fly: its mission file's nominal flight where exported, else its setpoint stream
-    (the plan, hovering at the start before t = 0 and at the goal after t_f)."""
-    if f.mission_file and f.path is not None:
-        return Flight(f.id, f.path, radius_m, f.path.spatial_allowance_m, f.path.timing_allowance_s)
-    return Flight(f.id, traj, radius_m, model.tracking_allowance_m, 0.0)
+def _closest_instant(a: Flight, b: Flight, t0_s: float, step_s: float = 0.05) -> float:
+    """The mission time (s) at which two flights come closest (no time shift), on a ``step_s`` grid."""
+    t1 = max(a.motion.t_f, b.motion.t_f)
+    ts = np.arange(t0_s, t1 + step_s, step_s)
+    d = np.linalg.norm(a.motion.positions(ts) - b.motion.positions(ts), axis=-1)
+    return float(ts[int(np.argmin(d))])

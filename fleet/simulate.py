@@ -27,7 +27,7 @@ import json
 import math
 import tempfile
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -178,6 +178,10 @@ class Navigator:
             self.until = ((h * 3600 + m * 60 + sec) - start_at_s % day + day / 2) % day - day / 2
         self.leg, self.s, self.u, self.acc, self.t_last = 0, 0.0, 0.0, 0.0, launch_s
         self.wait_until: float | None = None
+        # the mission as certified: its hold at the start is what its NAV_DELAY waits beyond the common start
+        climb = model.climb_time_s(float(wp[0, 2]) - model.ground_z_m)
+        hold0 = self.until if self.until is not None else delay_s + launch_s + climb if delay is not None else 0.0
+        self.mission = replace(mission, holds_s=np.concatenate([[max(round(hold0, 3), 0.0)], mission.holds_s[1:]]))
 
     def __call__(self, t: float, x: Array) -> tuple[Array, Array, Array, float]:
         dt = t - self.t_last
@@ -241,12 +245,16 @@ class VehicleResult:
     rms_tracking_error_m: float
     max_model_deviation_m: float
     """Largest distance from the certified motion (the plan; a mission's nominal flight under the autopilot
-    model), allowing the model's timing allowance either way, m: the model holds while it is at most
-    ``allowance_m``."""
+    model), allowing the model's timing allowance either way, m."""
     allowance_m: float
-    """The spatial allowance the certificate gave this vehicle, m."""
+    """The spatial allowance the certificate gave this vehicle where it came nearest to leaving it, m (a
+    mission's allowance depends on the leg's speed and the turn: :meth:`uavplan.autopilot.FlownPath.allowance_at`)."""
     min_clearance_m: float
     nearest_obstacle: str | None
+    model_excess_m: float = -math.inf
+    """Largest distance beyond the allowance that applies there, m, over the samples (<= 0: the model holds)."""
+    flight_time_s: float = math.nan
+    """From the mission start (t = 0) to the first instant within ARRIVED_M of the goal, s (nan: never)."""
 
 
 @dataclass(frozen=True)
@@ -328,15 +336,34 @@ def load_exports(folder: Path) -> Exports:
     return Exports(folder, mission, site_of(mission), summary, archive)
 
 
-def _deviation(pos: Array, times: Array, nominal: Any, window_s: float) -> Array:
-    """Per sample, the distance (m) from ``pos`` (T, 3) to the nominal motion at any time within ``window_s``."""
+ARRIVED_M = 0.2
+"""A vehicle has arrived once it is this close to its goal, m (the flight time's end)."""
+
+
+def _deviation(pos: Array, times: Array, nominal: Any, window_s: float) -> tuple[Array, Array, Array]:
+    """Per sample of ``pos`` (T, 3): the distance (m) to the nominal motion at any time within ``window_s``, the
+    smallest distance beyond the allowance there (m, <= 0 inside it), and that allowance (m)."""
     k = int(math.ceil(window_s / CONTROL_DT_S))
     grid = times[0] + CONTROL_DT_S * np.arange(-k, len(times) + k)
     ref = nominal.positions(grid)
+    allow = nominal.allowance_at(grid)
     best = np.full(len(times), np.inf)
+    excess = np.full(len(times), np.inf)
+    at = np.zeros(len(times))
     for j in range(2 * k + 1):
-        best = np.minimum(best, np.linalg.norm(pos - ref[j:j + len(times)], axis=1))
-    return best
+        d = np.linalg.norm(pos - ref[j:j + len(times)], axis=1)
+        e = d - allow[j:j + len(times)]
+        better = e < excess
+        excess = np.where(better, e, excess)
+        at = np.where(better, allow[j:j + len(times)], at)
+        best = np.minimum(best, d)
+    return best, excess, at
+
+
+def _arrival_s(pos: Array, times: Array, goal: Array) -> float:
+    """The first mission time >= 0 at which ``pos`` comes within ARRIVED_M of ``goal``, s (nan: never)."""
+    near = np.flatnonzero((times >= 0.0) & (np.linalg.norm(pos - goal, axis=1) <= ARRIVED_M))
+    return float(times[near[0]]) if near.size else math.nan
 
 
 def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "missions"), workers: int = 1,
@@ -376,15 +403,15 @@ def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "mission
                     raise SimulationError(f"{plan}: summary.json says its mission file is certified, but it is "
                                           f"missing")
                 nav = Navigator(plan, origin, model, launch, start_at)
-                ref, first = nav, nav.points[0]
+                ref, first, goal = nav, nav.points[0], nav.points[-2]
                 nominal: Any = fly(nav.mission, model, launch_s=launch)
                 window, allowance = model.timing_allowance_s, nominal.spatial_allowance_m
             else:
                 stream = StreamReference(ex.folder / f"{vid}.tlog", start_at)
-                ref, first = stream, stream.first
+                ref, first, goal = stream, stream.first, stream.enu[0][-1]
                 nominal, window, allowance = None, 0.0, model.tracking_allowance_m
             jobs.append((af, ref, times, np.asarray(first, float)))
-            meta.append((vid, use_mission, nominal, window, allowance))
+            meta.append((vid, use_mission, nominal, window, allowance, goal))
         if progress:
             progress(f"{scenario}: flying {len(jobs)} vehicles on {workers} processes")
         if workers > 1:
@@ -395,14 +422,19 @@ def simulate(ex: Exports, *, scenarios: tuple[str, ...] = ("setpoints", "mission
         else:
             results = [_fly(j) for j in jobs]
         flown_pos: dict[str, Array] = paths.setdefault(scenario, {})
-        for (vid, use_mission, nominal, window, allowance), (pos, told) in zip(meta, results, strict=True):
+        for (vid, use_mission, nominal, window, allowance, goal), (pos, told) in zip(meta, results, strict=True):
             err = np.linalg.norm(pos[1:] - told[:-1], axis=1)
-            dev = err if nominal is None else _deviation(pos, times, nominal, window)
+            if nominal is None:
+                dev, excess, at = err, err - allowance, np.full(err.shape, allowance)
+            else:
+                dev, excess, at = _deviation(pos, times, nominal, window)
+            worst = int(np.argmax(excess))
             clear = ex.site.fcl.clearance(pos, ex.mission.vehicle(vid).safety_radius_m)
             flown_pos[vid] = pos
             vehicles.append(VehicleResult(vid, scenario, "mission" if use_mission else "setpoints",
                                           float(err.max()), float(np.sqrt(np.mean(err**2))), float(dev.max()),
-                                          allowance, clear.margin_m, clear.binding))
+                                          float(at[worst]), clear.margin_m, clear.binding, float(excess[worst]),
+                                          _arrival_s(pos, times, np.asarray(goal, float))))
         margin = ex.mission.deconfliction.separation_margin_m
         for i, a in enumerate(vids):
             for b in vids[i + 1:]:

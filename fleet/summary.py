@@ -81,9 +81,21 @@ class VehicleSummary:
 
 
 @dataclass(frozen=True)
+class MissionAttempt:
+    """One form of a vehicle's mission file that the search of :func:`uavplan.fleet.flights.flights_of` tried:
+    what it was (``form``: e.g. "as reduced (tolerance 0.21 m)", "denser waypoints at 12.0-19.5 s (tolerance
+    0.05 m)", "legs at 12.0-19.5 s at 60 % speed", "hold 4 s at waypoint 6", "NAV_DELAY 3 s", "altitude layer
+    +3 m"), whether the as-flown certificate accepted it, and why not."""
+
+    form: str
+    certified: bool
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
 class MissionFileSummary:
     """A vehicle's mission file as flown: certified and exported, or refused with why; its certificate's figures
-    (None where there is no certificate)."""
+    (None where there is no certificate); the form exported and every form tried, in order."""
 
     certified: bool
     model: str | None
@@ -98,6 +110,16 @@ class MissionFileSummary:
     max_speed_mps: list[float] | None
     launch_s: float | None
     touchdown_s: float | None
+    form: str | None = None
+    """The form exported (None when refused)."""
+    attempts: tuple[MissionAttempt, ...] = ()
+    """Every form tried, in the order of the search, the exported one last."""
+    holds_s: list[float] | None = None
+    """The hold at each waypoint, s (the first: NAV_DELAY beyond the common start)."""
+    flight_time_s: float | None = None
+    """The nominal flight from the mission start to the arrival at the goal, s (holds included)."""
+    decision: str = ""
+    """The vehicle's mission-file decision in one line (the console prints it)."""
 
 
 @dataclass(frozen=True)

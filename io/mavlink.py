@@ -14,7 +14,7 @@ import math
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import IO, Any, Literal
 
@@ -58,21 +58,22 @@ class MissionStart:
     launch_s: float
     climb_s: float
 
-    def delay_params(self, firmware: Firmware) -> tuple[float, float, float, float]:
-        """NAV_DELAY p1..p4. ArduPilot: -1 and the UTC hour, minute, second of the start (it waits for that
-        time of day, from its GPS clock). PX4 honours only p1: the seconds from the end of the climb to the
-        start, counted from a mission started for every vehicle at the same moment, ``launch_s`` before it."""
+    def delay_params(self, firmware: Firmware, hold_s: float = 0.0) -> tuple[float, float, float, float]:
+        """NAV_DELAY p1..p4, waiting ``hold_s`` (whole seconds) beyond the start. ArduPilot: -1 and the UTC hour,
+        minute, second it waits for (its GPS clock). PX4 honours only p1: the seconds from the end of the climb,
+        counted from a mission started for every vehicle at the same moment, ``launch_s`` before the start."""
         if firmware == "ardupilot":
-            t = self.start_at.astimezone(UTC)
+            t = (self.start_at + timedelta(seconds=float(hold_s))).astimezone(UTC)
             return (-1.0, float(t.hour), float(t.minute), float(t.second))
-        return (round(-self.launch_s - self.climb_s, 3), -1.0, -1.0, -1.0)
+        return (round(-self.launch_s - self.climb_s + float(hold_s), 3), -1.0, -1.0, -1.0)
 
 
 def mission_items(mission: WaypointMission, origin: Origin, *, acceptance_radius_m: float,
                   start: MissionStart | None = None, firmware: Firmware = "px4") -> list[MissionItem]:
-    """Take-off to the start, NAV_DELAY until the common start (if ``start``), then per leg a
-    DO_CHANGE_SPEED (ground speed, the leg's commanded speed) and the NAV_WAYPOINT it leads to (hold time,
-    acceptance radius, heading), and NAV_LAND at the goal. WGS84, altitude relative to home."""
+    """Take-off to the start, NAV_DELAY until the common start plus the mission's hold at the start (if
+    ``start``), then per leg a DO_CHANGE_SPEED (ground speed, the leg's commanded speed) and the NAV_WAYPOINT it
+    leads to (hold time, acceptance radius, heading), and NAV_LAND at the goal. WGS84, altitude relative to
+    home."""
     wp = np.asarray(mission.waypoints_m, float)
     lat, lon, _ = pymap3d.enu2geodetic(wp[:, 0], wp[:, 1], wp[:, 2], origin.latitude_deg,
                                        origin.longitude_deg, origin.altitude_amsl_m)
@@ -80,7 +81,8 @@ def mission_items(mission: WaypointMission, origin: Origin, *, acceptance_radius
     items = [MissionItem(MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT,
                          (0.0, 0.0, 0.0, float(heading[0]), float(lat[0]), float(lon[0]), float(wp[0, 2])))]
     if start is not None:
-        items.append(MissionItem(MAV_CMD_NAV_DELAY, MAV_FRAME_MISSION, (*start.delay_params(firmware), 0.0, 0.0, 0.0)))
+        items.append(MissionItem(MAV_CMD_NAV_DELAY, MAV_FRAME_MISSION,
+                                 (*start.delay_params(firmware, float(mission.holds_s[0])), 0.0, 0.0, 0.0)))
     for k in range(1, len(wp)):
         items.append(MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION,
                                  (1.0, round(float(mission.speeds_mps[k - 1]), 4), -1.0, 0.0, 0.0, 0.0, 0.0)))
@@ -94,7 +96,9 @@ def mission_items(mission: WaypointMission, origin: Origin, *, acceptance_radius
 
 def mission_from_items(items: Sequence[MissionItem], origin: Origin) -> tuple[WaypointMission, MissionItem | None]:
     """The waypoint mission a list of items describes (the inverse of :func:`mission_items`: the take-off
-    target, every NAV_WAYPOINT with the speed of the last DO_CHANGE_SPEED before it), and its NAV_DELAY."""
+    target, every NAV_WAYPOINT with the speed of the last DO_CHANGE_SPEED before it), and its NAV_DELAY (the
+    hold at the start is the NAV_DELAY's beyond the common start: ``holds_s[0]`` is 0 here, see
+    :meth:`MissionStart.delay_params`)."""
     pts: list[tuple[float, float, float]] = []
     yaw: list[float] = []
     holds: list[float] = []

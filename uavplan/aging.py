@@ -75,63 +75,86 @@ class AgingParameters:
     10 x 8 mm CFRP tube arm, 4 x 9 x 4 mm motor bearings and a 3S 2200 mAh LiPo pack. See ``FIELD_DOCS``."""
 
     arm_section_modulus_m3: float = _p(
-        5.80e-8, "m^3", "elastic section modulus Z of the arm root; pi (D^4 - d^4) / (32 D) for a 10 x 8 mm tube")
+        5.80e-8, "m^3", "elastic section modulus Z of the arm root; pi (D^4 - d^4) / (32 D) for a 10 x 8 mm tube",
+        Interval(float, 1e-11, 1e-3))
     sn_detail_category_pa: float = _p(
         36e6, "Pa", "stress range dsigma_C at N_C cycles; 36 MPa is the lowest detail category of EN 1993-1-9 "
-                    "(a conservative stand-in for a clamped arm root: fit it to the arm's own test data)")
-    sn_cycles_at_category: float = _p(2e6, "cycles", "N_C, the cycle count of the detail category (EN 1993-1-9)")
+                    "(a conservative stand-in for a clamped arm root: fit it to the arm's own test data)",
+        Interval(float, 1e6, 1e10))
+    sn_cycles_at_category: float = _p(2e6, "cycles", "N_C, the cycle count of the detail category (EN 1993-1-9)",
+        Interval(float, 1e3, 1e10))
     sn_slope: float = _p(3.0, "1", "S-N slope m, no cut-off (EN 1993-1-9, DNV-RP-C203 for m = 3)",
                          Interval(float, 1.0, 20.0))
     bearing_dynamic_load_n: float = _p(
         624.0, "N", "basic dynamic load rating C of a motor bearing (a 4 x 9 x 4 mm deep-groove ball bearing, "
-                    "manufacturers' catalogues), ISO 281")
+                    "manufacturers' catalogues), ISO 281",
+        Interval(float, 1.0, 1e7))
     bearing_life_exponent: float = _p(3.0, "1", "ISO 281 life exponent p (3 for ball bearings)",
                                       Interval(float, 1.0, 10.0))
-    pack_energy_j: float = _p(87_912.0, "J", "battery pack energy: 11.1 V x 2.2 Ah x 3600 s/h (3S 2200 mAh)")
+    pack_energy_j: float = _p(87_912.0, "J", "battery pack energy: 11.1 V x 2.2 Ah x 3600 s/h (3S 2200 mAh)",
+        Interval(float, 10.0, 1e9))
     drive_efficiency: float = _p(0.70, "1", "electrical-to-shaft efficiency of motor and ESC (0.6-0.8 typical for "
-                                            "small BLDC drives)", Interval(float, 0.0, 1.0, closed="right"))
-    avionics_power_w: float = _p(5.0, "W", "electrical power of flight controller, radio and sensors", _NONNEG)
-    start_soc: float = _p(1.0, "1", "state of charge at take-off", Interval(float, 0.0, 1.0, closed="right"))
+                                            "small BLDC drives)",
+        Interval(float, 0.05, 1.0))
+    avionics_power_w: float = _p(5.0, "W", "electrical power of flight controller, radio and sensors",
+        Interval(float, 0.0, 1e4))
+    start_soc: float = _p(1.0, "1", "state of charge at take-off",
+        Interval(float, 0.01, 1.0))
     battery_kd1: float = _p(1.5637e4, "1", "cycle-depth stress k_d1 of Xu's S_delta = 1 / (k_d1 delta^k_d2 + k_d3); "
-                                       "NMC: fitted to Schmalstieg et al. 2014 (see BATTERY_CHEMISTRIES)")
+                                       "NMC: fitted to Schmalstieg et al. 2014 (see BATTERY_CHEMISTRIES)",
+        Interval(float, 1e-3, 1e9))
     battery_kd2: float = _p(-1.905, "1", "cycle-depth stress k_d2 (NMC fit; Xu et al. 2018: -0.501 for LMO)",
                             Interval(float, -5.0, 0.0, "neither"))
     battery_kd3: float = _p(-8.156e3, "1", "cycle-depth stress k_d3 (NMC fit; Xu et al.: -1.23e5 for LMO)",
-                            Interval(float, None, 0.0, "right"))
+        Interval(float, -1e9, 0.0))
     battery_k_temperature: float = _p(0.07848, "1/K", "temperature stress k_T of S_T = exp(k_T (T - T_ref) T_ref / T) "
                                                       "= Arrhenius with E_a / R = k_T T_ref^2; NMC: E_a / R = 6976 K "
-                                                      "(Schmalstieg et al. 2014), Xu et al.: 0.0693 for LMO", _NONNEG)
+                                                      "(Schmalstieg et al. 2014), Xu et al.: 0.0693 for LMO",
+        Interval(float, 0.0, 10.0))
     battery_reference_temperature_c: float = _p(25.0, "degC", "T_ref of the temperature stress (Xu et al.)",
                                                 Interval(float, -60.0, 80.0))
     battery_k_soc: float = _p(1.153, "1", "state-of-charge stress k_sigma of S_sigma = exp(k_sigma (sigma - "
                                           "sigma_ref)); NMC: fitted to Schmalstieg et al.'s calendar rate, linear in "
-                                          "the open-circuit voltage, over SoC 0.1-1; Xu et al.: 1.04 for LMO", _NONNEG)
+                                          "the open-circuit voltage, over SoC 0.1-1; Xu et al.: 1.04 for LMO",
+        Interval(float, 0.0, 100.0))
     battery_reference_soc: float = _p(0.5, "1", "sigma_ref of the state-of-charge stress (Xu et al.)",
                                       Interval(float, 0.0, 1.0))
     battery_calendar_per_s: float = _p(1.328e-10, "1/s", "calendar aging k_t of S_t = k_t t; NMC: fitted to "
-                                                         "Schmalstieg et al.; Xu et al.: 4.14e-10 for LMO", _NONNEG)
+                                                         "Schmalstieg et al.; Xu et al.: 4.14e-10 for LMO",
+        Interval(float, 0.0, 1e-5))
     battery_alpha_sei: float = _p(0.1144, "1", "SEI film share alpha_sei of the capacity loss, Xu et al.'s L = 1 - "
                                                "alpha e^(-beta f_d) - (1 - alpha) e^(-f_d); NMC fit; Xu et al.: "
                                                "5.75e-2 for LMO", Interval(float, 0.0, 1.0, closed="left"))
-    battery_beta_sei: float = _p(43.40, "1", "SEI film rate beta_sei (NMC fit; Xu et al.: 121 for LMO)")
+    battery_beta_sei: float = _p(43.40, "1", "SEI film rate beta_sei (NMC fit; Xu et al.: 121 for LMO)",
+        Interval(float, 1e-3, 1e4))
     battery_end_of_life_capacity: float = _p(0.8, "1", "remaining capacity at end of life (industry convention)",
                                              Interval(float, 0.0, 1.0, closed="neither"))
     rated_exposure_life_s: float = _p(3.6e6, "s", "airframe exposure life at standard conditions, 1000 flight "
-                                                  "hours (an assumed manufacturer rating; no public source)")
-    activation_energy_ev: float = _p(0.7, "eV", "Arrhenius activation energy (JEDEC JEP122 typical 0.7 eV)")
-    peck_exponent: float = _p(3.0, "1", "Peck humidity exponent n (Peck 1986: about 3)", _NONNEG)
+                                                  "hours (an assumed manufacturer rating; no public source)",
+        Interval(float, 1.0, 1e10))
+    activation_energy_ev: float = _p(0.7, "eV", "Arrhenius activation energy (JEDEC JEP122 typical 0.7 eV)",
+        Interval(float, 0.01, 5.0))
+    peck_exponent: float = _p(3.0, "1", "Peck humidity exponent n (Peck 1986: about 3)",
+        Interval(float, 0.0, 20.0))
     reference_temperature_c: float = _p(25.0, "degC", "reference temperature of the Arrhenius factor",
                                         Interval(float, -60.0, 80.0))
     reference_humidity_pct: float = _p(50.0, "%", "reference relative humidity of the Peck factor",
                                        Interval(float, 0.0, 100.0, closed="right"))
     corrosivity_c1: float = _p(0.8, "1", "factor for ISO 9223 category C1 (very low); the factors are an "
-                                         "engineering judgement, C2 = 1 is the reference")
-    corrosivity_c2: float = _p(1.0, "1", "factor for C2 (low)")
-    corrosivity_c3: float = _p(1.3, "1", "factor for C3 (medium)")
-    corrosivity_c4: float = _p(1.7, "1", "factor for C4 (high)")
-    corrosivity_c5: float = _p(2.2, "1", "factor for C5 (very high)")
-    corrosivity_cx: float = _p(3.0, "1", "factor for CX (extreme: offshore, salt spray)")
-    reference_hover_s: float = _p(60.0, "s", "duration of the reference hover mission that normalises f5")
+                                         "engineering judgement, C2 = 1 is the reference",
+        Interval(float, 0.01, 100.0))
+    corrosivity_c2: float = _p(1.0, "1", "factor for C2 (low)",
+        Interval(float, 0.01, 100.0))
+    corrosivity_c3: float = _p(1.3, "1", "factor for C3 (medium)",
+        Interval(float, 0.01, 100.0))
+    corrosivity_c4: float = _p(1.7, "1", "factor for C4 (high)",
+        Interval(float, 0.01, 100.0))
+    corrosivity_c5: float = _p(2.2, "1", "factor for C5 (very high)",
+        Interval(float, 0.01, 100.0))
+    corrosivity_cx: float = _p(3.0, "1", "factor for CX (extreme: offshore, salt spray)",
+        Interval(float, 0.01, 100.0))
+    reference_hover_s: float = _p(60.0, "s", "duration of the reference hover mission that normalises f5",
+        Interval(float, 1.0, 86400.0))
     derate_headroom_per_damage: float = _p(
         0.5, "1", "share of the torque headroom above hover (tau_max - tau_hover) withdrawn per unit of the worst "
                   "arm or bearing damage (a uavplan rule, not a standard)", Interval(float, 0.0, 1.0))

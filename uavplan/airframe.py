@@ -12,8 +12,6 @@ from numpy.typing import NDArray
 
 from ._validation import Interval, check_params
 
-_POS = Interval(float, 0.0, None, closed="neither")
-
 
 @dataclass(frozen=True)
 class Airframe:
@@ -48,16 +46,16 @@ class Airframe:
     tau_max_nm: float = 0.05
     name: str = field(default="table1", compare=False)
 
-    _constraints: ClassVar[dict[str, Interval]] = {
-        "mass_kg": _POS,
-        "ixx_kg_m2": _POS,
-        "iyy_kg_m2": _POS,
-        "izz_kg_m2": _POS,
-        "gravity_mps2": _POS,
-        "drag_coef_nms2": _POS,
-        "thrust_coef_ns2": _POS,
-        "arm_m": _POS,
-        "tau_max_nm": _POS,
+    _constraints: ClassVar[dict[str, Interval]] = {  # physical ranges of a multirotor, from a 10 g micro to a 1 t
+        "mass_kg": Interval(float, 0.01, 1000.0),
+        "ixx_kg_m2": Interval(float, 1e-7, 1e4),
+        "iyy_kg_m2": Interval(float, 1e-7, 1e4),
+        "izz_kg_m2": Interval(float, 1e-7, 1e4),
+        "gravity_mps2": Interval(float, 0.1, 30.0),  # a small moon to Jupiter
+        "drag_coef_nms2": Interval(float, 1e-13, 1e-1),
+        "thrust_coef_ns2": Interval(float, 1e-11, 10.0),
+        "arm_m": Interval(float, 0.01, 10.0),
+        "tau_max_nm": Interval(float, 1e-7, 1e4),
     }
 
     def __post_init__(self) -> None:

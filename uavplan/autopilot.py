@@ -6,17 +6,35 @@ The model (:class:`AutopilotModel`, name ``uavplan-autopilot/1``), in the site's
 
 - **Launch.** The vehicle stands on the ground (z = ``ground_z_m``) below its start. NAV_TAKEOFF climbs
   vertically to the start altitude at ``takeoff_speed_mps`` (ramps at ``acceleration_mps2``), then NAV_DELAY
-  holds it at the start until the mission clock reaches 0 (the plan's t = 0, the fleet's common start).
+  holds it at the start until the mission clock reaches the mission's start hold (0 unless the mission waits
+  longer there: ``holds_s[0]``; the plan's t = 0 is the fleet's common start).
 - **Legs.** Straight lines between consecutive waypoints, each flown at the 3-D speed its DO_CHANGE_SPEED
   commands. Speed changes ramp at ``acceleration_mps2`` and begin when the vehicle passes a waypoint; before a
   stop (a waypoint with a hold time, and the last one) it brakes at the same rate to arrive at rest. Waypoints
   without a hold are passed through: the autopilot turns within ``acceptance_radius_m`` of the corner, so the
   flown path leaves the polyline by at most ``acceptance_radius_m * sin(theta / 2)`` at a turn of angle theta.
 - **Landing.** NAV_LAND right after the last waypoint: a vertical descent at ``landing_speed_mps`` to the ground.
-- **Allowances.** The vehicle stays within ``mission_tracking_allowance_m`` (plus the corner cut) of that nominal motion
-  in space, and within ``timing_allowance_s`` of it in time (start synchronisation, the autopilot's own speed
-  planning). The certificate inflates the safety radius by the spatial allowance; the fleet's separation
-  certificate compares every pair over every relative time shift within the sum of their timing allowances.
+- **Columns and volume.** The take-off and landing columns (ground to start, goal to ground) are checked against
+  the obstacles (and the geofence's polygon and zones) and, in the fleet, against the other vehicles; the flight
+  volume and the geofence's floor apply to the flight between them (a volume whose floor is above the ground is
+  entered by the take-off and left by the landing).
+- **Allowances** (:meth:`FlownPath.allowance_at`). The vehicle stays within ``mission_tracking_allowance_m`` of
+  the nominal motion on a straight leg at constant speed, and within that plus an excursion after its turns and
+  stops, in space; within ``timing_allowance_s`` of it in time (start synchronisation, the autopilot's own speed
+  shaping). A navigator changes the direction it is told to fly at a pass-through waypoint at once (by dv = 2 u
+  sin(theta / 2) at pass speed u and turn theta), and the vehicle's position loop follows with a lag: as a linear
+  loop of natural frequency ``loop_frequency_radps`` and damping ``loop_damping`` it strays by
+  dv |h(t - t_j)|, h the loop's response to a unit velocity step, and the excursions of successive turns add up
+  (a curve flown through dense waypoints strays as its centripetal acceleration over the loop's stiffness).
+  Slow legs thus need less room than fast ones, gentle turns less than sharp ones. Near each turn the vehicle
+  may also cut inside by ``acceptance_radius_m * sin(theta / 2)``; a stop from speed u overshoots by
+  ``min(u tau, a tau^2)`` (a: ``acceleration_mps2``, tau: the peak of h, :attr:`AutopilotModel.response_peak_s`).
+  The excursion may not exceed the acceptance radius: a vehicle further than that from its waypoint is not
+  sequenced on by the navigator, and the model no longer holds (``uavplan-fleet simulate``'s navigator then
+  diverges); such a mission is slowed before its turns (:func:`timed_mission`) or refused. The certificate
+  inflates the safety radius by the allowance where it applies; the fleet's separation certificate by the
+  largest one (``spatial_allowance_m``), over every relative time shift within the sum of the timing allowances.
+  ``uavplan-fleet simulate`` measures the deviation of simulated flights against this allowance, sample by sample.
 
 Set the autopilot's parameters to the model's: PX4 ``MPC_ACC_HOR`` / ArduPilot ``WPNAV_ACCEL`` (acceleration),
 ``MPC_TKO_SPEED`` / ``WPNAV_SPEED_UP`` (take-off), ``MPC_LAND_SPEED`` / ``LAND_SPEED`` (landing); the acceptance
@@ -27,7 +45,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -39,10 +57,21 @@ from .checks import CLEARANCE, CheckResult, StateCheck
 from .resolution import Resolution
 
 if TYPE_CHECKING:
+    from .obstacles import World
     from .problem import MissionProblem
 
 Array = NDArray[np.float64]
 MODEL_NAME = "uavplan-autopilot/1"
+KERNEL_DECAYS = 5.0
+"""A turn's excursion is followed for this many decay times 1 / (zeta omega) of the loop (then below 2 % of its
+peak)."""
+STOP_DECAYS = 3.0
+"""A stop's overshoot applies for this many decay times after the stop (less what a hold there absorbs)."""
+ALLOWANCE_BIN_M = 0.02
+"""The allowance is a step function of the arc length along the flown polyline, in bins of this length, m."""
+ALLOWANCE_STEP_M = 0.01
+"""Where a segment fails at its largest allowance, it is checked again by parts of one allowance, rounded up to
+this step, m."""
 
 
 @dataclass(frozen=True)
@@ -59,10 +88,15 @@ class AutopilotModel:
         Vertical speeds of NAV_TAKEOFF and NAV_LAND, m/s.
     tracking_allowance_m : float, default 0.15
         How far a vehicle flying its setpoint stream may be from it in space, m (position control error).
-    mission_tracking_allowance_m : float, default 0.35
-        How far a vehicle flying its waypoint mission may be from this model's nominal flight in space, m, on
-        top of the corner cut: the navigator's speed shaping and corners are tracked less tightly than a smooth
-        setpoint stream (``uavplan-fleet simulate`` measured up to 0.29 m on the bundled and hard sites).
+    mission_tracking_allowance_m : float, default 0.15
+        How far a vehicle flying its waypoint mission may be from this model's nominal flight on a straight leg
+        at constant speed, m; the excursions near waypoints come on top (module docstring).
+    loop_frequency_radps, loop_damping : float, default 1.41 and 0.4
+        Natural frequency (rad/s) and damping of the vehicle's position loop as it follows a change of the
+        direction it is told to fly (a navigator does not feed the turn's acceleration forward): the excursion
+        after a velocity change dv is dv |h|, h its response to a unit velocity step. The defaults fit
+        ``uavplan-fleet simulate``'s SE(3) controller (kp = 2 /s^2, so omega = 1.41 rad/s; its attitude loop's lag
+        leaves an effective damping of 0.4: it strays 0.42 s x dv, tools/bench flown).
     timing_allowance_s : float, default 1.0
         How far ahead or behind the nominal motion it may be in time, s (the S-curves of a jerk-limited
         autopilot lag the model's constant-acceleration ramps by about a / (2 j) at every speed change).
@@ -77,22 +111,26 @@ class AutopilotModel:
     takeoff_speed_mps: float = 1.0
     landing_speed_mps: float = 0.5
     tracking_allowance_m: float = 0.15
-    mission_tracking_allowance_m: float = 0.35
+    mission_tracking_allowance_m: float = 0.15
+    loop_frequency_radps: float = 1.41
+    loop_damping: float = 0.4
     timing_allowance_s: float = 1.0
     settle_s: float = 2.0
     ground_z_m: float = 0.0
     name: ClassVar[str] = MODEL_NAME
 
     _constraints: ClassVar[dict[str, Interval]] = {
-        "acceleration_mps2": Interval(float, 0.0, 20.0, closed="right"),
-        "acceptance_radius_m": Interval(float, 0.0, 10.0, closed="right"),
-        "takeoff_speed_mps": Interval(float, 0.0, 10.0, closed="right"),
-        "landing_speed_mps": Interval(float, 0.0, 10.0, closed="right"),
+        "acceleration_mps2": Interval(float, 0.05, 20.0),
+        "acceptance_radius_m": Interval(float, 0.01, 10.0),
+        "takeoff_speed_mps": Interval(float, 0.05, 10.0),
+        "landing_speed_mps": Interval(float, 0.05, 10.0),
         "tracking_allowance_m": Interval(float, 0.0, 10.0),
         "mission_tracking_allowance_m": Interval(float, 0.0, 10.0),
+        "loop_frequency_radps": Interval(float, 0.1, 100.0),
+        "loop_damping": Interval(float, 0.05, 0.95),
         "timing_allowance_s": Interval(float, 0.0, 60.0),
         "settle_s": Interval(float, 0.0, 600.0),
-        "ground_z_m": Interval(float, None, None),
+        "ground_z_m": Interval(float, -1e5, 1e5),
     }
 
     def __post_init__(self) -> None:
@@ -102,6 +140,39 @@ class AutopilotModel:
         """Time of a rest-to-rest vertical move of ``height_m`` at the take-off speed and acceleration, s."""
         return sum(d for d, _, _ in _stop_profile(0.0, self.takeoff_speed_mps, abs(height_m),
                                                   self.acceleration_mps2))
+
+    def step_response_m(self, t_s: ArrayLike) -> Array:
+        """|h(t)|: how far (m) the position loop lags after a unit velocity step (1 m/s) at t = 0, at times t_s
+        (s; 0 before the step)."""
+        t = np.maximum(np.asarray(t_s, float), 0.0)
+        w, z = self.loop_frequency_radps, self.loop_damping
+        wd = w * math.sqrt(1.0 - z * z)
+        return np.asarray(np.abs(np.exp(-z * w * t) * np.sin(wd * t) / wd), float)
+
+    @property
+    def response_peak_s(self) -> float:
+        """The peak of |h|, s (m of excursion per m/s of velocity change): at t = atan(wd / (zeta w)) / wd."""
+        w, z = self.loop_frequency_radps, self.loop_damping
+        wd = w * math.sqrt(1.0 - z * z)
+        return float(self.step_response_m(math.atan2(wd, z * w) / wd))
+
+    @property
+    def decay_time_s(self) -> float:
+        """1 / (zeta omega): the time the loop's excursions take to decay by e, s."""
+        return 1.0 / (self.loop_damping * self.loop_frequency_radps)
+
+    @property
+    def max_turn_speed_change_mps(self) -> float:
+        """The largest velocity change one pass-through turn may make on its own, m/s: its excursion (the
+        response peak times dv) stays within the acceptance radius."""
+        return self.acceptance_radius_m / self.response_peak_s
+
+    def stop_excursion_m(self, u_mps: ArrayLike) -> Array:
+        """How far (m) a vehicle overshoots a stop it brakes for from speed u_mps: min(u tau, a tau^2), tau the
+        response peak (its brake ends at most tau late)."""
+        u = np.asarray(u_mps, float)
+        tau = self.response_peak_s
+        return np.asarray(np.minimum(u * tau, self.acceleration_mps2 * tau * tau), float)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, **asdict(self)}
@@ -209,25 +280,36 @@ class WaypointMission:
 
 
 def timed_mission(waypoints_m: ArrayLike, times_s: ArrayLike, yaw_rad: ArrayLike, v_max_mps: Sequence[float],
-                  model: AutopilotModel) -> WaypointMission:
+                  model: AutopilotModel, *, speed_caps_mps: ArrayLike | None = None,
+                  holds_s: ArrayLike | None = None) -> WaypointMission:
     """The mission whose nominal flight passes each waypoint (K, 3) at its plan time (K,) s where the model
-    allows: leg by leg, the slowest commanded speed that arrives in time, capped per axis by v_max_mps."""
+    allows: leg by leg, the slowest commanded speed that arrives in time, capped per axis by v_max_mps, by
+    ``speed_caps_mps`` (K - 1,) if given, and so that every pass-through turn changes the velocity by at most
+    :attr:`AutopilotModel.max_turn_speed_change_mps`. ``holds_s`` (K,): hold times (the first: a wait at the
+    start), each delaying what follows."""
     wp = np.asarray(waypoints_m, float)
     t = np.asarray(times_s, float)
+    holds = np.zeros(len(wp)) if holds_s is None else np.asarray(holds_s, float)
     lengths = np.linalg.norm(np.diff(wp, axis=0), axis=1)
     speeds = np.zeros(len(wp) - 1)
-    u, clock = 0.0, 0.0
+    caps = np.full(len(wp) - 1, np.inf) if speed_caps_mps is None else np.asarray(speed_caps_mps, float)
+    half = 0.5 * WaypointMission(wp, speeds, np.zeros(len(wp)), holds).turn_angles_rad()
+    with np.errstate(divide="ignore"):
+        turn_cap = np.where(half > 1e-9, model.max_turn_speed_change_mps / (2.0 * np.sin(half)), np.inf)
+    u, clock, late = 0.0, float(holds[0]), float(holds[0])
     vmax = np.asarray(v_max_mps, float)
     for k, length in enumerate(lengths):
         direction = np.abs(wp[k + 1] - wp[k]) / max(length, 1e-12)
         cap = float(np.min(vmax / np.maximum(direction, 1e-12)))
-        stop = k == len(lengths) - 1
-        target = max(t[k + 1] - clock, 1e-3)  # catch up with the plan's clock if an earlier leg was late
+        stop = k == len(lengths) - 1 or holds[k + 1] > 0
+        cap = min(cap, float(caps[k]), float(turn_cap[k + 1]) if not stop else math.inf)
+        target = max(t[k + 1] + late - clock, 1e-3)  # catch up with the plan's clock if an earlier leg was late
         speeds[k] = leg_speed(u, float(length), target, model.acceleration_mps2, stop, cap)
         phases = _profile(u, speeds[k], float(length), model.acceleration_mps2, stop)
-        clock += _duration(phases)
+        clock += _duration(phases) + float(holds[k + 1])
+        late += float(holds[k + 1])
         u = _end_speed(phases)
-    return WaypointMission(wp, speeds, np.asarray(yaw_rad, float), np.zeros(len(wp)))
+    return WaypointMission(wp, speeds, np.asarray(yaw_rad, float), holds)
 
 
 @dataclass(frozen=True)
@@ -236,7 +318,10 @@ class FlownPath:
     and the arc length along it as a piecewise-quadratic function of the mission clock.
 
     t0_s: launch time (< 0 when the climb precedes the mission start); t_f: touchdown time, s.
-    waypoint_times_s: (K,) when the nominal flight passes each mission waypoint (start at 0).
+    waypoint_times_s: (K,) when the nominal flight passes each mission waypoint (leaves the start: its hold).
+    allowance_edges_m (B + 1,) and allowance_extra_m (B,): a step function of the arc length (m): between two
+    edges the vehicle may stray ``extra`` m more than ``tracking_allowance_m`` (the excursions after turns and
+    stops, the corner cuts; the module docstring).
     """
 
     vertices_m: Array
@@ -250,12 +335,20 @@ class FlownPath:
     waypoint_times_s: Array
     yaw_rad: Array
     spatial_allowance_m: float
-    """The tracking allowance plus the largest corner cut, m (what the fleet's separation check inflates by)."""
+    """The largest allowance anywhere on the flight, m (what the fleet's separation check inflates by)."""
     timing_allowance_s: float
     leg_speeds_mps: Array = field(default_factory=lambda: np.zeros(0))
     tracking_allowance_m: float = 0.0
-    corner_cuts_m: Array = field(default_factory=lambda: np.zeros(0))
-    """(K,) how far the turn at each mission waypoint may cut inside the polyline, m (0 at the ends)."""
+    allowance_edges_m: Array = field(default_factory=lambda: np.zeros(1))
+    allowance_extra_m: Array = field(default_factory=lambda: np.zeros(0))
+    turn_excursion_m: float = 0.0
+    """The largest excursion after turns (the loop's lag, module docstring), m."""
+    excursion_limit_m: float = math.inf
+    """The largest excursion the model holds for (the acceptance radius), m."""
+    worst_turn: int = 0
+    """The mission waypoint whose turn contributes most where the excursion is largest."""
+    worst_turn_arc_m: float = 0.0
+    """Where (arc length, m) the excursion after turns is largest."""
     acceptance_radius_m: float = 0.0
 
     def arc_at(self, t_s: ArrayLike) -> Array:
@@ -274,6 +367,18 @@ class FlownPath:
         f = np.where(seg > 0, (s - self.arc_m[j]) / np.where(seg > 0, seg, 1.0), 0.0)
         out: Array = self.vertices_m[j] + f[..., None] * (self.vertices_m[j + 1] - self.vertices_m[j])
         return out
+
+    def allowance_at_arc(self, s_m: ArrayLike) -> Array:
+        """The spatial allowance (m) at arc lengths s_m: the straight-leg allowance plus the excursion there."""
+        s = np.asarray(s_m, float)
+        if self.allowance_extra_m.size == 0:
+            return np.full(s.shape, self.tracking_allowance_m)
+        b = np.clip(np.searchsorted(self.allowance_edges_m, s, side="right") - 1, 0, self.allowance_extra_m.size - 1)
+        return np.asarray(self.tracking_allowance_m + self.allowance_extra_m[b], float)
+
+    def allowance_at(self, t_s: ArrayLike) -> Array:
+        """The spatial allowance (m) of the nominal motion at mission times t_s (s)."""
+        return self.allowance_at_arc(self.arc_at(t_s))
 
     def positions(self, t_s: ArrayLike) -> Array:
         """(..., 3) nominal positions (m) at mission times t_s (s): on the ground before launch and after
@@ -295,6 +400,11 @@ class FlownPath:
         n = max(2, int(math.ceil(self.arc_m[-1] / step_m)) + 1)
         return self.points_at_arc(np.linspace(0.0, self.arc_m[-1], n))
 
+    @property
+    def flight_time_s(self) -> float:
+        """From the mission start (t = 0) to the arrival at the goal, s (holds included)."""
+        return float(self.waypoint_times_s[-1])
+
 
 def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | None = None) -> FlownPath:
     """The nominal flight of ``mission`` under ``model`` (see the module docstring). ``launch_s``: the mission
@@ -302,6 +412,7 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
     ``settle_s`` before 0); a launch too late to climb and settle in time is moved earlier."""
     a = model.acceleration_mps2
     wp = np.asarray(mission.waypoints_m, float)
+    holds = np.asarray(mission.holds_s, float)
     launch = np.array([wp[0, 0], wp[0, 1], model.ground_z_m])
     land = np.array([wp[-1, 0], wp[-1, 1], model.ground_z_m])
     vertices = np.vstack([launch, wp, land])
@@ -311,21 +422,27 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
     t0 = -(_duration(climb) + model.settle_s)
     t0 = t0 if launch_s is None else min(float(launch_s), t0)
     phases += climb
-    phases.append((max(-t0 - _duration(climb), 0.0), 0.0, 0.0))  # NAV_DELAY until the mission clock is 0
-    times = [0.0]
-    u, clock = 0.0, 0.0
+    wait0 = max(-t0 - _duration(climb), 0.0) + float(holds[0])
+    phases.append((wait0, 0.0, 0.0))  # NAV_DELAY until the mission clock reaches the start's hold
+    times = [float(holds[0])]
+    u, clock = 0.0, float(holds[0])
     lengths = mission.leg_lengths_m
+    k_n = len(wp)
+    pass_u, peak = np.zeros(k_n), np.zeros(k_n)
     for k, length in enumerate(lengths):
-        stop = k == len(lengths) - 1 or mission.holds_s[k + 1] > 0
+        stop = k == len(lengths) - 1 or holds[k + 1] > 0
         leg = _profile(u, float(mission.speeds_mps[k]), float(length), a, stop)
         phases += leg
         clock += _duration(leg)
+        peak[k + 1] = max([u, *(p[1] for p in leg), _end_speed(leg)])
         u = _end_speed(leg)
+        pass_u[k + 1] = u
         times.append(clock)
-        if mission.holds_s[k + 1] > 0:
-            phases.append((float(mission.holds_s[k + 1]), 0.0, 0.0))
-            clock += float(mission.holds_s[k + 1])
-    phases += _stop_profile(0.0, model.landing_speed_mps, float(arc[-1] - arc[-2]), a)
+        if holds[k + 1] > 0:
+            phases.append((float(holds[k + 1]), 0.0, 0.0))
+            clock += float(holds[k + 1])
+    landing = _stop_profile(0.0, model.landing_speed_mps, float(arc[-1] - arc[-2]), a)
+    phases += landing
     d = np.array([p[0] for p in phases])
     u0 = np.array([p[1] for p in phases])
     acc = np.array([p[2] for p in phases])
@@ -334,17 +451,67 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
     # round-off of the closed-form pieces: scale the arc so the last piece ends exactly on the ground
     total = float(np.sum(u0 * d + 0.5 * acc * d * d))
     scale = arc[-1] / total if total > 0 else 1.0
-    turns = mission.turn_angles_rad()
-    cuts = model.acceptance_radius_m * np.sin(0.5 * turns) * (np.asarray(mission.holds_s) <= 0)
-    cuts[[0, -1]] = 0.0
-    cut = float(np.max(cuts, initial=0.0))
-    return FlownPath(vertices_m=vertices, arc_m=arc, phase_t_s=starts, phase_s_m=s0 * scale,
+    path = FlownPath(vertices_m=vertices, arc_m=arc, phase_t_s=starts, phase_s_m=s0 * scale,
                      phase_u_mps=u0 * scale, phase_a_mps2=acc * scale, t0_s=t0, t_f=float(t0 + d.sum()),
                      waypoint_times_s=np.asarray(times), yaw_rad=np.asarray(mission.yaw_rad, float),
-                     spatial_allowance_m=model.mission_tracking_allowance_m + cut,
+                     spatial_allowance_m=model.mission_tracking_allowance_m,
                      timing_allowance_s=model.timing_allowance_s, leg_speeds_mps=np.asarray(mission.speeds_mps),
-                     tracking_allowance_m=model.mission_tracking_allowance_m, corner_cuts_m=cuts,
-                     acceptance_radius_m=model.acceptance_radius_m)
+                     tracking_allowance_m=model.mission_tracking_allowance_m,
+                     excursion_limit_m=model.acceptance_radius_m, acceptance_radius_m=model.acceptance_radius_m)
+    return _with_allowance(path, mission, model, pass_u, peak, wait0, climb)
+
+
+def _with_allowance(path: FlownPath, mission: WaypointMission, model: AutopilotModel, pass_u: Array, peak: Array,
+                    wait0: float, climb: Sequence[Phase]) -> FlownPath:
+    """``path`` with its allowance (module docstring) as a step function of the arc length: the excursions
+    after turns (the loop's lag, added up over the turns, on the mission clock), the corner cuts (within the
+    acceptance radius of each pass-through waypoint) and the stops' overshoots."""
+    r = model.acceptance_radius_m
+    arc = path.arc_m
+    holds = np.asarray(mission.holds_s, float)
+    k_n = len(holds)
+    idx = np.arange(k_n)
+    half = 0.5 * mission.turn_angles_rad()
+    passing = (holds <= 0) & (idx > 0) & (idx < k_n - 1)
+    dv = np.where(passing, 2.0 * pass_u * np.sin(half), 0.0)
+    n_bins = max(1, int(math.ceil(arc[-1] / ALLOWANCE_BIN_M)))
+    edges = np.linspace(0.0, arc[-1], n_bins + 1)
+    extra = np.zeros(n_bins)
+
+    def raise_to(s0: float, s1: float, value: float) -> None:
+        b0 = max(int(np.searchsorted(edges, s0, side="right")) - 1, 0)
+        b1 = max(min(int(np.searchsorted(edges, s1, side="left")), n_bins), b0 + 1)
+        extra[b0:b1] = np.maximum(extra[b0:b1], value)
+
+    s_wp = arc[1:-1]  # mission waypoint j is vertex j + 1 of the flown polyline
+    lag, worst, worst_arc = 0.0, 0, 0.0
+    turns = np.flatnonzero(dv > 0)
+    if turns.size:  # the loop's lag after the turns, added up on the mission clock
+        t_turn = path.waypoint_times_s[turns]
+        u_max = float(max(np.max(path.leg_speeds_mps, initial=0.0), 1e-3))
+        dt = min(0.02, ALLOWANCE_BIN_M / u_max)
+        span = KERNEL_DECAYS * model.decay_time_s
+        t = np.arange(float(t_turn.min()), float(t_turn.max()) + span + dt, dt)
+        per = dv[turns][None, :] * model.step_response_m(t[:, None] - t_turn[None, :])  # (T, turns)
+        e = per.sum(axis=1)
+        k = int(np.argmax(e))
+        lag, worst, worst_arc = float(e[k]), int(turns[int(np.argmax(per[k]))]), float(path.arc_at(t[k]))
+        b = np.clip(np.searchsorted(edges, path.arc_at(t), side="right") - 1, 0, n_bins - 1)
+        np.maximum.at(extra, b, e)
+        extra[1:] = np.maximum(extra[1:], extra[:-1].copy())  # a bin's neighbours: the samples are a bin apart
+        extra[:-1] = np.maximum(extra[:-1], extra[1:].copy())
+    for j in np.flatnonzero(passing & (half > 0)):  # the corner cuts, within the acceptance radius
+        raise_to(float(s_wp[j] - r), float(s_wp[j] + r), r * float(np.sin(half[j])))
+    climb_peak = max((p[1] for p in climb), default=0.0)
+    v_next = np.append(np.asarray(mission.speeds_mps, float), model.landing_speed_mps)
+    for j in np.flatnonzero(~passing):  # the stops' overshoots, until the next leg has flown them out
+        over = float(model.stop_excursion_m(climb_peak if j == 0 else peak[j]))
+        hold = wait0 if j == 0 else float(holds[j])
+        after = r + float(v_next[j]) * max(STOP_DECAYS * model.decay_time_s - hold, 0.0)
+        raise_to(float(s_wp[j] - r), float(s_wp[j] + after), over)
+    return replace(path, spatial_allowance_m=model.mission_tracking_allowance_m + float(extra.max(initial=0.0)),
+                   allowance_edges_m=edges, allowance_extra_m=extra, turn_excursion_m=lag, worst_turn=worst,
+                   worst_turn_arc_m=worst_arc)
 
 
 # ---- the certificate of the flight ----------------------------------------------------------------------------
@@ -355,6 +522,8 @@ class FlownCertificate:
     min_clearance_m: the clearance check's margin with the safety radius inflated by the allowances.
     max_speed_mps: per-axis largest commanded speed (legs, climb, descent). max_timing_error_s: largest
     |nominal - plan| passing time over the waypoints. checks: every state check's result (clearance first).
+    segment_margins_m: the smallest margin (m) of every check on each segment of the flown polyline (the climb,
+    each mission leg, the landing; negative where it fails), for a search that mends a mission where it fails.
     """
 
     ok: bool
@@ -369,9 +538,19 @@ class FlownCertificate:
     touchdown_s: float
     reasons: tuple[str, ...]
     checks: tuple[CheckResult, ...] = ()
+    segment_margins_m: tuple[float, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _column_world(world: World) -> World:
+    """The world the take-off and landing columns are checked in: the geofence without its floor (the columns
+    pass through it, as they pass through the flight volume's floor)."""
+    fence = world.geofence
+    if fence is None or not math.isfinite(fence.floor_m):
+        return world
+    return replace(world, geofence=replace(fence, floor_m=-math.inf))
 
 
 def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: ArrayLike | None = None,
@@ -379,41 +558,67 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
                   vertical_speeds_mps: tuple[float, float] = (0.0, 0.0)) -> FlownCertificate:
     """Check the nominal flight of a mission against ``problem``: every state check (default: the problem's,
     as for the plan's certificate) on the flown polyline sampled at the resolution's clearance step, with the
-    safety radius inflated by the tracking allowance, and within the acceptance radius of each pass-through
-    waypoint by its corner cut as well; per-axis speeds within v_max; the flight volume.
+    safety radius inflated by the allowance where it applies (:meth:`FlownPath.allowance_at_arc`); per-axis
+    speeds within v_max; every turn's velocity change within the model's limit; the flight volume between the
+    take-off and landing columns (the columns: the checks, the geofence without its floor).
 
     plan_times_s: (K,) the plan's passing times of the waypoints, for the timing error (optional).
     vertical_speeds_mps: the take-off and landing speeds (checked against v_max along z).
     """
     res = Resolution() if resolution is None else resolution
     checks = state_checks(problem) if checks is None else tuple(checks)
-
-    def run(points: Array, allowance: float) -> tuple[CheckResult, ...]:
-        radius = round(problem.safety_radius_m + allowance, 9)
-        return tuple(c.check(points, problem.world, radius, res) for c in checks)
-
-    # the whole flight within the tracking allowance; around each turn, within its corner cut as well
-    base = path.tracking_allowance_m
-    pts = path.polyline_samples(res.clearance_step_m(problem.safety_radius_m + base))
-    results = run(pts, base)
-    for k in np.flatnonzero(path.corner_cuts_m > 1e-6):
-        s0 = path.arc_m[k + 1]  # vertex k + 1 of the flown polyline is mission waypoint k (0 is the launch)
-        step = res.clearance_step_m(problem.safety_radius_m + base + path.corner_cuts_m[k])
-        r = path.acceptance_radius_m
-        arc = np.linspace(s0 - r, s0 + r, max(3, int(math.ceil(2 * r / step)) + 1))
-        near = run(path.points_at_arc(arc), base + float(path.corner_cuts_m[k]))
-        results = tuple(min(a, b, key=lambda c: c.margin_m) for a, b in zip(results, near, strict=True))
-    clear = next((r for r in results if r.name == CLEARANCE), None)
+    columns = _column_world(problem.world)
+    step = res.clearance_step_m(problem.safety_radius_m + path.tracking_allowance_m)
+    n_seg = len(path.vertices_m) - 1
+    seg = np.full(n_seg, math.inf)
+    best: dict[str, CheckResult] = {}
+    bex = 0.0
+    for i in range(n_seg):
+        a, b = float(path.arc_m[i]), float(path.arc_m[i + 1])
+        s = np.linspace(a, b, max(2, int(math.ceil((b - a) / step)) + 1))
+        pts = path.points_at_arc(s)
+        allow = path.allowance_at_arc(s)
+        world = columns if i in (0, n_seg - 1) else problem.world
+        # the segment at its largest allowance first; where that fails, by the allowance of each part (in steps
+        # of ALLOWANCE_STEP_M, rounded up)
+        found = [c.check(pts, world, round(problem.safety_radius_m + float(allow.max()), 9), res) for c in checks]
+        if any(not r.ok for r in found):
+            level = np.ceil(allow / ALLOWANCE_STEP_M - 1e-9) * ALLOWANCE_STEP_M
+            found = []
+            for value in np.unique(level):
+                sel = level == value
+                radius = round(problem.safety_radius_m + float(value), 9)
+                found += [c.check(pts[sel], world, radius, res) for c in checks]
+        for r in found:
+            seg[i] = min(seg[i], r.margin_m)
+            if r.name not in best or r.margin_m < best[r.name].margin_m:
+                best[r.name] = r
+        if 0 < i < n_seg - 1:  # the flight volume holds between the columns
+            ex = float(problem.world.bounds_excess(pts).max())
+            seg[i] = min(seg[i], -ex)
+            bex = max(bex, ex)
+    results = tuple(best[c.name] for c in checks if c.name in best)
+    clear = best.get(CLEARANCE)
     d = np.diff(path.vertices_m[1:-1], axis=0)
     n = np.linalg.norm(d, axis=1)
     per_axis = np.abs(d) / np.where(n > 0, n, 1.0)[:, None] * path.leg_speeds_mps[:, None]
     vmax = per_axis.max(axis=0) if per_axis.size else np.zeros(3)
     vmax[2] = max(vmax[2], *vertical_speeds_mps)
     reasons = [r.reason or f"{r.name} check failed" for r in results if not r.ok]
-    for ax, v, lim in zip("xyz", vmax, problem.v_max_mps, strict=True):
-        if v > lim + 1e-9:
-            reasons.append(f"commanded speed along {ax} {v:.3f} m/s above the limit {lim} m/s")
-    bex = float(problem.world.bounds_excess(pts).max())
+    lim = np.asarray(problem.v_max_mps, float)
+    over = per_axis - lim[None, :] if per_axis.size else np.zeros((0, 3))
+    for ax, v, lv in zip("xyz", vmax, lim, strict=True):
+        if v > lv + 1e-9:
+            reasons.append(f"commanded speed along {ax} {v:.3f} m/s above the limit {lv} m/s")
+    if over.size:
+        seg[1:-1] = np.minimum(seg[1:-1], np.where(over.max(axis=1) > 1e-9, -over.max(axis=1), math.inf))
+    if path.turn_excursion_m > path.excursion_limit_m + 1e-9:
+        j = path.worst_turn
+        reasons.append(f"after the turn at waypoint {j} the vehicle would stray {path.turn_excursion_m:.2f} m, more "
+                       f"than the acceptance radius {path.excursion_limit_m:g} m (the navigator would not sequence "
+                       f"its waypoints)")
+        i = int(np.clip(np.searchsorted(path.arc_m, path.worst_turn_arc_m, side="right") - 1, 0, n_seg - 1))
+        seg[i] = min(seg[i], -(path.turn_excursion_m - path.excursion_limit_m))
     if bex > 1e-9:
         reasons.append(f"the flown path leaves the flight volume by {bex:.3f} m")
     timing = 0.0
@@ -424,4 +629,5 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
         timing_allowance_s=path.timing_allowance_s, min_clearance_m=math.inf if clear is None else clear.margin_m,
         binding=None if clear is None else clear.binding,
         max_speed_mps=(float(vmax[0]), float(vmax[1]), float(vmax[2])), max_timing_error_s=timing,
-        launch_s=path.t0_s, touchdown_s=path.t_f, reasons=tuple(reasons), checks=results)
+        launch_s=path.t0_s, touchdown_s=path.t_f, reasons=tuple(reasons), checks=results,
+        segment_margins_m=tuple(float(x) for x in seg))

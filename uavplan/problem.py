@@ -83,7 +83,7 @@ class ViolationWeights:
     """omega of eq. 17 (extended): the weight of each mean violation (a constraint's penalty column, by name) in
     <v_t>; 1 for every column not named. ``ViolationWeights(obstacle=2.0)``."""
 
-    _range: ClassVar[Interval] = Interval(float, 0.0, None, closed="left")
+    _range: ClassVar[Interval] = Interval(float, 0.0, 1e6)
     _constraints: ClassVar[Mapping[str, Interval]] = _EveryColumn(_range)
     """No fixed fields: the weight of every column, whichever constraint it belongs to, takes :attr:`_range`."""
 
@@ -138,7 +138,7 @@ class Weighting:
     omega: ViolationWeights = field(default_factory=ViolationWeights)
 
     _constraints: ClassVar[dict[str, Interval]] = {"alpha": Interval(float, 0.0, 1.0),
-                                                   "beta": Interval(float, 0.0, None, closed="left")}
+                                                   "beta": Interval(float, 0.0, 1e6)}
 
     def __post_init__(self) -> None:
         lam = np.asarray(self.preference, float)
@@ -255,9 +255,9 @@ class MissionProblem:
     checked by the certificate and named when it makes the mission infeasible."""
 
     _constraints: ClassVar[dict[str, Interval]] = {
-        "safety_radius_m": Interval(float, 0.0, None, closed="left"),
-        "energy_budget_j": Interval(float, 0.0, None, closed="neither"),
-        "t_max_s": Interval(float, 0.0, None, closed="neither"),
+        "safety_radius_m": Interval(float, 0.0, 100.0),
+        "energy_budget_j": Interval(float, 1.0, 1e9),  # 1 J is not a second of hover; 1 GJ no battery holds
+        "t_max_s": Interval(float, 0.0, 86400.0, closed="right"),  # a day
     }
 
     @property

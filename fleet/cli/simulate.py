@@ -64,12 +64,13 @@ def print_report(report: SimulationReport) -> None:
     from rich.table import Table
 
     t = Table(title="simulated flights (rotorpy, SE(3) control)")
-    for col in ("scenario", "vehicle", "flew", "max track. m", "rms track. m", "model dev. m", "allowance m",
-                "min clear. m"):
+    for col in ("scenario", "vehicle", "flew", "max track. m", "rms track. m", "model dev. m",
+                "beyond allowance m", "min clear. m", "flight s"):
         t.add_column(col, justify="left" if col in ("scenario", "vehicle", "flew") else "right")
     for v in report.vehicles:
         t.add_row(v.scenario, v.vehicle, v.flew, f"{v.max_tracking_error_m:.3f}", f"{v.rms_tracking_error_m:.3f}",
-                  f"{v.max_model_deviation_m:.3f}", f"{v.allowance_m:.3f}", f"{v.min_clearance_m:.3f}")
+                  f"{v.max_model_deviation_m:.3f}", f"{v.model_excess_m:+.3f}", f"{v.min_clearance_m:.3f}",
+                  f"{v.flight_time_s:.1f}")
     console = Console(width=120)
     console.print(t)
     for scenario in dict.fromkeys(p.scenario for p in report.pairs):

@@ -118,6 +118,71 @@ def annotation_at(root: type[BaseModel], loc: Loc) -> Any:
     return _strip(tp)
 
 
+def bounds_at(root: type[BaseModel], loc: Loc) -> dict[str, float]:
+    """The comparison bounds (ge, gt, le, lt) declared for the number at ``loc`` under ``root`` (on the field or
+    on the item type of a tuple or list), or {}."""
+    tp: Any = root
+    meta: list[Any] = []
+    for item in loc:
+        tp = _strip(tp)
+        meta = []
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            field = tp.model_fields.get(str(item))
+            if field is None:
+                return {}
+            meta, tp = list(field.metadata), field.annotation
+        elif typing.get_origin(tp) in (tuple, list) and isinstance(item, int):
+            args = typing.get_args(tp)
+            if not args:
+                return {}
+            fixed = typing.get_origin(tp) is tuple and not (len(args) == 2 and args[1] is Ellipsis)
+            tp = args[item] if fixed and 0 <= item < len(args) else args[0]
+        else:
+            return {}
+    while True:  # the bounds of Annotated wrappers (inside an Optional too)
+        origin = typing.get_origin(tp)
+        if origin is typing.Annotated:
+            tp, *more = typing.get_args(tp)
+            meta += more
+        elif origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            if len(args) != 1:
+                break
+            tp = args[0]
+        else:
+            break
+    out: dict[str, float] = {}
+    for m in meta:
+        for part in [m, *getattr(m, "metadata", [])]:
+            for key in ("ge", "gt", "le", "lt"):
+                v = getattr(part, key, None)
+                if isinstance(v, int | float) and not isinstance(v, bool):
+                    out[key] = v
+    return out
+
+
+def _shown(bound: Any) -> Any:
+    if isinstance(bound, float) and bound.is_integer() and abs(bound) < 1e15:
+        return int(bound)  # declared as 0, reported as 0 rather than 0.0
+    return bound
+
+
+def _range_text(bounds: dict[str, float]) -> str | None:
+    """'[0.1, 30]', '(0, 10]': a range with both ends, as a mathematician writes it; None for a one-sided one."""
+    lo = ("[", bounds["ge"]) if "ge" in bounds else ("(", bounds["gt"]) if "gt" in bounds else None
+    hi = ("]", bounds["le"]) if "le" in bounds else (")", bounds["lt"]) if "lt" in bounds else None
+    if lo is None or hi is None:
+        return None
+    return f"{lo[0]}{number(lo[1])}, {number(hi[1])}{hi[0]}"
+
+
+def number(v: float) -> str:
+    """A bound as a person writes it: 0, 30, 0.1, 1e-05, 1e+10."""
+    if float(v).is_integer() and abs(v) < 1e6:
+        return str(int(v))
+    return f"{v:g}"
+
+
 def _fixed_length(tp: Any) -> int | None:
     if typing.get_origin(tp) is tuple:
         args = typing.get_args(tp)
@@ -165,10 +230,10 @@ def describe(err: ErrorDetails, root: type[BaseModel]) -> list[tuple[Loc, str]]:
         return [(loc[:-1], f"keys must be strings, {_got(found, with_kind=True)}")]
     if kind in _COMPARE:
         op, key = _COMPARE[kind]
-        bound = ctx.get(key)
-        if isinstance(bound, float) and bound.is_integer() and abs(bound) < 1e15:
-            bound = int(bound)  # declared as 0, reported as 0 rather than 0.0
-        return [(loc, f"must be {op} {show(bound)}, {_got(found)}")]
+        span = _range_text(bounds_at(root, loc))
+        if span is not None and key != "multiple_of":  # the field's whole range: both ends
+            return [(loc, f"must be in {span}, {_got(found)}")]
+        return [(loc, f"must be {op} {show(_shown(ctx.get(key)))}, {_got(found)}")]
     if kind == "finite_number":
         return [(loc, f"must be a finite number, {_got(found)}")]
     if kind in _TYPE:

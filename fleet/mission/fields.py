@@ -22,8 +22,6 @@ CONFIG = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 # Scalars are strict: a quoted "0.3" or a boolean where a number belongs is a mistake in a mission file, not
 # something to coerce. Lists may still be given where tuples are declared (YAML has no tuples).
 Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
-NonNegative = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
 AngleDeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-360, le=360)]
 Name = Annotated[str, Field(strict=True, pattern=NAME_PATTERN, max_length=64)]
 Int = Annotated[int, Strict()]
@@ -32,8 +30,15 @@ Coordinate = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-1e5, l
 """An ENU coordinate, m: finite and within 100 km of the site origin (``limits.MAX_COORDINATE_M``)."""
 Vec3 = tuple[Coordinate, Coordinate, Coordinate]
 Vec2 = tuple[Coordinate, Coordinate]
-SpeedMps = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=30)]
-"""A speed limit, m/s: the core needs > 0; the format caps it at 30 m/s (no quadrotor of ours flies faster)."""
+SpeedMps = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.1, le=30)]
+"""A speed limit, m/s, in [0.1, 30]: below 10 cm/s a flight of a few metres outlasts any battery; no quadrotor of
+ours flies faster than 30 m/s."""
+LengthM = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=1e-3, le=2e5)]
+"""A size of an obstacle, m, in [1 mm, 200 km] (the site is at most 100 km either side of its origin)."""
+ScaleFactor = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=1e-6, le=1e6)]
+"""A mesh's scale factor, in [1e-6, 1e6] (a model drawn in micrometres to one drawn in megametres)."""
+Weight = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)]
+"""A relative weight, in [0, 1e6]."""
 Serial = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z0-9][A-Za-z0-9._/-]*$", max_length=128)]
 
 _LOWER, _UPPER = ("ge", "gt"), ("le", "lt")
@@ -89,10 +94,11 @@ def _triple(value: Any) -> Any:
     return value
 
 
-_SCALE_SCHEMA = {"anyOf": [{"type": "number", "exclusiveMinimum": 0},
-                           {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0},
+_SCALE_SCHEMA = {"anyOf": [{"type": "number", "minimum": 1e-6, "maximum": 1e6},
+                           {"type": "array", "items": {"type": "number", "minimum": 1e-6, "maximum": 1e6},
                             "minItems": 3, "maxItems": 3}]}
-Scale = Annotated[tuple[Positive, Positive, Positive], BeforeValidator(_triple), WithJsonSchema(_SCALE_SCHEMA)]
+Scale = Annotated[tuple[ScaleFactor, ScaleFactor, ScaleFactor], BeforeValidator(_triple),
+                  WithJsonSchema(_SCALE_SCHEMA)]
 
 
 def fmt(values: Sequence[float]) -> str:

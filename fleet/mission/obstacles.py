@@ -11,7 +11,7 @@ from typing import Annotated, Self
 from pydantic import BaseModel, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from .errortext import FieldErrors, show
-from .fields import CONFIG, AngleDeg, Coordinate, Name, Positive, Scale, Vec2, Vec3
+from .fields import CONFIG, AngleDeg, Coordinate, LengthM, Name, Scale, Vec2, Vec3
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb", ".gltf")
 
@@ -27,7 +27,7 @@ class MeshSpec(BaseModel):
     rpy_deg: tuple[AngleDeg, AngleDeg, AngleDeg] = (0.0, 0.0, 0.0)
     """Roll about x, pitch about y, yaw about z, degrees; R = Rz(yaw) Ry(pitch) Rx(roll)."""
     scale: Scale = (1.0, 1.0, 1.0)
-    """Scale factor applied first: one number > 0 or [sx, sy, sz]."""
+    """Scale factor applied first: one number or [sx, sy, sz], each in [1e-6, 1e6]."""
     _resolved_path: Path | None = PrivateAttr(default=None)
 
     @field_validator("file")
@@ -55,8 +55,8 @@ class BoxSpec(BaseModel):
     model_config = CONFIG
     center_m: Vec3
     """Centre (east, north, up), m."""
-    size_m: tuple[Positive, Positive, Positive]
-    """Full edge lengths along its own x, y, z, m, each > 0."""
+    size_m: tuple[LengthM, LengthM, LengthM]
+    """Full edge lengths along its own x, y, z, m, each in [0.001, 200000]."""
     yaw_deg: AngleDeg = 0.0
     """Rotation about +z, degrees."""
 
@@ -67,8 +67,8 @@ class SphereSpec(BaseModel):
     model_config = CONFIG
     center_m: Vec3
     """Centre (east, north, up), m."""
-    radius_m: Positive
-    """Radius, m, > 0."""
+    radius_m: LengthM
+    """Radius, m, in [0.001, 200000]."""
 
 
 class CylinderSpec(BaseModel):
@@ -77,8 +77,8 @@ class CylinderSpec(BaseModel):
     model_config = CONFIG
     center_xy_m: Vec2
     """Axis position (east, north), m."""
-    radius_m: Positive
-    """Radius, m, > 0."""
+    radius_m: LengthM
+    """Radius, m, in [0.001, 200000]."""
     z_min_m: Coordinate | None = None
     """Bottom (ENU up), m; null: unbounded below."""
     z_max_m: Coordinate | None = None

@@ -13,7 +13,7 @@ from uavplan.planner import PlannerSettings
 from uavplan.pso import DEFAULT_ITERATIONS, DecompositionPSO, MaxIterations
 
 from .errortext import FieldErrors
-from .fields import CONFIG, Finite, Int, NonNegative, Positive, ranged
+from .fields import CONFIG, Finite, Int, ranged
 
 
 class PlannerSpec(BaseModel):
@@ -26,8 +26,8 @@ class PlannerSpec(BaseModel):
     """PSO iterations, in [1, 100000]."""
     subproblems: Int = ranged(DecompositionPSO, "n_subproblems", DecompositionPSO().n_subproblems)
     """Decomposition subproblems m-bar, in [1, 1000] and at most particles."""
-    seed: Int = Field(default=0, ge=0)
-    """Random seed, >= 0."""
+    seed: Int = Field(default=0, ge=0, le=2**63 - 1)
+    """Random seed, in [0, 2^63 - 1]."""
     method: Literal["svr", "bspline"] = "svr"
     """Trajectory model: 'svr' (the paper) or 'bspline' (the earlier method)."""
     time_law: Literal["adaptive", "cruise", "linear"] = "adaptive"
@@ -51,8 +51,8 @@ class DeconflictionSpec(BaseModel):
     """How plans of several vehicles are kept apart."""
 
     model_config = CONFIG
-    separation_margin_m: NonNegative = 0.5
-    """Extra distance between two vehicles' safety spheres, m, >= 0."""
+    separation_margin_m: Finite = Field(default=0.5, ge=0, le=100)
+    """Extra distance between two vehicles' safety spheres, m, in [0, 100]."""
     max_rounds: Int = Field(default=3, ge=1, le=20)
     """Replanning rounds before giving up, in [1, 20]."""
 
@@ -78,19 +78,26 @@ class AutopilotSpec(BaseModel):
 
     model_config = CONFIG
     acceleration_mps2: Finite = ranged(AutopilotModel, "acceleration_mps2", 2.0)
-    """Along-track acceleration and braking, m/s^2 (PX4 MPC_ACC_HOR, ArduPilot WPNAV_ACCEL), in (0, 20]."""
+    """Along-track acceleration and braking, m/s^2 (PX4 MPC_ACC_HOR, ArduPilot WPNAV_ACCEL), in [0.05, 20]."""
     acceptance_radius_m: Finite = ranged(AutopilotModel, "acceptance_radius_m", 0.5)
-    """Acceptance radius written into every waypoint, m, in (0, 10] (ArduPilot Copter: WPNAV_RADIUS)."""
+    """Acceptance radius written into every waypoint, m, in [0.01, 10] (ArduPilot Copter: WPNAV_RADIUS)."""
     takeoff_speed_mps: Finite = ranged(AutopilotModel, "takeoff_speed_mps", 1.0)
-    """Climb speed of the take-off, m/s (PX4 MPC_TKO_SPEED, ArduPilot WPNAV_SPEED_UP), in (0, 10]."""
+    """Climb speed of the take-off, m/s (PX4 MPC_TKO_SPEED, ArduPilot WPNAV_SPEED_UP), in [0.05, 10]."""
     landing_speed_mps: Finite = ranged(AutopilotModel, "landing_speed_mps", 0.5)
-    """Descent speed of the landing, m/s (PX4 MPC_LAND_SPEED, ArduPilot LAND_SPEED), in (0, 10]."""
+    """Descent speed of the landing, m/s (PX4 MPC_LAND_SPEED, ArduPilot LAND_SPEED), in [0.05, 10]."""
     tracking_allowance_m: Finite = ranged(AutopilotModel, "tracking_allowance_m", 0.15)
     """How far a vehicle may stray from what it is told to fly, m, in [0, 10]: plans keep this much more than
     the safety radius from obstacles and from each other, and mission files are certified with it."""
-    mission_tracking_allowance_m: Finite = ranged(AutopilotModel, "mission_tracking_allowance_m", 0.35)
-    """How far a vehicle flying its waypoint mission may stray from the model's nominal flight, m, in [0, 10]
-    (beyond the corner cut): mission files are certified with it, and refused where it does not fit."""
+    mission_tracking_allowance_m: Finite = ranged(AutopilotModel, "mission_tracking_allowance_m", 0.15)
+    """How far a vehicle flying its waypoint mission may stray from the model's nominal flight on a straight leg
+    at constant speed, m, in [0, 10]; near each waypoint the excursion of its turn or stop comes on top."""
+    loop_frequency_radps: Finite = ranged(AutopilotModel, "loop_frequency_radps", 1.41)
+    """Natural frequency of the vehicles' position loop, rad/s, in [0.1, 100]: with loop_damping, how far a vehicle
+    strays after a turn of its mission (``uavplan.autopilot``; fit it to your vehicles: uavplan-fleet simulate's
+    SE(3) controller has 1.41)."""
+    loop_damping: Finite = ranged(AutopilotModel, "loop_damping", 0.4)
+    """Effective damping of that loop, in [0.05, 0.95] (uavplan-fleet simulate's, with its attitude loop's lag:
+    0.4)."""
     timing_allowance_s: Finite = ranged(AutopilotModel, "timing_allowance_s", 1.0)
     """How far ahead of or behind its mission's nominal timing a vehicle may be, s, in [0, 60]."""
 
@@ -104,8 +111,8 @@ class OutputsSpec(BaseModel):
     model_config = CONFIG
     dir: Annotated[str, Field(strict=True, min_length=1)] = "out"
     """Output folder, relative to the current directory at run time."""
-    setpoint_rate_hz: Positive = Field(default=50.0, le=1000)
-    """Rate of the published setpoints, Hz, in (0, 1000]."""
+    setpoint_rate_hz: Finite = Field(default=50.0, ge=2, le=1000)
+    """Rate of the published setpoints, Hz, in [2, 1000] (PX4 leaves offboard mode below 2 Hz)."""
     zenoh: ZenohSpec | None = None
     """Optional Zenoh publishing."""
     start_at: datetime | None = Field(default=None, strict=False)

@@ -18,7 +18,7 @@ from uavplan.errors import ParameterError
 from uavplan.problem import OBJECTIVE_SPECS, MissionProblem, ViolationWeights, Weighting
 
 from .errortext import FieldErrors
-from .fields import CONFIG, AngleDeg, Bool, Finite, Int, Name, NonNegative, Serial, SpeedMps, Vec3, in_range, ranged
+from .fields import CONFIG, AngleDeg, Bool, Finite, Int, Name, Serial, SpeedMps, Vec3, Weight, in_range, ranged
 from .yamlmap import Loc
 
 BUILTIN_AIRFRAME = "table1"
@@ -70,7 +70,7 @@ class AirframeSpec(BaseModel):
     tau_max_nm: Finite = ranged(Airframe, "tau_max_nm", TABLE1.tau_max_nm)
     """Largest rotor drag torque, N m."""
     v_max_mps: tuple[SpeedMps, SpeedMps, SpeedMps] = (2.0, 2.0, 2.0)
-    """Per-axis speed limits (x, y, z), m/s, each in (0, 30]."""
+    """Per-axis speed limits (x, y, z), m/s, each in [0.1, 30]."""
     serial: Serial | None = None
     """Identity of the physical vehicle for the aging ledger, when one vehicle flies this airframe; optional."""
     aging: AgingSpec = AgingSpec()
@@ -132,7 +132,7 @@ class PoseSpec(BaseModel):
 
 def _preference_spec() -> type[BaseModel]:
     """The ``weighting.preference`` section: one weight per objective of :data:`uavplan.problem.OBJECTIVE_SPECS`."""
-    defs: dict[str, Any] = {o.name: (NonNegative, Field(1.0, description=f"Weight of {o.doc}."))
+    defs: dict[str, Any] = {o.name: (Weight, Field(1.0, description=f"Weight of {o.doc}, in [0, 1e6]."))
                             for o in OBJECTIVE_SPECS}
 
     def positive_sum(self: BaseModel) -> BaseModel:
@@ -178,7 +178,7 @@ class WeightingSpec(BaseModel):
     alpha: Finite = ranged(Weighting, "alpha", 0.5)
     """Policy coefficient of eq. 19, in [0, 1]."""
     beta: Finite = ranged(Weighting, "beta", 100.0)
-    """Relaxation multiplier: z1 = f1 (1 + beta <v_t>), >= 0."""
+    """Relaxation multiplier: z1 = f1 (1 + beta <v_t>), in [0, 1e6]."""
     omega: OmegaSpec = OmegaSpec()
     """Violation weights."""
 
@@ -203,16 +203,17 @@ class VehicleSpec(BaseModel):
     """Final pose (hover)."""
     via: tuple[PoseSpec, ...] = ()
     """Via points, in order: the vehicle passes through each (position and heading) without stopping; optional."""
-    safety_radius_m: Finite = ranged(MissionProblem, "safety_radius_m", 0.3, gt=0, le=10)
-    """Radius of the sphere around the vehicle that must stay clear of obstacles, m, in (0, 10]."""
-    t_max_s: Finite | None = ranged(MissionProblem, "t_max_s", None)
-    """Longest allowed flight time, s; null: 4 x the straight-line time plus 5 s."""
+    safety_radius_m: Finite = ranged(MissionProblem, "safety_radius_m", 0.3, ge=0.02, le=10)
+    """Radius of the sphere around the vehicle that must stay clear of obstacles, m, in [0.02, 10] (the file
+    needs a vehicle of some size; the core also takes a point, 0)."""
+    t_max_s: Finite | None = ranged(MissionProblem, "t_max_s", None, ge=0.1)
+    """Longest allowed flight time, s, in [0.1, 86400]; null: 4 x the straight-line time plus 5 s."""
     energy_budget_j: Finite | None = ranged(MissionProblem, "energy_budget_j", None)
-    """Largest allowed energy use, J; null: no budget."""
+    """Largest allowed energy use, J, in [1, 1e9]; null: no budget."""
     fixed_altitude: Bool = False
     """Fly at the start altitude throughout (start, via and goal at one z)."""
-    priority: Int = 0
-    """Planning order: higher plans first."""
+    priority: Int = Field(default=0, ge=-10**6, le=10**6)
+    """Planning order: higher plans first, in [-1000000, 1000000]."""
     weighting: WeightingSpec = WeightingSpec()
     """Preference used to select this vehicle's plan."""
     mavlink_system_id: Int | None = Field(default=None, ge=1, le=254)

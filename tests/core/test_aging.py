@@ -196,8 +196,13 @@ def test_derating_rule_and_refusal():
 
 def test_parameters_are_validated_with_their_range():
     with pytest.raises(ParameterError, match=r"The 'pack_energy_j' parameter of AgingParameters must be a float in "
-                                             r"the range \(0.0, inf\). Got -1.0 instead."):
+                                             r"the range \[10.0, 1000000000.0\]. Got -1.0 instead."):
         AgingParameters(pack_energy_j=-1.0)
+    # finite and positive, yet no arm and no battery: the values issue 23 found ending in an overflow
+    for name, value in (("arm_section_modulus_m3", 1e-300), ("sn_detail_category_pa", 1e-300),
+                        ("battery_calendar_per_s", 1e308)):
+        with pytest.raises(ParameterError, match=name):
+            AgingParameters(**{name: value})
     with pytest.raises(ParameterError, match="corrosivity"):
         Environment(corrosivity="C9")
 

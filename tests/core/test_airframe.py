@@ -71,8 +71,9 @@ def test_mixer_layout():
 
 
 def _range_message(name: str, shown: str) -> str:
-    return "^" + re.escape(f"The '{name}' parameter of Airframe must be a float in the range (0.0, inf). "
-                           f"Got {shown} instead.") + "$"
+    rng = Airframe._constraints[name]  # the physical range declared beside the parameter
+    return "^" + re.escape(f"The '{name}' parameter of Airframe must be a float in the range "
+                           f"[{float(rng.left)!r}, {float(rng.right)!r}]. Got {shown} instead.") + "$"
 
 
 @pytest.mark.parametrize(("name", "value", "shown"), [
@@ -90,6 +91,14 @@ def test_bad_parameter_is_named(name, value, shown):
 def test_infinite_parameter_is_rejected(name):
     with pytest.raises(ParameterError, match=_range_message(name, "inf")):
         Airframe(**{name: float("inf")})
+
+
+@pytest.mark.parametrize(("name", "value"), [("mass_kg", 1e-300), ("mass_kg", 1e300), ("arm_m", 1e-300),
+                                             ("thrust_coef_ns2", 1e300), ("tau_max_nm", 1e-300)])
+def test_values_beyond_a_multirotor_are_rejected(name, value):
+    # finite and positive, but no airframe: the physical range keeps them out of the numerics
+    with pytest.raises(ParameterError, match=f"'{name}' parameter of Airframe"):
+        Airframe(**{name: value})
 
 
 def test_non_number_rejected():

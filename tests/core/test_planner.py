@@ -138,7 +138,7 @@ def paper_like(**kw) -> MissionProblem:
 
 def test_negative_mass():
     with pytest.raises(ParameterError, match=r"The 'mass_kg' parameter of Airframe must be a float in the range "
-                                             r"\(0\.0, inf\)\. Got -0\.65 instead\."):
+                                             r"\[0\.01, 1000\.0\]\. Got -0\.65 instead\."):
         paper_like(airframe=Airframe(mass_kg=-0.65))
 
 

@@ -246,9 +246,9 @@ def test_schema_command(capsys: pytest.CaptureFixture[str]) -> None:
     assert schema["additionalProperties"] is False
     vehicle = schema["$defs"]["VehicleSpec"]["properties"]
     assert vehicle["safety_radius_m"] == {"default": 0.3, "description": vehicle["safety_radius_m"]["description"],
-                                          "exclusiveMinimum": 0, "maximum": 10, "title": "Safety Radius M",
+                                          "minimum": 0.02, "maximum": 10, "title": "Safety Radius M",
                                           "type": "number", "x-core-parameter": "MissionProblem.safety_radius_m"}
-    assert ", m, in (0, 10]" in vehicle["safety_radius_m"]["description"]
+    assert ", m, in [0.02, 10]" in vehicle["safety_radius_m"]["description"]
     assert schema["properties"]["version"]["const"] == 1
 
 

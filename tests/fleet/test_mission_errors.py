@@ -97,9 +97,9 @@ CASES: dict[str, tuple[dict[int, str], str]] = {
         {26: "    safety_radius: 0.3"},
         f"26: vehicles[0].safety_radius: unknown key, did you mean 'safety_radius_m'? (allowed: {ALL})"),
     "aging coefficient out of range": (
-        {16: "    aging: {pack_energy_j: -5.0}"}, "16: airframes[0].aging.pack_energy_j: must be > 0, got -5.0"),
+        {16: "    aging: {pack_energy_j: -5.0}"}, "16: airframes[0].aging.pack_energy_j: must be in [10, 1e+09], got -5.0"),
     "aging retire limit above 1": (
-        {16: "    aging: {retire_damage: 1.5}"}, "16: airframes[0].aging.retire_damage: must be <= 1, got 1.5"),
+        {16: "    aging: {retire_damage: 1.5}"}, "16: airframes[0].aging.retire_damage: must be in (0, 1], got 1.5"),
     "unknown aging key": (
         {16: "    aging: {pack_energy: 1.0}"},
         "16: airframes[0].aging.pack_energy: unknown key, did you mean 'pack_energy_j'? (allowed: "),
@@ -175,13 +175,13 @@ CASES: dict[str, tuple[dict[int, str], str]] = {
         "25: vehicles[0].goal.yaw_turn: must be one of 'shorter', 'counterclockwise' or 'clockwise', got 'left'"),
     "negative safety radius": (
         {26: "    safety_radius_m: -1.0"},
-        "26: vehicles[0].safety_radius_m: must be > 0, got -1.0"),
+        "26: vehicles[0].safety_radius_m: must be in [0.02, 10], got -1.0"),
     "negative v_max": (
         {16: "    v_max_mps: [2.0, -2.0, 1.0]"},
-        "16: airframes[0].v_max_mps[1]: must be > 0, got -2.0"),
+        "16: airframes[0].v_max_mps[1]: must be in [0.1, 30], got -2.0"),
     "alpha out of range": (
         {28: "      alpha: 1.5"},
-        "28: vehicles[0].weighting.alpha: must be <= 1, got 1.5"),
+        "28: vehicles[0].weighting.alpha: must be in [0, 1], got 1.5"),
     "alpha not finite": (
         {28: "      alpha: .nan"},
         "28: vehicles[0].weighting.alpha: must be a finite number, got nan"),
@@ -303,7 +303,7 @@ def test_every_error_is_kept_sorted_by_line(mission_dir: Path) -> None:
         load_mission("m.yaml")
     assert [(line, path) for line, path, _ in info.value.errors] == [
         (11, "environment.corrosivity"), (26, "vehicles[0].safety_radius_m"), (28, "vehicles[0].weighting.alpha")]
-    assert info.value.errors[1][2] == "must be > 0, got -1.0"
+    assert info.value.errors[1][2] == "must be in [0.02, 10], got -1.0"
     assert (info.value.source, info.value.line, info.value.path) == ("m.yaml", 11, "environment.corrosivity")
 
 
@@ -323,5 +323,5 @@ def test_merge_keys_and_anchors_are_followed(mission_dir: Path) -> None:
                  24: "", 25: "", 26: "", 27: "", 28: "",
                  29: "  - <<: *first", 30: "    id: uav2", 31: "    safety_radius_m: 0", 32: ""})
     Path("m.yaml").write_text(text)
-    with pytest.raises(MissionFileError, match=r"^m\.yaml:31: vehicles\[1\]\.safety_radius_m: must be > 0, got 0$"):
+    with pytest.raises(MissionFileError, match=r"^m\.yaml:31: vehicles\[1\]\.safety_radius_m: must be in \[0\.02, 10\], got 0$"):
         load_mission("m.yaml")

@@ -69,4 +69,5 @@ outputs:
   start_at: "2026-05-01T09:30:00Z"
   setpoint_frame: global
   autopilot: {acceleration_mps2: 1.5, acceptance_radius_m: 0.3, takeoff_speed_mps: 1.2, landing_speed_mps: 0.6,
-              tracking_allowance_m: 0.2, mission_tracking_allowance_m: 0.4, timing_allowance_s: 0.8}
+              tracking_allowance_m: 0.2, mission_tracking_allowance_m: 0.4, loop_frequency_radps: 1.6,
+              loop_damping: 0.5, timing_allowance_s: 0.8}
