@@ -57,7 +57,7 @@ from uavplan.waypoints import plan_waypoints
 
 from .deconflict import FleetResult
 from .mission import Mission
-from .separation import Flight, SeparationReport, flown_separation
+from .separation import Conflict, Flight, SeparationReport, flown_separation
 from .site import Site
 from .summary import FlownSummary, MissionAttempt, MissionFileSummary, VehicleFlownSummary
 from .task import VehicleTask
@@ -70,11 +70,18 @@ SETPOINTS = "setpoint-stream/1"
 """Name of the model the setpoint streams are certified under: the plan itself, planned with the safety radius
 plus the tracking allowance, followed on the mission clock."""
 DENSER = (0.5, 0.25, 0.0)
-"""Denser waypoints where the certificate fails: these shares of the base tolerance (0: TOL_MIN_M), in order."""
-SLOWER = (0.7, 0.5, 0.35)
-"""Lower leg speeds where it fails: these shares of the legs' speeds, in order (with the densest waypoints)."""
+"""Denser waypoints where the certificate fails: these shares of the base tolerance (at least TOL_MIN_M; 0:
+TOL_TIGHT_M), in order."""
+TOL_TIGHT_M = 0.005
+"""The smallest tolerance of denser waypoints, m: where a plan passes an obstacle with less room beyond its
+tracking allowance than TOL_MIN_M (a waypoint every few decimetres along a curve)."""
+SLOWER = (0.7, 0.5, 0.35, 0.2, 0.1)
+"""Lower leg speeds where it fails: these shares of the legs' speeds, in order (with the densest waypoints): at
+a tenth, a curve flown at 1.5 m/s strays a hundredth as far (the lag after turns grows with the speed squared)."""
 HOLDS_S = (1.0, 2.0, 4.0, 8.0)
 """Hold times tried at the last waypoint before a conflict, s."""
+GOAL_HOLDS_S = (2.0, 4.0, 8.0, 16.0, 32.0)
+"""Hover times tried at the goal before the landing, for a conflict in the landing column, s."""
 DELAYS_S = (1.0, 2.0, 4.0, 8.0, 16.0)
 """Waits beyond the common start tried in the NAV_DELAY, s (whole seconds: ArduPilot's NAV_DELAY waits for a
 time of day in whole seconds)."""
@@ -109,13 +116,15 @@ class Form:
                                                                               or self.layer_m) else []
         if self.tight:
             parts.append("denser waypoints at " + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b, _ in self.tight)
-                         + f" (tolerance {min(x for _, _, x in self.tight):.2f} m)")
+                         + f" (tolerance {min(x for _, _, x in self.tight):.3g} m)")
         if self.slow:
             parts.append("legs at " + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b, _ in self.slow)
                          + f" at {100 * min(x for _, _, x in self.slow):.0f} % speed")
         if self.hold is not None:
             j = None if holds_s is None else int(np.flatnonzero(holds_s > 0)[0]) if np.any(holds_s > 0) else None
+            last = holds_s is not None and j == len(holds_s) - 1
             parts.append(f"NAV_DELAY {self.hold[1]:g} s beyond the start" if j == 0 or self.hold[0] <= 0 else
+                         f"hold {self.hold[1]:g} s at the goal before landing" if last else
                          f"hold {self.hold[1]:g} s at waypoint {j if j is not None else '?'}")
         if self.layer_m:
             parts.append(f"altitude layer {self.layer_m:+g} m")
@@ -278,8 +287,7 @@ class _Vehicle:
                                         synchronised=sync if tight else None)
         holds = np.zeros(len(wp))
         if form.hold is not None:
-            j = 0 if form.hold[0] <= 0 else min(max(int(np.searchsorted(times, form.hold[0], "right")) - 1, 0),
-                                               len(wp) - 2)
+            j = 0 if form.hold[0] <= 0 else max(int(np.searchsorted(times, form.hold[0], "right")) - 1, 0)
             holds[j] = form.hold[1]
         v_max = self.problem.v_max_mps
         wm = timed_mission(wp, times, yaw, v_max, self.model, holds_s=holds)
@@ -336,12 +344,15 @@ def _alone(v: _Vehicle, tol: float, start_z_m: float) -> VehicleFlight:
         return flight
     assert flight.plan_times_s is not None
     windows = _failing_windows(cert, flight.plan_times_s)
-    form = base
+    form, tried = base, {base}
     for share in DENSER:
-        t = max(share * tol, TOL_MIN_M)
+        t = max(share * tol, TOL_MIN_M) if share > 0 else TOL_TIGHT_M
         if t >= tol and share > 0:
             continue
         form = replace(base, tight=_merge([(a, b, t) for a, b in windows]))
+        if form in tried:
+            continue
+        tried.add(form)
         flight, cert = v.flight(form, tol, attempts, None, start_z_m)
         if cert.ok:
             return flight
@@ -433,8 +444,32 @@ class _Fleet:
         return [self.flight_of(self.flights[t.id]) for t in self.tasks if self.plans[t.id].trajectory is not None]
 
     def separation(self, flights: list[Flight]) -> SeparationReport:
+        """The fleet's separation as flown: :func:`uavplan.fleet.separation.flown_separation` with each flight's
+        largest allowance; if a pair falls short there, every pair again with the allowance where each vehicle
+        is at each instant (:func:`_pair_margin`: a mission's allowance is small mid-leg, large near its stops
+        and sharp turns)."""
         horizon = max(f.motion.t_f for f in flights) if flights else 0.0
-        return flown_separation(flights, self.margin_m, self.resolution, t0_s=self.launch_s, t1_s=horizon)
+        report = flown_separation(flights, self.margin_m, self.resolution, t0_s=self.launch_s, t1_s=horizon)
+        if not report.conflicts:
+            return report
+        best, closest, conflicts = math.inf, report.closest, []
+        ts = np.linspace(self.launch_s, horizon, 400)
+        boxes = [(f.motion.positions(ts).min(axis=0) - f.allowance_m, f.motion.positions(ts).max(axis=0)
+                  + f.allowance_m) for f in flights]
+        step = max(float(np.max(np.abs(np.diff(f.motion.positions(ts), axis=0)))) for f in flights)
+        for i in range(len(flights)):
+            for j in range(i + 1, len(flights)):
+                (lo_i, hi_i), (lo_j, hi_j) = boxes[i], boxes[j]
+                gap = float(np.max(np.maximum(lo_j - hi_i, lo_i - hi_j))) - step
+                need = flights[i].radius_m + flights[j].radius_m + self.margin_m
+                if gap - need > max(best, 0.0):  # apart all along: neither a conflict nor the closest pair
+                    continue
+                m = _pair_margin(flights[i], flights[j], self.margin_m, self.resolution, self.launch_s, horizon)
+                if m < best:
+                    best, closest = m, (flights[i].id, flights[j].id)
+                if m < 0:
+                    conflicts.append(Conflict(i, j, m))
+        return SeparationReport(best, closest, tuple(conflicts))
 
     def deconflict(self, rank: dict[str, int]) -> SeparationReport:
         mends: dict[str, int] = {}
@@ -451,9 +486,7 @@ class _Fleet:
             loser = max(pick, key=rank.__getitem__)
             other = b if loser == a.id else a
             mends[loser] = mends.get(loser, 0) + 1
-            mended = self.mend(loser, other, c.shortfall_m, fleet) if mends[loser] <= MENDS_PER_VEHICLE else None
-            if mended is not None:
-                self.flights[loser] = mended
+            if mends[loser] <= MENDS_PER_VEHICLE and self.mend(loser, other, c.shortfall_m, fleet):
                 continue
             f = self.flights[loser]
             why = (f"comes {-c.shortfall_m:.2f} m closer to {other.id!r} than the {self.margin_m:g} m margin "
@@ -462,15 +495,21 @@ class _Fleet:
                 *f.attempts, MissionAttempt(f"{MENDS_PER_VEHICLE} conflicts mended already", False, why))
             self.flights[loser] = replace(f, refused=_refusal(attempts), attempts=tuple(attempts))
 
-    def candidates(self, f: VehicleFlight, t_c: float) -> list[Form]:
-        """Forms that may mend a conflict at mission time t_c, in order of cost (module docstring, step 3)."""
+    def candidates(self, f: VehicleFlight, t_c: float, *, timing_only: bool = False) -> list[Form]:
+        """Forms of a vehicle's mission that may mend a conflict at mission time t_c, in order of cost (module
+        docstring, step 3); with ``timing_only`` only the denser waypoints (the plan's timing kept)."""
         assert f.form is not None and f.path is not None and f.plan_times_s is not None and f.mission is not None
         form = f.form
         out: list[Form] = []
         for share in DENSER:
-            t = max(share * form.tolerance_m, TOL_MIN_M)
+            t = max(share * form.tolerance_m, TOL_MIN_M) if share > 0 else TOL_TIGHT_M
             out.append(replace(form, tight=_merge([*form.tight, (max(t_c - CONFLICT_WINDOW_S, 0.0),
                                                                  t_c + CONFLICT_WINDOW_S, t)])))
+        if timing_only:
+            return out
+        arrival = float(f.path.waypoint_times_s[-1])
+        if t_c >= arrival - 1.0:  # at its goal or landing: hover there (as its plan does) until the other passes
+            out += [replace(form, hold=(float(f.plan_times_s[-1]), h)) for h in GOAL_HOLDS_S]
         before = np.flatnonzero(f.path.waypoint_times_s[:-1] <= t_c - 1.0)
         if before.size and before[-1] > 0:
             at = float(f.plan_times_s[before[-1]])
@@ -481,37 +520,58 @@ class _Fleet:
         out += [replace(form, layer_m=k * self.layer_m) for k in LAYERS if base.min() + k * self.layer_m >= floor]
         return out
 
-    def mend(self, loser: str, other: Flight, shortfall_m: float, fleet: list[Flight]) -> VehicleFlight | None:
-        """The first candidate form of ``loser`` whose flight is certified and keeps its separation from every
-        other vehicle, or None (the attempts recorded on the vehicle's flight either way)."""
-        f = self.flights[loser]
-        v = self.vehicles[loser]
+    def mend(self, loser: str, other: Flight, shortfall_m: float, fleet: list[Flight]) -> bool:
+        """Mend a conflict between ``loser`` (which has a mission file) and ``other`` at its instant: denser
+        waypoints for the loser, then for the other (if it has a mission file: its timing may be what drifted),
+        then holds (the loser's first), then altitude layers (the loser's first). The first form certified on
+        its own that keeps every separation replaces that vehicle's flight. Every form tried is recorded on its
+        vehicle's flight."""
         mine = next(x for x in fleet if x.id == loser)
         t_c = _closest_instant(mine, other, self.launch_s)
-        attempts = list(f.attempts)
-        attempts.append(MissionAttempt(f.form.describe(f.mission.holds_s) if f.form and f.mission is not None
-                                       else "as before", False,
-                                       f"comes {-shortfall_m:.2f} m closer to {other.id!r} than the "
-                                       f"{self.margin_m:g} m margin allows at t = {t_c:.1f} s"))
-        for form in self.candidates(f, t_c):
-            trial, cert = v.flight(form, f.tolerance_m, attempts, self.launch_s, f.start_z_m)
+        what = (f"comes {-shortfall_m:.2f} m closer to {{}} than the {self.margin_m:g} m margin allows at "
+                f"t = {t_c:.1f} s")
+        both = [loser, other.id] if self.flights[other.id].mission_file else [loser]
+        forms = {x: self.candidates(self.flights[x], t_c) for x in both}
+        plan = [(x, f) for x in both for f in forms[x][:len(DENSER)]]  # both keep their plans' timing
+        plan += [(x, f) for x in both for f in forms[x][len(DENSER):] if f.hold is not None]  # then wait
+        plan += [(x, f) for x in both for f in forms[x][len(DENSER):] if f.layer_m != forms[x][0].layer_m]
+        attempts: dict[str, list[MissionAttempt]] = {}
+        tried: dict[str, set[Form | None]] = {}
+        for vid, form in plan:
+            f = self.flights[vid]
+            if vid not in attempts:  # the conflict, as the first line of this vehicle's mending
+                attempts[vid] = [*f.attempts, MissionAttempt(
+                    f.form.describe(f.mission.holds_s) if f.form and f.mission is not None else "as before", False,
+                    what.format(repr(other.id if vid == loser else loser)))]
+                tried[vid] = {f.form}
+            if form in tried[vid]:
+                continue
+            tried[vid].add(form)
+            trial, cert = self.vehicles[vid].flight(form, f.tolerance_m, attempts[vid], self.launch_s, f.start_z_m)
             if not cert.ok:
                 continue
-            mine = self.flight_of(trial)
+            flight = self.flight_of(trial)
+            first = other.id if vid == loser else loser
             worst = None
-            for o in fleet:
-                if o.id == loser:
-                    continue
-                rep = self.separation([mine, o])
-                if rep.conflicts and (worst is None or rep.min_margin_m < worst[1]):
-                    worst = (o.id, rep.min_margin_m)
+            for o in sorted((self.flight_of(self.flights[x.id]) for x in fleet if x.id != vid),
+                            key=lambda x: x.id != first):
+                horizon = max(flight.motion.t_f, o.motion.t_f)
+                m = _pair_margin(flight, o, self.margin_m, self.resolution, self.launch_s, horizon)
+                if m < 0:
+                    worst = (o.id, m)
+                    break  # this form fails: the next one
             if worst is None:
-                return replace(trial, attempts=tuple(attempts))
-            attempts[-1] = replace(attempts[-1], certified=False,
-                                   reason=f"comes {-worst[1]:.2f} m closer to {worst[0]!r} than the "
-                                          f"{self.margin_m:g} m margin allows")
-        self.flights[loser] = replace(f, attempts=tuple(attempts))
-        return None
+                self.flights[vid] = replace(trial, attempts=tuple(attempts[vid]))
+                for x, recorded in attempts.items():
+                    if x != vid:
+                        self.flights[x] = replace(self.flights[x], attempts=tuple(recorded))
+                return True
+            attempts[vid][-1] = replace(attempts[vid][-1], certified=False,
+                                        reason=f"comes {-worst[1]:.2f} m closer to {worst[0]!r} than the "
+                                               f"{self.margin_m:g} m margin allows")
+        for x, recorded in attempts.items():
+            self.flights[x] = replace(self.flights[x], attempts=tuple(recorded))
+        return False
 
 
 def _closest_instant(a: Flight, b: Flight, t0_s: float, step_s: float = 0.05) -> float:
@@ -520,3 +580,43 @@ def _closest_instant(a: Flight, b: Flight, t0_s: float, step_s: float = 0.05) ->
     ts = np.arange(t0_s, t1 + step_s, step_s)
     d = np.linalg.norm(a.motion.positions(ts) - b.motion.positions(ts), axis=-1)
     return float(ts[int(np.argmin(d))])
+
+
+def _allowances(f: Flight, t_s: Array) -> Array:
+    """How far (m) the vehicle of ``f`` may stray from its motion at mission times t_s: a mission's allowance
+    where its nominal flight is then (:meth:`uavplan.autopilot.FlownPath.allowance_at`), a stream's constant."""
+    motion = f.motion
+    if isinstance(motion, FlownPath):
+        return motion.allowance_at(t_s)
+    return np.full(t_s.shape, f.allowance_m)
+
+
+def _pair_margin(a: Flight, b: Flight, margin_m: float, resolution: Resolution, t0_s: float, t1_s: float) -> float:
+    """The smallest centre distance of two flights minus what they must keep (their safety radii, the margin and
+    each one's allowance where it is then), over [t0_s, t1_s] and every relative time shift within the sum of
+    their timing windows, on the separation grid of ``resolution`` (as
+    :func:`uavplan.fleet.separation.flown_separation` samples it, with allowances that vary along each flight).
+    What the separation module reports per pair is its smallest margin under each flight's largest allowance;
+    this is the figure for one pair that falls short there, computed from its two flights."""
+    probe = np.linspace(t0_s, t1_s, 800)
+    speeds = [float(np.max(np.linalg.norm(f.motion.derivatives(probe)[1, :, :3], axis=-1))) for f in (a, b)]
+    dt = resolution.separation_dt_s(min(a.radius_m, b.radius_m), max(speeds))
+    k_max = int(math.ceil((a.window_s + b.window_s) / dt))
+    n = int(math.ceil((t1_s - t0_s) / dt)) + 1
+    ts = t0_s + dt * np.arange(-k_max, n + k_max)
+    pa, pb = a.motion.positions(ts), b.motion.positions(ts)
+    aa, ab = _allowances(a, ts), _allowances(b, ts)
+    need = a.radius_m + b.radius_m + margin_m
+    core = slice(k_max, k_max + n)
+    gap = np.linalg.norm(pa[core] - pb[core], axis=-1) - aa[core]
+    best = float(np.min(gap - ab[core]))  # no shift: an upper bound of the smallest margin (+ need)
+    # a shift moves b by at most its speed times the shift, and its allowance is at most its largest: only the
+    # instants whose bound can beat the unshifted figure need every shift
+    idx = np.flatnonzero(gap - speeds[1] * k_max * dt * 1.01 - float(ab.max()) <= best)
+    for k in range(-k_max, k_max + 1):
+        if idx.size == 0:
+            break
+        j = idx + k_max + k
+        d = np.linalg.norm(pa[idx + k_max] - pb[j], axis=-1) - aa[idx + k_max] - ab[j]
+        best = min(best, float(d.min()))
+    return best - need

@@ -139,7 +139,7 @@ class AgingParameters:
     reference_temperature_c: float = _p(25.0, "degC", "reference temperature of the Arrhenius factor",
                                         Interval(float, -60.0, 80.0))
     reference_humidity_pct: float = _p(50.0, "%", "reference relative humidity of the Peck factor",
-                                       Interval(float, 0.0, 100.0, closed="right"))
+                                       Interval(float, 1.0, 100.0))
     corrosivity_c1: float = _p(0.8, "1", "factor for ISO 9223 category C1 (very low); the factors are an "
                                          "engineering judgement, C2 = 1 is the reference",
         Interval(float, 0.01, 100.0))

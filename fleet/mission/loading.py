@@ -136,7 +136,9 @@ def _load(label: str, raw: bytes, text: str, *, context: dict[str, Any], file: P
         from uavplan.pso import DEFAULT_ITERATIONS
 
         n, it = planner.get("particles", 48), planner.get("iterations", DEFAULT_ITERATIONS)
-        if isinstance(n, int) and isinstance(it, int) and n * it > limits.MAX_SWARM_EVALUATIONS:
+        # each within its own range (else the schema names the field and its range) but together too many
+        if isinstance(n, int) and isinstance(it, int) and 0 < n <= 10**5 and 0 < it <= 10**5 \
+                and n * it > limits.MAX_SWARM_EVALUATIONS:
             raise MissionFileError(f"particles x iterations must be <= {limits.MAX_SWARM_EVALUATIONS} "
                                    f"evaluations per vehicle, got {n} x {it} = {n * it}", source=label,
                                    line=doc.line_of(("planner",)), path="planner")
