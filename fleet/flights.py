@@ -159,13 +159,17 @@ class VehicleFlight:
 
     @property
     def decision(self) -> str:
-        """The final mission-file decision in one line."""
-        if not self.mission_file or self.mission is None or self.form is None:
-            return f"{self.id}: {self.refused or 'no mission file'}"
+        """The final mission-file decision in one line (every form tried and why it failed: ``attempts``)."""
         tried = [a for a in self.attempts if not a.certified]
-        first = "; tried first: " + "; ".join(f"{a.form}: {a.reason}" for a in tried) if tried else ""
+        if not self.mission_file or self.mission is None or self.form is None:
+            if not tried:
+                return f"{self.id}: {self.refused or 'no mission file'}"
+            last = tried[-1]
+            return (f"{self.id}: mission file refused (fly its setpoint stream): {len(tried)} forms tried, the "
+                    f"last {last.form}: {last.reason} (every form and why: summary.json flown)")
+        after = f", after {len(tried)} forms that failed (summary.json flown)" if tried else ""
         return (f"{self.id}: mission file certified, {self.form.describe(self.mission.holds_s)} "
-                f"({len(self.mission.waypoints_m)} waypoints){first}")
+                f"({len(self.mission.waypoints_m)} waypoints){after}")
 
     def summary(self) -> VehicleFlownSummary:
         c = self.certificate

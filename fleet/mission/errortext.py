@@ -145,10 +145,10 @@ def bounds_at(root: type[BaseModel], loc: Loc) -> dict[str, float]:
             tp, *more = typing.get_args(tp)
             meta += more
         elif origin in (typing.Union, types.UnionType):
-            args = [a for a in typing.get_args(tp) if a is not type(None)]
-            if len(args) != 1:
+            kept = [a for a in typing.get_args(tp) if a is not type(None)]
+            if len(kept) != 1:
                 break
-            tp = args[0]
+            tp = kept[0]
         else:
             break
     out: dict[str, float] = {}

@@ -72,6 +72,7 @@ def test_mixer_layout():
 
 def _range_message(name: str, shown: str) -> str:
     rng = Airframe._constraints[name]  # the physical range declared beside the parameter
+    assert rng.left is not None and rng.right is not None
     return "^" + re.escape(f"The '{name}' parameter of Airframe must be a float in the range "
                            f"[{float(rng.left)!r}, {float(rng.right)!r}]. Got {shown} instead.") + "$"
 

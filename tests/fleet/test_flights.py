@@ -110,3 +110,41 @@ def test_crossing_mission_files_flown_as_waypoint_missions_keep_the_separation(t
         need = 0.3 + 0.3 + 0.5  # both safety radii and the mission's margin
         d = np.linalg.norm(flights["east"] - flights["north"], axis=1)
         assert d.min() >= need, f"flown as waypoint missions the pair comes {d.min():.2f} m close, {need} required"
+
+
+FLOOR: dict[str, Any] = {
+    "version": 1,
+    "site": {"name": "terrace", "origin": {"latitude_deg": 53.5, "longitude_deg": 9.97, "altitude_amsl_m": 5.0},
+             # the flight volume starts 1.5 m above the ground: take-off and landing cross its floor
+             "bounds": {"min_enu_m": [-12, -12, 1.5], "max_enu_m": [12, 12, 8]}},
+    "obstacles": [{"name": "kiosk", "box": {"center_m": [0, 3, 2], "size_m": [2, 2, 4]}}],
+    "vehicles": [
+        {"id": "east", "start": {"position_m": [-9, 0, 3]}, "goal": {"position_m": [9, 0, 3]}, "fixed_altitude": True,
+         "priority": 1},
+        {"id": "north", "start": {"position_m": [5, -9, 4], "yaw_deg": 90}, "goal": {"position_m": [5, 9, 4]},
+         "fixed_altitude": True},
+    ],
+    "planner": {"particles": 12, "iterations": 10, "subproblems": 3, "seed": 2, "waypoints": 2},
+}
+
+
+def test_a_site_whose_flight_volume_starts_above_the_ground_keeps_its_mission_files(tmp_path: Path) -> None:
+    """Issue 23: the take-off and landing columns cross the volume's floor; the flight between stays in it. Every
+    vehicle gets its mission file, and the console says each vehicle's decision once."""
+    mission = tmp_path / "terrace.yaml"
+    mission.write_text(yaml.safe_dump(FLOOR))
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(mission), "-o", str(out),
+                           "--no-publish", "--start-at", "2026-05-01T09:30:00Z"], capture_output=True, text=True,
+                          timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    flown = json.loads((out / "summary.json").read_text())["flown"]
+    for v in FLOOR["vehicles"]:
+        mf = flown["vehicles"][v["id"]]["mission_file"]
+        assert mf["certified"], mf["refused"]
+        assert (out / f"{v['id']}.plan").is_file() and (out / f"{v['id']}.waypoints").is_file()
+        # the mission takes off from the ground (below the volume) and lands there
+        items = json.loads((out / f"{v['id']}.plan").read_text())["mission"]["items"]
+        assert items[0]["command"] == 22 and items[-1]["command"] == 21 and items[-1]["params"][6] == 0.0
+        decisions = [line for line in proc.stderr.splitlines() if line.startswith(f"uavplan-fleet: {v['id']}: ")]
+        assert len(decisions) == 1 and "mission file certified" in decisions[0], proc.stderr

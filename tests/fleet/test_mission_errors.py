@@ -97,7 +97,8 @@ CASES: dict[str, tuple[dict[int, str], str]] = {
         {26: "    safety_radius: 0.3"},
         f"26: vehicles[0].safety_radius: unknown key, did you mean 'safety_radius_m'? (allowed: {ALL})"),
     "aging coefficient out of range": (
-        {16: "    aging: {pack_energy_j: -5.0}"}, "16: airframes[0].aging.pack_energy_j: must be in [10, 1e+09], got -5.0"),
+        {16: "    aging: {pack_energy_j: -5.0}"},
+        "16: airframes[0].aging.pack_energy_j: must be in [10, 1e+09], got -5.0"),
     "aging retire limit above 1": (
         {16: "    aging: {retire_damage: 1.5}"}, "16: airframes[0].aging.retire_damage: must be in (0, 1], got 1.5"),
     "unknown aging key": (
@@ -323,5 +324,6 @@ def test_merge_keys_and_anchors_are_followed(mission_dir: Path) -> None:
                  24: "", 25: "", 26: "", 27: "", 28: "",
                  29: "  - <<: *first", 30: "    id: uav2", 31: "    safety_radius_m: 0", 32: ""})
     Path("m.yaml").write_text(text)
-    with pytest.raises(MissionFileError, match=r"^m\.yaml:31: vehicles\[1\]\.safety_radius_m: must be in \[0\.02, 10\], got 0$"):
+    with pytest.raises(MissionFileError,
+                       match=r"^m\.yaml:31: vehicles\[1\]\.safety_radius_m: must be in \[0\.02, 10\], got 0$"):
         load_mission("m.yaml")

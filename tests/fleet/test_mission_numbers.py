@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import io
 import json
 import math
 import shutil
+import tempfile
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
@@ -72,12 +72,12 @@ KIND_INDEX = {"mesh": 0, "box": 1, "sphere": 2, "cylinder": 3}
 EXTREMES = (0.0, -1.0, 1e-300, 1e300, math.inf, math.nan)
 
 
-def numeric_fields() -> list[tuple[tuple[Any, ...], str, dict[str, float]]]:
+def numeric_fields() -> list[tuple[tuple[Any, ...], str, dict[str, Any]]]:
     """Every numeric leaf of the mission schema: (path in a mission document, 'number' or 'integer', its bounds
     as JSON Schema keywords)."""
     schema = mission_json_schema()
     defs = schema["$defs"]
-    out: dict[tuple[Any, ...], tuple[str, dict[str, float]]] = {}
+    out: dict[tuple[Any, ...], tuple[str, dict[str, Any]]] = {}
 
     def walk(node: dict[str, Any], path: tuple[Any, ...], seen: frozenset[str]) -> None:
         if "$ref" in node:
@@ -87,9 +87,9 @@ def numeric_fields() -> list[tuple[tuple[Any, ...], str, dict[str, float]]]:
             return
         for sub in node.get("anyOf", []) + node.get("allOf", []):
             walk(sub, path, seen)
-        kind = node.get("type")
+        kind = str(node.get("type"))
         if kind in ("number", "integer"):
-            bounds = {k: node[k] for k in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum")
+            bounds: dict[str, Any] = {k: node[k] for k in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum")
                       if k in node}
             out.setdefault(path, (kind, bounds))
             return
@@ -137,7 +137,7 @@ def mutated(changes: dict[tuple[Any, ...], Any]) -> dict[str, Any]:
     return doc
 
 
-def in_range(value: Any, kind: str, bounds: dict[str, float]) -> bool:
+def in_range(value: Any, kind: str, bounds: dict[str, Any]) -> bool:
     """Whether the schema accepts ``value`` for a field of this kind and these bounds."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         return False
@@ -152,10 +152,14 @@ def in_range(value: Any, kind: str, bounds: dict[str, float]) -> bool:
 
 
 @contextlib.contextmanager
-def _captured() -> Iterator[tuple[io.StringIO, io.StringIO]]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        yield out, err
+def _captured() -> Iterator[list[str]]:
+    """stdout discarded, stderr collected (the one list item, once the block has run)."""
+    got: list[str] = []
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            yield got
+        err.seek(0)
+        got.append(err.read())
 
 
 def write(folder: Path, changes: dict[tuple[Any, ...], Any]) -> Path:
@@ -181,9 +185,9 @@ def validate(folder: Path, changes: dict[tuple[Any, ...], Any]) -> tuple[int, st
 def run_cli(folder: Path, changes: dict[tuple[Any, ...], Any], *command: str) -> tuple[int, str]:
     """``uavplan-fleet COMMAND FILE ...`` in-process on BASE with ``changes``: the exit code and stderr."""
     argv = [command[0], str(write(folder, changes)), *command[1:]]
-    with _captured() as (_, err):
+    with _captured() as err:
         code = main(argv)
-    return code, err.getvalue()
+    return code, err[0]
 
 
 @pytest.fixture(scope="module")

@@ -70,7 +70,9 @@ def test_simulate_flies_the_exports_within_their_allowances(planned: Path):
     files = {k for k, v in summary["flown"]["vehicles"].items() if v["mission_file"]["certified"]}
     for v in report["vehicles"]:
         assert v["min_clearance_m"] > 0  # the full safety radius kept, exact FCL distance of the flown path
-        assert v["max_model_deviation_m"] <= v["allowance_m"]  # the model the exports were certified under holds
+        # the model the exports were certified under holds: at every sample within the allowance that applies there
+        assert v["model_excess_m"] <= 0 and v["max_model_deviation_m"] >= v["model_excess_m"] + v["allowance_m"] - 1e-9
+        assert 0 < v["flight_time_s"] < 60
         expected = "mission" if v["scenario"] == "missions" and v["vehicle"] in files else "setpoints"
         assert v["flew"] == expected
     assert {p["scenario"] for p in report["pairs"]} == {"setpoints", "missions"}

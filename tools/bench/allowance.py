@@ -52,16 +52,16 @@ def cases() -> list[tuple[str, Array, float, float, float]]:
     out = []
     for a in (1.0, 2.0, 3.0):
         for v in (0.5, 1.0, 1.5, 2.0):
-            out += [(f"corner 10 deg", _corner(10), v, a, 0.0), (f"corner 30 deg", _corner(30), v, a, 0.0),
-                    (f"corner 60 deg", _corner(60), v, a, 0.0), (f"corner 90 deg", _corner(90), v, a, 0.0),
-                    (f"corner 90 deg, hold 1 s", _corner(90), v, a, 1.0)]
+            out += [("corner 10 deg", _corner(10), v, a, 0.0), ("corner 30 deg", _corner(30), v, a, 0.0),
+                    ("corner 60 deg", _corner(60), v, a, 0.0), ("corner 90 deg", _corner(90), v, a, 0.0),
+                    ("corner 90 deg, hold 1 s", _corner(90), v, a, 1.0)]
             if a == 2.0:
-                out += [(f"arc r 3 m every 0.3 m", _arc(3.0, 0.3), v, a, 0.0),
-                        (f"arc r 6 m every 0.5 m", _arc(6.0, 0.5), v, a, 0.0),
-                        (f"arc r 6 m every 2 m", _arc(6.0, 2.0), v, a, 0.0),
-                        (f"zigzag 0.4 m every 2 m", _zigzag(6, 0.4, 2.0), v, a, 0.0),
-                        (f"zigzag 0.3 m every 1 m", _zigzag(8, 0.3, 1.0), v, a, 0.0),
-                        (f"straight 16 m", _corner(0), v, a, 0.0)]
+                out += [("arc r 3 m every 0.3 m", _arc(3.0, 0.3), v, a, 0.0),
+                        ("arc r 6 m every 0.5 m", _arc(6.0, 0.5), v, a, 0.0),
+                        ("arc r 6 m every 2 m", _arc(6.0, 2.0), v, a, 0.0),
+                        ("zigzag 0.4 m every 2 m", _zigzag(6, 0.4, 2.0), v, a, 0.0),
+                        ("zigzag 0.3 m every 1 m", _zigzag(8, 0.3, 1.0), v, a, 0.0),
+                        ("straight 16 m", _corner(0), v, a, 0.0)]
     return out
 
 
@@ -118,7 +118,8 @@ def run(out: Path) -> dict[str, Any]:
                  f"{summary['within_allowance']} stay within their allowance at every sample (worst: "
                  f"{summary['worst_excess_m']:+.3f} m beyond it); of the rest (refused by the certificate), "
                  f"{summary['refused_and_diverged']} stray more than 1 m in the simulator.", "",
-             "| case | speed m/s | accel. m/s^2 | model holds | max dev. m | worst beyond allowance m | allowance there m |",
+             "| case | speed m/s | accel. m/s^2 | model holds | max dev. m | worst beyond allowance m | "
+             "allowance there m |",
              "|---|---|---|---|---|---|---|"]
     lines += [f"| {r['case']} | {r['speed_mps']:.1f} | {r['acceleration_mps2']:.0f} | {r['holds']} | "
               f"{r['max_deviation_m']:.3f} | {r['worst_excess_m']:+.3f} | {r['allowance_there_m']:.3f} |" for r in rows]

@@ -1,23 +1,30 @@
 """What is flown is what was certified: plan each site, certify its exports as flown, fly them in the simulator,
 and read every export with the tools operators use.
 
-    python -m tools.bench flown [--sites site canyon grove intersection longshort] [--out DIR] [--workers 2]
-                                [--base CHECKOUT] [--no-sim]
+    python -m tools.bench flown [--sites site terrace passage knot canyon grove intersection longshort]
+                                [--out DIR] [--workers 2] [--base CHECKOUT] [--no-sim] [--allowance]
 
-For each site (the bundled ``missions/site.yaml`` and the hard sites in ``tools/bench/sites/``): plan and deliver
-(``uavplan-fleet plan``'s pipeline), then
+For each site (the bundled ``missions/site.yaml`` and the sites in ``tools/bench/sites/``: an urban canyon, a
+dense grove, an 8-vehicle intersection, a 200 m route with a 2.5 m hop, a terrace whose flight volume starts
+1.5 m above the ground, a 3 m passage between walls flown both ways, a knot of crossing and head-on pairs): plan
+and deliver (``uavplan-fleet plan``'s pipeline), then
 
-- the as-flown certificate: mission files exported, moved to an altitude layer or refused; the smallest
-  clearance of a flown mission beyond the safety radius plus its allowance; the fleet's separation as flown;
+- the mission-file coverage: the share of vehicles whose setpoint streams certify that also get a certified
+  mission file; every refusal with the forms its search tried (``summary.json`` ``flown``);
+- the as-flown certificate: the smallest clearance of a flown mission beyond the safety radius plus its
+  allowance; the fleet's separation as flown;
 - ``uavplan-fleet simulate``'s flights (rotorpy): every setpoint stream, then every mission file (setpoint
-  streams where refused), all vehicles on one clock: violations, max tracking error, max deviation from the
-  certified motion against its allowance, smallest flown clearance (full safety radius) and separation;
+  streams where refused), all vehicles on one clock: violations, max tracking error, the largest deviation
+  beyond the allowance that applies there, smallest flown clearance (full safety radius) and separation, and
+  each vehicle's flight time (start to arrival) as a mission against its setpoint stream's;
 - pymavlink's ``mavlogdump.py`` (message counts), ``mavsummarize.py`` (start time), ``mavtogpx.py`` (points) on
   every ``.tlog``, and MAVSDK's ``mission_raw.import_qgroundcontrol_mission`` on every ``.plan`` (item count).
 
-``--base CHECKOUT`` also times ``uavplan-fleet plan missions/site.yaml`` once with that checkout's code (e.g.
-unchanged main) and once with this one, in this session, and prints the ratio. Writes ``flown.json`` and
-``flown.md`` to ``--out`` (default tools/bench/out/flown).
+``--base CHECKOUT`` also plans every site with that checkout's code (e.g. the previous main; its own
+``uavplan-fleet plan`` in a subprocess run from inside it, this tree's site files), in this session, for its
+coverage, and times ``uavplan-fleet plan missions/site.yaml`` with both (``--timing-runs``, default 1; 0: no
+timing). ``--allowance`` flies the grid of :mod:`tools.bench.allowance` (the model's allowance against the
+simulator). Writes ``flown.json`` and ``flown.md`` to ``--out`` (default tools/bench/out/flown).
 """
 
 from __future__ import annotations
@@ -128,12 +135,17 @@ def bench_site(name: str, path: Path, out: Path, *, workers: int, simulate_too: 
         return row
     fv = s.flown.vehicles
     files = [v.mission_file for v in fv.values() if v.mission_file.certified]
+    row["coverage"] = coverage(s.to_json())
     row["flown"] = {
         "mission_files": len(files), "layered": sum(1 for f in files if f.layer_m),
         "refused": {k: v.mission_file.refused for k, v in fv.items() if not v.mission_file.certified},
+        "forms": {k: v.mission_file.form for k, v in fv.items()},
+        "attempts": {k: len(v.mission_file.attempts) for k, v in fv.items()},
         "min_clearance_m": min((f.min_clearance_m for f in files if f.min_clearance_m is not None), default=None),
         "min_separation_margin_m": s.flown.min_separation_margin_m, "messages": list(s.flown.messages),
         "tolerance_m": {k: v.mission_file.tolerance_m for k, v in fv.items()},
+        "nominal_flight_time_s": {k: v.mission_file.flight_time_s for k, v in fv.items()},
+        "plan_t_f_s": {v.id: v.figure("t_f_s") for v in s.vehicles},
         "system_ids": {k: v.system_id for k, v in fv.items()}}
     row["tools"] = read_with_tools(folder)
     if simulate_too:
@@ -146,14 +158,48 @@ def bench_site(name: str, path: Path, out: Path, *, workers: int, simulate_too: 
             sim[scenario] = {
                 "max_tracking_error_m": max(v.max_tracking_error_m for v in vs),
                 "max_model_deviation_m": max(v.max_model_deviation_m for v in vs),
-                "deviation_within_allowance": all(v.max_model_deviation_m <= v.allowance_m for v in vs),
-                "worst_deviation": max(((v.vehicle, v.flew, v.max_model_deviation_m, v.allowance_m) for v in vs),
-                                       key=lambda x: x[2] - x[3]),
+                "deviation_within_allowance": all(v.model_excess_m <= 0 for v in vs),
+                "worst_deviation": max(((v.vehicle, v.flew, v.max_model_deviation_m, v.allowance_m,
+                                         v.model_excess_m) for v in vs), key=lambda x: x[4]),
+                "flight_time_s": {v.vehicle: v.flight_time_s for v in vs},
                 "min_clearance_m": min(v.min_clearance_m for v in vs),
                 "min_separation_margin_m": min((p.min_separation_margin_m for p in ps), default=None),
                 "flew": {v.vehicle: v.flew for v in vs}}
+        sp, mi = sim["setpoints"]["flight_time_s"], sim["missions"]["flight_time_s"]
+        sim["flight_time_ratio"] = {k: mi[k] / sp[k] for k in sp if sim["missions"]["flew"][k] == "mission"
+                                    and sp[k] and sp[k] == sp[k] and mi[k] == mi[k]}
         row["simulate"] = sim
     return row
+
+
+def coverage(summary: dict[str, Any]) -> dict[str, Any]:
+    """Of the vehicles whose plans (setpoint streams) certify, how many also get a certified mission file, from
+    a run's ``summary.json`` (any version that has ``flown``)."""
+    certified = [v["id"] for v in summary.get("vehicles", []) if v.get("certified")]
+    flown = (summary.get("flown") or {}).get("vehicles", {})
+    files = [k for k in certified if (flown.get(k) or {}).get("mission_file", {}).get("certified")]
+    return {"setpoints": len(certified), "mission_files": len(files),
+            "refused": {k: (flown.get(k) or {}).get("mission_file", {}).get("refused") for k in certified
+                        if k not in files}}
+
+
+def base_coverage(checkout: Path, name: str, path: Path, out: Path) -> dict[str, Any]:
+    """Plan one site with another checkout's code (its own command line, run from inside it) and read the
+    coverage of its summary."""
+    root = checkout.resolve()
+    folder = (out / f"base-{name}").resolve()
+    shutil.rmtree(folder, ignore_errors=True)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "uavplan.fleet.cli", "plan", str(path.resolve()), "-o", str(folder),
+                           "--no-publish", "--start-at", START.isoformat().replace("+00:00", "Z")],
+                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(root)}, cwd=root,
+                          timeout=3600)
+    wall = time.perf_counter() - t0
+    summary = folder / "summary.json"
+    if not summary.is_file():
+        return {"site": name, "exit": proc.returncode, "error": proc.stderr.strip()[-400:], "plan_s": wall}
+    return {"site": name, "exit": proc.returncode, "plan_s": wall,
+            **coverage(json.loads(summary.read_text()))}
 
 
 def time_plan(checkout: Path | None, out: Path) -> float:
@@ -174,26 +220,52 @@ def time_plan(checkout: Path | None, out: Path) -> float:
     return wall
 
 
-def markdown(rows: list[dict[str, Any]], timing: dict[str, Any] | None) -> str:
+def markdown(rows: list[dict[str, Any]], timing: dict[str, Any] | None, base: list[dict[str, Any]] | None = None,
+             allowance: dict[str, Any] | None = None) -> str:
     def f(x: Any, d: int = 3) -> str:
         return "-" if x is None else f"{x:.{d}f}" if isinstance(x, float) else str(x)
 
-    lines = ["# Flown benchmark (`python -m tools.bench flown`)", "",
-             "| site | vehicles | plan s | mission files | layered | refused | flown cert. min clear. m | "
-             "flown cert. min sep. m | sim violations | sim max track. m (sp / mis) | max dev. / allowance | "
-             "sim min clear. m (sp / mis) | sim min sep. m (sp / mis) |", "|" + "---|" * 13]
+    lines = ["# Flown benchmark (`python -m tools.bench flown`)", ""]
+    by_base = {b["site"]: b for b in base or []}
+    cov = [r.get("coverage") or {} for r in rows]
+    got, of = sum(c.get("mission_files", 0) for c in cov), sum(c.get("setpoints", 0) for c in cov)
+    b_got, b_of = sum(b.get("mission_files", 0) for b in base or []), sum(b.get("setpoints", 0) for b in base or [])
+    lines += [f"Mission-file coverage (vehicles whose setpoint streams certify that also get a certified mission "
+              f"file): **{got} of {of} ({100 * got / max(of, 1):.0f} %)**" + (
+                  "" if not base else f"; the base checkout, same sites, same session: {b_got} of {b_of} "
+                                      f"({100 * b_got / max(b_of, 1):.0f} %)"), ""]
+    lines += ["| site | vehicles | plan s | mission files | base | flown cert. min clear. m | flown cert. min sep. m | "
+              "sim violations | sim max track. m (sp / mis) | worst beyond allowance m | sim min clear. m (sp / mis) | "
+              "sim min sep. m (sp / mis) |", "|" + "---|" * 12]
     for r in rows:
-        fl, sim = r.get("flown") or {}, r.get("simulate") or {}
+        fl, sim, c = r.get("flown") or {}, r.get("simulate") or {}, r.get("coverage") or {}
         sp, mi = sim.get("setpoints") or {}, sim.get("missions") or {}
-        dev = "-" if not sim else (f"{f(mi['worst_deviation'][2])} / {f(mi['worst_deviation'][3])} "
-                                   f"({mi['worst_deviation'][0]})")
-        lines.append(f"| {r['site']} | {r['vehicles']} | {f(r['plan_s'], 1)} | {fl.get('mission_files', '-')} | "
-                     f"{fl.get('layered', '-')} | {len(fl.get('refused', {})) if fl else '-'} | "
+        b = by_base.get(r["site"])
+        b_cov = "-" if b is None else f"{b.get('mission_files', '-')} / {b.get('setpoints', '-')}"
+        dev = "-" if not sim else f"{mi['worst_deviation'][4]:+.3f} ({mi['worst_deviation'][0]})"
+        lines.append(f"| {r['site']} | {r['vehicles']} | {f(r['plan_s'], 1)} | "
+                     f"{c.get('mission_files', '-')} / {c.get('setpoints', '-')} | "
+                     f"{b_cov} | "
                      f"{f(fl.get('min_clearance_m'))} | {f(fl.get('min_separation_margin_m'))} | "
                      f"{len(sim['violations']) if sim else '-'} | {f(sp.get('max_tracking_error_m'))} / "
                      f"{f(mi.get('max_tracking_error_m'))} | {dev} | {f(sp.get('min_clearance_m'))} / "
                      f"{f(mi.get('min_clearance_m'))} | {f(sp.get('min_separation_margin_m'))} / "
                      f"{f(mi.get('min_separation_margin_m'))} |")
+    lines += ["", "Flight time (mission start to arrival at the goal) of each exported mission file against its "
+                  "setpoint stream's: the plan's t_f, the mission's nominal flight under the autopilot model, and "
+                  "both as flown in the simulator (ratio: simulated mission / simulated stream).", "",
+              "| site | vehicle | form | plan t_f s | nominal s | sim stream s | sim mission s | ratio |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        fl, sim = r.get("flown") or {}, r.get("simulate") or {}
+        for k, form in (fl.get("forms") or {}).items():
+            if form is None:
+                continue
+            sp = ((sim.get("setpoints") or {}).get("flight_time_s") or {}).get(k)
+            mi = ((sim.get("missions") or {}).get("flight_time_s") or {}).get(k)
+            ratio = (sim.get("flight_time_ratio") or {}).get(k)
+            lines.append(f"| {r['site']} | {k} | {form} | {f(fl['plan_t_f_s'].get(k), 1)} | "
+                         f"{f(fl['nominal_flight_time_s'].get(k), 1)} | {f(sp, 1)} | {f(mi, 1)} | {f(ratio, 2)} |")
     lines += ["", "Exports read by the operators' tools:", ""]
     for r in rows:
         tools = r.get("tools")
@@ -206,13 +278,21 @@ def markdown(rows: list[dict[str, Any]], timing: dict[str, Any] | None) -> str:
         lines.append(f"- {r['site']}: {len(tools['tlogs'])} tlogs, mavsummarize start {starts}, every GPX has every "
                      f"setpoint: {ok_gpx}; {len(tools['plans'])} .plan files, MAVSDK imports every item: {ok_plan} "
                      f"({counts})")
+    lines += ["", "Mission-file decisions (one line per vehicle, as the console prints them):", ""]
     for r in rows:
-        fl = r.get("flown") or {}
-        for k, why in fl.get("refused", {}).items():
-            lines.append(f"- {r['site']}: {k}: {why}")
-        for m in fl.get("messages", []):
-            if "the plan's altitude" in m:
-                lines.append(f"- {r['site']}: {m}")
+        for m in (r.get("flown") or {}).get("messages", []):
+            lines.append(f"- {r['site']}: {m}")
+    if base:
+        lines += ["", "Refusals of the base checkout:", ""]
+        for b in base:
+            for k, why in (b.get("refused") or {}).items():
+                lines.append(f"- {b['site']}: {k}: {why}")
+    if allowance:
+        lines += ["", f"The model's allowance against the simulator (`--allowance`): {allowance['cases']} missions, "
+                      f"the model holds for {allowance['model_holds']}, {allowance['within_allowance']} of them within "
+                      f"their allowance at every sample (worst {allowance['worst_excess_m']:+.3f} m beyond it); "
+                      f"{allowance['refused_and_diverged']} of the refused stray more than 1 m "
+                      f"(tools/bench/out/flown/allowance.md)."]
     if timing:
         lines += ["", f"Plan time of missions/site.yaml, alternating runs in this session: ratios (this / base) "
                       f"{', '.join(f'{r:.3f}' for r in timing['ratios'])}; median base {timing['base_s']:.1f} s, "
@@ -225,15 +305,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sites", nargs="*", default=list(SITES), choices=list(SITES))
     ap.add_argument("--out", default=str(ROOT / "tools" / "bench" / "out" / "flown"))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--base", default=None, help="a checkout (e.g. of main) to time the bundled site's plan against")
+    ap.add_argument("--base", default=None, help="a checkout (e.g. of main) to plan every site with, for its "
+                                                 "coverage, and to time the bundled site's plan against")
     ap.add_argument("--timing-runs", type=int, default=1, help="alternating base/this runs of the timing (default 1)")
     ap.add_argument("--timing-only", action="store_true", help="only the plan-time comparison")
     ap.add_argument("--no-sim", action="store_true", help="skip the simulator")
+    ap.add_argument("--allowance", action="store_true", help="also fly the allowance grid (tools.bench.allowance)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     timing: dict[str, Any] | None = None
-    if args.base:
+    if args.base and args.timing_runs > 0:
         ratios, bases, theirs = [], [], []
         for k in range(args.timing_runs):
             base_s = time_plan(Path(args.base), out / f"timing-base-{k}")
@@ -248,16 +330,30 @@ def main(argv: list[str] | None = None) -> int:
         if args.timing_only:
             (out / "timing.json").write_text(json.dumps(timing, indent=2))
             return 0
+    base: list[dict[str, Any]] | None = None
+    if args.base:
+        base = []
+        for name in args.sites:
+            b = base_coverage(Path(args.base), name, SITES[name], out)
+            base.append(b)
+            print(f"== base {name}: {b.get('mission_files')} of {b.get('setpoints')} mission files "
+                  f"(exit {b['exit']}, {b['plan_s']:.1f} s)", flush=True)
     rows = []
     for name in args.sites:
         print(f"== {name}", flush=True)
         row = bench_site(name, SITES[name], out, workers=args.workers, simulate_too=not args.no_sim)
         rows.append(row)
-        print(json.dumps({k: row.get(k) for k in ("success", "plan_s", "flown", "simulate")}, default=str)[:2000],
+        print(json.dumps({k: row.get(k) for k in ("success", "plan_s", "coverage", "simulate")}, default=str)[:2000],
               flush=True)
-    (out / "flown.json").write_text(json.dumps({"rows": rows, "timing": timing}, indent=2, default=str))
-    (out / "flown.md").write_text(markdown(rows, timing))
-    print(markdown(rows, timing))
+    allowance = None
+    if args.allowance:
+        from .allowance import run as run_allowance
+
+        allowance = run_allowance(out)
+    (out / "flown.json").write_text(json.dumps({"rows": rows, "timing": timing, "base": base,
+                                                "allowance": allowance}, indent=2, default=str))
+    (out / "flown.md").write_text(markdown(rows, timing, base, allowance))
+    print(markdown(rows, timing, base, allowance))
     return 0 if all(r["success"] and not (r.get("simulate") or {}).get("violations") for r in rows) else 1
 
 
