@@ -11,7 +11,7 @@
     paper     the seed paper's Table 2 and figures, PSO+SVR against PSO+B-spline
     hash      a hash over the bundled missions' and the quick suite's plans (same hash: same plans)
     separation  the separation certificate on 10,000 drone-show trajectories (broad phase), time and memory
-    flown     the exports certified as flown and flown in the simulator, on the bundled site and hard sites
+    flown     mission-file coverage, exports certified as flown and flown in the simulator (bundled and hard sites)
     serve     the planner service under 50 concurrent clients (good, malformed, oversized, escaping, slow), SIGTERM
     limits    peak memory and wall time of a plan at the mission limits, and the error just beyond each
     timeopt   time-weighted t_f against the minimum-time OCP at default settings (suite and a time-only mission file)
