@@ -78,6 +78,9 @@ tracking allowance than TOL_MIN_M (a waypoint every few decimetres along a curve
 SLOWER = (0.7, 0.5, 0.35, 0.2, 0.1)
 """Lower leg speeds where it fails: these shares of the legs' speeds, in order (with the densest waypoints): at
 a tenth, a curve flown at 1.5 m/s strays a hundredth as far (the lag after turns grows with the speed squared)."""
+SLOW_LEAD_S = 3.0
+"""Lower leg speeds begin this much plan time before where the certificate fails, s: no leg may be flown below
+a third or so of the speed it is entered at (:meth:`uavplan.autopilot.AutopilotModel.slowest_after_mps`)."""
 HOLDS_S = (1.0, 2.0, 4.0, 8.0)
 """Hold times tried at the last waypoint before a conflict, s."""
 GOAL_HOLDS_S = (2.0, 4.0, 8.0, 16.0, 32.0)
@@ -294,9 +297,10 @@ class _Vehicle:
             j = 0 if form.hold[0] <= 0 else max(int(np.searchsorted(times, form.hold[0], "right")) - 1, 0)
             holds[j] = form.hold[1]
         v_max = self.problem.v_max_mps
-        wm = timed_mission(wp, times, yaw, v_max, self.model, holds_s=holds)
+        plan = self.plan_speeds(times)  # no leg faster than the plan there: a late mission does not rush
+        wm = timed_mission(wp, times, yaw, v_max, self.model, speed_caps_mps=plan, holds_s=holds)
         if form.slow:
-            caps = np.full(len(wp) - 1, np.inf)
+            caps = plan.copy()
             for a, b, share in form.slow:
                 legs = (times[:-1] <= b) & (times[1:] >= a)
                 caps = np.where(legs, np.minimum(caps, share * wm.speeds_mps), caps)
@@ -304,6 +308,13 @@ class _Vehicle:
         if form.layer_m:
             wm = replace(wm, waypoints_m=wm.waypoints_m + np.array([0.0, 0.0, form.layer_m]))
         return wm, times
+
+    def plan_speeds(self, times: Array) -> Array:
+        """(K - 1,) the plan's largest speed between consecutive waypoint times (s), m/s (a 20 ms grid)."""
+        t = np.linspace(0.0, self.traj.t_f, max(2, int(math.ceil(self.traj.t_f / 0.02)) + 1))
+        speed = np.linalg.norm(self.traj.derivatives(t)[1, :, :3], axis=-1)
+        i = np.clip(np.searchsorted(t, times, side="left"), 0, t.size - 1)
+        return np.array([float(speed[i[k]:max(i[k + 1], i[k] + 1) + 1].max()) for k in range(len(times) - 1)])
 
     def attempt(self, form: Form, launch_s: float | None) -> tuple[WaypointMission, FlownPath, FlownCertificate,
                                                                     Array]:
@@ -362,8 +373,8 @@ def _alone(v: _Vehicle, tol: float, start_z_m: float) -> VehicleFlight:
             return flight
         assert flight.plan_times_s is not None
         windows += _failing_windows(cert, flight.plan_times_s)
-    for share in SLOWER:
-        slow = replace(form, slow=_merge([(a, b, share) for a, b in windows]))
+    for share in SLOWER:  # from a little before each window: a slow-down takes a few legs
+        slow = replace(form, slow=_merge([(max(a - SLOW_LEAD_S, 0.0), b, share) for a, b in windows]))
         flight, cert = v.flight(slow, tol, attempts, None, start_z_m)
         if cert.ok:
             return flight

@@ -58,9 +58,10 @@ torque authority (thrust/weight 1.31, inertia 10x the usual)."""
 ATTITUDE_GAINS = (60.0, 15.0)
 """(kp, kd) of its attitude loop, 1/s^2 and 1/s."""
 JERK_MPS3 = 4.0
-"""Jerk limit of the navigator's speed changes, m/s^3 (autopilots shape their speed changes as S-curves: PX4
-MPC_JERK_AUTO, ArduPilot WPNAV_JERK); the model's constant-acceleration ramps lead these by about a / (2 j),
-which its timing allowance covers."""
+"""Jerk limit of the navigator's speed changes by default, m/s^3 (autopilots shape their speed changes as
+S-curves: PX4 MPC_JERK_AUTO, ArduPilot WPNAV_JERK); the navigator takes the model's (``jerk_mps3``, this by
+default). The model's constant-acceleration ramps lead these by about a / (2 j), which its timing allowance
+covers."""
 SPEED_GAIN = 8.0
 STOP_CREEP_MPS = 0.2
 """The least speed of the last centimetres of a stop, m/s (capped by the leg's commanded speed, so a slow final
@@ -159,6 +160,7 @@ class Navigator:
         items, _ = read_plan(path) if path.suffix == ".plan" else read_waypoints(path)
         mission, delay = mission_from_items(items, origin)
         self.mission, self.model, self.launch_s = mission, model, launch_s
+        self.jerk = model.jerk_mps3  # the autopilot's own jerk limit, set to the model's
         self.radius = next((float(it.params[1]) for it in items if it.command == MAV_CMD_NAV_WAYPOINT),
                            model.acceptance_radius_m)
         wp = mission.waypoints_m
@@ -208,10 +210,10 @@ class Navigator:
             else:
                 target = self.speeds[self.leg]
                 if self.stops[self.leg]:  # the fastest speed from which it still stops at the waypoint
-                    rest = max(length - self.s - 0.5 * self.u * a_max / JERK_MPS3, 0.0)
+                    rest = max(length - self.s - 0.5 * self.u * a_max / self.jerk, 0.0)
                     target = min(target, math.sqrt(2 * BRAKE_SHARE * a_max * rest))
                 want = float(np.clip((target - self.u) * SPEED_GAIN, -a_max, a_max))
-                self.acc += float(np.clip(want - self.acc, -JERK_MPS3 * dt, JERK_MPS3 * dt))
+                self.acc += float(np.clip(want - self.acc, -self.jerk * dt, self.jerk * dt))
                 # creep the last centimetres of a stop, never faster than the leg's commanded speed
                 floor = min(STOP_CREEP_MPS, self.speeds[self.leg]) if self.stops[self.leg] else 0.0
                 self.u = max(self.u + self.acc * dt, floor)

@@ -29,7 +29,11 @@ The model (:class:`AutopilotModel`, name ``uavplan-autopilot/1``), in the site's
   Slow legs thus need less room than fast ones, gentle turns less than sharp ones. Near each turn the vehicle
   may also cut inside by ``acceptance_radius_m * sin(theta / 2)``; a stop from speed u overshoots by
   ``min(u tau, a tau^2)`` (a: ``acceleration_mps2``, tau: the peak of h, :attr:`AutopilotModel.response_peak_s`).
-  The excursion may not exceed the acceptance radius: a vehicle further than that from its waypoint is not
+  A slow-down from u to v at a waypoint puts a jerk-limited autopilot (jerk ``jerk_mps3``) ahead of the
+  nominal flight by about (u - v) a / j, which it keeps along the slow leg: at most what ``timing_allowance_s``
+  covers at v, so no leg may be slower than :meth:`AutopilotModel.slowest_after_mps` of the speed it is entered
+  at (:func:`timed_mission` keeps to it; the certificate checks it). The excursion may not exceed the acceptance
+  radius: a vehicle further than that from its waypoint is not
   sequenced on by the navigator, and the model no longer holds (``uavplan-fleet simulate``'s navigator then
   diverges); such a mission is slowed before its turns (:func:`timed_mission`) or refused. The certificate
   inflates the safety radius by the allowance where it applies; the fleet's separation certificate by the
@@ -97,6 +101,9 @@ class AutopilotModel:
         after a velocity change dv is dv |h|, h its response to a unit velocity step. The defaults fit
         ``uavplan-fleet simulate``'s SE(3) controller (kp = 2 /s^2, so omega = 1.41 rad/s; its attitude loop's lag
         leaves an effective damping of 0.4: it strays 0.42 s x dv, tools/bench flown).
+    jerk_mps3 : float, default 4.0
+        The autopilot's jerk limit, m/s^3 (PX4 MPC_JERK_AUTO default 4, ArduPilot WPNAV_JERK 1): a stop needs
+        room for its S-curve (:meth:`brake_distance_m`), which the model's constant-acceleration ramps lack.
     timing_allowance_s : float, default 1.0
         How far ahead or behind the nominal motion it may be in time, s (the S-curves of a jerk-limited
         autopilot lag the model's constant-acceleration ramps by about a / (2 j) at every speed change).
@@ -114,6 +121,7 @@ class AutopilotModel:
     mission_tracking_allowance_m: float = 0.15
     loop_frequency_radps: float = 1.41
     loop_damping: float = 0.4
+    jerk_mps3: float = 4.0
     timing_allowance_s: float = 1.0
     settle_s: float = 2.0
     ground_z_m: float = 0.0
@@ -128,6 +136,7 @@ class AutopilotModel:
         "mission_tracking_allowance_m": Interval(float, 0.0, 10.0),
         "loop_frequency_radps": Interval(float, 0.1, 100.0),
         "loop_damping": Interval(float, 0.05, 0.95),
+        "jerk_mps3": Interval(float, 0.1, 100.0),
         "timing_allowance_s": Interval(float, 0.0, 60.0),
         "settle_s": Interval(float, 0.0, 600.0),
         "ground_z_m": Interval(float, -1e5, 1e5),
@@ -166,6 +175,30 @@ class AutopilotModel:
         """The largest velocity change one pass-through turn may make on its own, m/s: its excursion (the
         response peak times dv) stays within the acceptance radius."""
         return self.acceptance_radius_m / self.response_peak_s
+
+    def brake_distance_m(self, u_mps: float, v_mps: float) -> float:
+        """How long (m) a leg that ends in a stop must be for a jerk-limited autopilot entering it at u_mps and
+        commanded v_mps: up to the peak p = max(u, v), braking from p at the model's acceleration a, and a / j s
+        at p for each change of acceleration its S-curves make (a p a / j in all)."""
+        a, j = self.acceleration_mps2, self.jerk_mps3
+        p = max(u_mps, v_mps)
+        return (p * p - u_mps * u_mps) / (2 * a) + p * p / (2 * a) + p * a / j
+
+    def stop_speed_cap_mps(self, u_mps: float, length_m: float) -> float:
+        """The fastest commanded speed (m/s) of a stop leg of ``length_m`` entered at u_mps that
+        :meth:`brake_distance_m` fits (0 when not even the entry speed does)."""
+        a, j = self.acceleration_mps2, self.jerk_mps3
+        # p^2 / a + p a / j = length + u^2 / (2 a), for the peak p >= u
+        rhs = length_m + u_mps * u_mps / (2 * a)
+        p = (-a / j + math.sqrt((a / j) ** 2 + 4 * rhs / a)) / (2 / a)
+        return float(p) if p >= u_mps - 1e-12 else 0.0
+
+    def slowest_after_mps(self, u_mps: float) -> float:
+        """The slowest commanded speed (m/s) of a leg entered at u_mps: a jerk-limited autopilot sheds a speed
+        change a / j s after the model, so it runs (u - v) a / j ahead along the leg, and the timing allowance
+        covers that at v only while (u - v) a / j <= v w: v >= u (a / j) / (w + a / j)."""
+        lag = self.acceleration_mps2 / self.jerk_mps3
+        return float(u_mps * lag / (self.timing_allowance_s + lag)) if self.timing_allowance_s + lag > 0 else 0.0
 
     def stop_excursion_m(self, u_mps: ArrayLike) -> Array:
         """How far (m) a vehicle overshoots a stop it brakes for from speed u_mps: min(u tau, a tau^2), tau the
@@ -296,15 +329,26 @@ def timed_mission(waypoints_m: ArrayLike, times_s: ArrayLike, yaw_rad: ArrayLike
     half = 0.5 * WaypointMission(wp, speeds, np.zeros(len(wp)), holds).turn_angles_rad()
     with np.errstate(divide="ignore"):
         turn_cap = np.where(half > 1e-9, model.max_turn_speed_change_mps / (2.0 * np.sin(half)), np.inf)
+    # a stop needs room to brake from the speed its leg is entered at: the leg before may be no faster
+    a, lag = model.acceleration_mps2, model.acceleration_mps2 / model.jerk_mps3
+    stops = np.flatnonzero((np.arange(1, len(wp)) == len(wp) - 1) | (holds[1:] > 0))
+    entry = a * (-lag + np.sqrt(lag * lag + 2 * lengths[stops] / a))  # u^2 / (2 a) + u a / j = L
+    enter_cap = np.full(len(wp) - 1, np.inf)
+    enter_cap[stops[stops > 0] - 1] = entry[stops > 0]
     u, clock, late = 0.0, float(holds[0]), float(holds[0])
     vmax = np.asarray(v_max_mps, float)
     for k, length in enumerate(lengths):
         direction = np.abs(wp[k + 1] - wp[k]) / max(length, 1e-12)
         cap = float(np.min(vmax / np.maximum(direction, 1e-12)))
         stop = k == len(lengths) - 1 or holds[k + 1] > 0
-        cap = min(cap, float(caps[k]), float(turn_cap[k + 1]) if not stop else math.inf)
+        hard = min(cap, float(enter_cap[k]),
+                   float(turn_cap[k + 1]) if not stop else max(model.stop_speed_cap_mps(u, float(length)), 0.05))
         target = max(t[k + 1] + late - clock, 1e-3)  # catch up with the plan's clock if an earlier leg was late
-        speeds[k] = leg_speed(u, float(length), target, model.acceleration_mps2, stop, cap)
+        # early rather than ahead of the model's timing: a slow-down takes a few legs; a cap asked for (a slower
+        # stretch, the plan's own speed) gives way to that, the limits (v_max, a turn, a stop) do not
+        floor = min(max(0.05, model.slowest_after_mps(u)), hard)
+        speeds[k] = leg_speed(u, float(length), target, model.acceleration_mps2, stop,
+                              max(min(hard, float(caps[k])), floor), v_min=floor)
         phases = _profile(u, speeds[k], float(length), model.acceleration_mps2, stop)
         clock += _duration(phases) + float(holds[k + 1])
         late += float(holds[k + 1])
@@ -350,6 +394,13 @@ class FlownPath:
     worst_turn_arc_m: float = 0.0
     """Where (arc length, m) the excursion after turns is largest."""
     acceptance_radius_m: float = 0.0
+    slow_down_shortfall_mps: Array = field(default_factory=lambda: np.zeros(0))
+    """(K - 1,) per leg, how much faster it would have to be flown not to leave a jerk-limited autopilot ahead of
+    the model by more than the timing allowance covers (:meth:`AutopilotModel.slowest_after_mps`), m/s (<= 0:
+    fast enough)."""
+    brake_shortfall_m: Array = field(default_factory=lambda: np.zeros(0))
+    """(K - 1,) per leg that ends in a stop, how much longer it would have to be for a jerk-limited autopilot to
+    brake for it (:meth:`AutopilotModel.brake_distance_m`), m (<= 0: it is long enough; -inf: no stop)."""
 
     def arc_at(self, t_s: ArrayLike) -> Array:
         """Arc length (m) along the polyline at mission times t_s (s), held at the ends."""
@@ -429,8 +480,13 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
     lengths = mission.leg_lengths_m
     k_n = len(wp)
     pass_u, peak = np.zeros(k_n), np.zeros(k_n)
+    brake = np.full(len(lengths), -math.inf)
+    lead = np.zeros(len(lengths))
     for k, length in enumerate(lengths):
         stop = k == len(lengths) - 1 or holds[k + 1] > 0
+        if stop:
+            brake[k] = model.brake_distance_m(u, float(mission.speeds_mps[k])) - float(length)
+        lead[k] = model.slowest_after_mps(u) - float(mission.speeds_mps[k])
         leg = _profile(u, float(mission.speeds_mps[k]), float(length), a, stop)
         phases += leg
         clock += _duration(leg)
@@ -457,7 +513,8 @@ def fly(mission: WaypointMission, model: AutopilotModel, *, launch_s: float | No
                      spatial_allowance_m=model.mission_tracking_allowance_m,
                      timing_allowance_s=model.timing_allowance_s, leg_speeds_mps=np.asarray(mission.speeds_mps),
                      tracking_allowance_m=model.mission_tracking_allowance_m,
-                     excursion_limit_m=model.acceptance_radius_m, acceptance_radius_m=model.acceptance_radius_m)
+                     excursion_limit_m=model.acceptance_radius_m, acceptance_radius_m=model.acceptance_radius_m,
+                     brake_shortfall_m=brake, slow_down_shortfall_mps=lead)
     return _with_allowance(path, mission, model, pass_u, peak, wait0, climb)
 
 
@@ -612,6 +669,14 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
             reasons.append(f"commanded speed along {ax} {v:.3f} m/s above the limit {lv} m/s")
     if over.size:
         seg[1:-1] = np.minimum(seg[1:-1], np.where(over.max(axis=1) > 1e-9, -over.max(axis=1), math.inf))
+    for k in np.flatnonzero(path.slow_down_shortfall_mps > 1e-6):
+        reasons.append(f"leg {k} slows down to {path.leg_speeds_mps[k]:.2f} m/s, {path.slow_down_shortfall_mps[k]:.2f} "
+                       f"m/s below what keeps a jerk-limited autopilot within the timing allowance of the model")
+        seg[k + 1] = min(seg[k + 1], -float(path.slow_down_shortfall_mps[k]))
+    for k in np.flatnonzero(path.brake_shortfall_m > 1e-6):
+        reasons.append(f"the stop at waypoint {k + 1} needs {path.brake_shortfall_m[k]:.2f} m more than its leg "
+                       f"to brake for it at {path.leg_speeds_mps[k]:.2f} m/s with the model's acceleration and jerk")
+        seg[k + 1] = min(seg[k + 1], -float(path.brake_shortfall_m[k]))
     if path.turn_excursion_m > path.excursion_limit_m + 1e-9:
         j = path.worst_turn
         reasons.append(f"after the turn at waypoint {j} the vehicle would stray {path.turn_excursion_m:.2f} m, more "

@@ -98,6 +98,9 @@ class AutopilotSpec(BaseModel):
     loop_damping: Finite = ranged(AutopilotModel, "loop_damping", 0.4)
     """Effective damping of that loop, in [0.05, 0.95] (uavplan-fleet simulate's, with its attitude loop's lag:
     0.4)."""
+    jerk_mps3: Finite = ranged(AutopilotModel, "jerk_mps3", 4.0)
+    """The autopilots' jerk limit, m/s^3 (PX4 MPC_JERK_AUTO, ArduPilot WPNAV_JERK), in [0.1, 100]: a stop needs
+    room for its S-curve, and the legs before stops are slowed to leave it."""
     timing_allowance_s: Finite = ranged(AutopilotModel, "timing_allowance_s", 1.0)
     """How far ahead of or behind its mission's nominal timing a vehicle may be, s, in [0, 60]."""
 

@@ -205,3 +205,40 @@ def test_the_flight_volume_holds_between_the_take_off_and_landing_columns():
     post = World.of([Sphere("post", (20.0, 0.0, 1.0), 0.5)], (-5.0, -5.0, 1.5), (25.0, 5.0, 10.0))
     landing = certify_flown(fly(_line(20.0, 1.5), MODEL), _problem(post))
     assert not landing.ok and landing.binding == "post" and landing.segment_margins_m[-1] < 0
+
+
+def test_a_stop_leaves_room_for_a_jerk_limited_brake():
+    # entering the last leg at 2 m/s: braking at a = 2 from 2 m/s takes 1 m, and each of the S-curve's changes of
+    # acceleration a / j = 0.5 s at about 2 m/s: 2 m in all; a 1.5 m leg is 0.5 m short
+    wp = np.array([[0.0, 0.0, 5.0], [20.0, 0.0, 5.0], [21.5, 0.0, 5.0]])
+    fast = WaypointMission(wp, np.array([2.0, 2.0]), np.zeros(3), np.zeros(3))
+    path = fly(fast, MODEL)
+    assert path.brake_shortfall_m[-1] == pytest.approx(2.0 ** 2 / (2 * 2.0) + 2.0 * 2.0 / 4.0 - 1.5, abs=1e-9)
+    world = World.of([], (-5.0, -5.0, 0.0), (30.0, 5.0, 10.0))
+    problem = MissionProblem(start=(0.0, 0.0, 5.0), goal=(21.5, 0.0, 5.0), world=world, safety_radius_m=0.3)
+    cert = certify_flown(path, problem)
+    assert not cert.ok and any("needs 0.50 m more than its leg" in r for r in cert.reasons)
+    # timed to the same waypoints, the leg before enters the last one no faster than its brake fits: u with
+    # u^2 / (2 a) + u a / j = 1.5 m, 1.56 m/s
+    timed = timed_mission(wp, np.array([0.0, 10.5, 11.3]), np.zeros(3), (2.0, 2.0, 2.0), MODEL)
+    entry = 2.0 * (-0.5 + math.sqrt(0.25 + 1.5))
+    assert timed.speeds_mps[0] == pytest.approx(entry, rel=1e-6)
+    flown = fly(timed, MODEL)
+    assert flown.brake_shortfall_m[-1] <= 1e-6 and certify_flown(flown, problem).ok
+
+
+def test_no_leg_slows_down_more_than_the_timing_allowance_covers():
+    # from 1.5 m/s to 0.1 m/s: a jerk-limited autopilot sheds the speed a / j = 0.5 s late, 0.7 m ahead of the
+    # model, which a 1 s timing allowance covers at 0.1 m/s for 0.1 m only; the slowest it may fly is
+    # 1.5 x 0.5 / (1 + 0.5) = 0.5 m/s
+    assert MODEL.slowest_after_mps(1.5) == pytest.approx(0.5)
+    wp = np.array([[0.0, 0.0, 5.0], [20.0, 0.0, 5.0], [22.0, 0.0, 5.0], [30.0, 0.0, 5.0]])
+    world = World.of([], (-5.0, -5.0, 0.0), (35.0, 5.0, 10.0))
+    problem = MissionProblem(start=(0.0, 0.0, 5.0), goal=(30.0, 0.0, 5.0), world=world, safety_radius_m=0.3)
+    creep = WaypointMission(wp, np.array([1.5, 0.1, 1.0]), np.zeros(4), np.zeros(4))
+    cert = certify_flown(fly(creep, MODEL), problem)
+    assert not cert.ok and any("slows down to 0.10 m/s" in r for r in cert.reasons)
+    # a plan that creeps over those 2 m for 20 s: the mission is early there rather than ahead of its model
+    timed = timed_mission(wp, np.array([0.0, 20 / 1.5 + 0.375, 34.0, 42.0]), np.zeros(4), (2.0, 2.0, 2.0), MODEL)
+    assert timed.speeds_mps[1] == pytest.approx(0.5, abs=0.02)
+    assert certify_flown(fly(timed, MODEL), problem).ok
