@@ -115,12 +115,14 @@ class ProcessExecutor(Executor):
         results: dict[int, Any] = {}
         for rebuild in range(REBUILDS + 1):
             futures: dict[int, Any] = {}
-            procs: dict[int, Any] = {}
+            # the workers, to name a lost one afterwards: those alive before the wave (one may die between two
+            # waves, and then the submission itself finds the pool broken) and those the wave starts
+            procs: dict[int, Any] = dict(getattr(self._pool, "_processes", None) or {})
             try:
                 for k in range(len(items)):
                     if k not in results:
                         futures[k] = self._pool.submit(fn, *items[k], None)
-                procs = dict(getattr(self._pool, "_processes", None) or {})  # to name a lost one afterwards
+                procs.update(getattr(self._pool, "_processes", None) or {})
                 index = {fut: k for k, fut in futures.items()}
                 for fut in cf.as_completed(futures.values()):
                     k = index[fut]

@@ -399,8 +399,8 @@ def test_limits_are_one_line_input_errors(here, capfd, monkeypatch):
 
     cases = {
         "particles x iterations": {"planner": {**TINY["planner"], "particles": 1000, "iterations": 2000}},
-        "must be >= -100000": {"site": {**TINY["site"], "bounds": {"min_enu_m": [-123456.5, -12, 0],
-                                                                 "max_enu_m": [12, 12, 10]}}},
+        "must be in [-100000, 100000], got -123456.5": {"site": {**TINY["site"], "bounds": {
+            "min_enu_m": [-123456.5, -12, 0], "max_enu_m": [12, 12, 10]}}},
         "2001 obstacles, more than the limit of 2000": {"obstacles": [
             {"name": f"b{i}", "sphere": {"center_m": [i / 100, 0, 1], "radius_m": 0.001}} for i in range(2001)]},
     }

@@ -25,7 +25,7 @@ def _cache(tmp_path, monkeypatch):
     monkeypatch.setenv("UAVPLAN_CACHE", str(tmp_path / "cache"))
 
 
-def _crossing(n):
+def _crossing(n, iterations=30):
     """n vehicles on a 24 m square, alternately west-east and south-north, through the centre."""
     world = World.of([], (-14.0, -14.0, 0.5), (14.0, 14.0, 8.0))
     specs, settings = [], PlannerSettings(resolution=FLEET_RESOLUTION)
@@ -33,12 +33,12 @@ def _crossing(n):
         off = 3.0 * (k // 2) - 3.0
         a, b = ((-11.0, off, 3.0), (11.0, -off, 3.5)) if k % 2 == 0 else ((off, -11.0, 3.5), (-off, 11.0, 3.0))
         prob = MissionProblem(start=a, goal=b, world=world, name=f"v{k}")
-        specs.append(VehicleTask(f"v{k}", k, 0, prob, settings, ALGO, 30, 5))
+        specs.append(VehicleTask(f"v{k}", k, 0, prob, settings, ALGO, iterations, 5))
     return world, specs
 
 
 def test_a_killed_worker_is_replaced_and_the_plans_equal_an_undisturbed_run():
-    world, specs = _crossing(6)
+    world, specs = _crossing(6, iterations=150)  # a wave 0 of a few seconds: the kill lands inside it
     site = build_site(world)
     undisturbed = plan_fleet(site, specs, separation_margin_m=0.5, max_rounds=3, workers=1)
     ex = ProcessExecutor(2, init_worker)
@@ -49,7 +49,7 @@ def test_a_killed_worker_is_replaced_and_the_plans_equal_an_undisturbed_run():
         while time.monotonic() < deadline and not killed:
             pids = ex.worker_pids()
             if ex.report.tasks > 0 and len(pids) == 2:  # wave 0 submitted, both workers running
-                time.sleep(0.5)
+                time.sleep(0.2)
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(pids[0])
             time.sleep(0.01)
