@@ -152,6 +152,32 @@ class FCLWorld:
         return CheckResult(CLEARANCE, best >= 0.0, best, best_name, reason, n, inside)
 
 
+    def clearance_parts(self, points: Array, radii_m: Array, parts: NDArray[np.intp], n_parts: int
+                        ) -> list[CheckResult]:
+        """:meth:`clearance` of each part of ``points`` (parts (N,): each point's part, 0 .. n_parts - 1), each
+        point with its own radius. Exact for every part whose lower bound (:meth:`lower_bounds` less the radius)
+        goes below zero (it may fail, or a point is inside a mesh's box) and for the part with the smallest
+        margin over all (:meth:`nearest`, exact); every other part reports its lower bound, raised to just above
+        that smallest margin (both are bounds of its own), without asking FCL."""
+        counts = np.bincount(parts, minlength=n_parts)
+        if not self.objects:
+            return [CheckResult(CLEARANCE, True, math.inf, n_samples=int(c)) for c in counts]
+        key = self.lower_bounds(points) - radii_m
+        low = np.full(n_parts, math.inf)
+        np.minimum.at(low, parts, key)
+        gi, gd = self.nearest(points, radii_m)
+        floor = float(np.nextafter(gd - radii_m[gi], math.inf))
+        exact = set(np.flatnonzero(low < 0.0).tolist()) | {int(parts[gi])}
+        out = []
+        for p in range(n_parts):
+            if p in exact:
+                sel = np.flatnonzero(parts == p)
+                out.append(self.clearance(points[sel], radii_m[sel]))
+            else:
+                out.append(CheckResult(CLEARANCE, True, max(float(low[p]), floor), n_samples=int(counts[p])))
+        return out
+
+
 class FCLClearance(StateCheck):
     """Clearance by FCL on the original triangles and primitives (exact), at the resolution's clearance step."""
 
@@ -164,3 +190,14 @@ class FCLClearance(StateCheck):
               ) -> CheckResult:
         keep = resolution.thin(positions_m, resolution.clearance_step_m(safety_radius_m))
         return self.fcl_world.clearance(positions_m[keep], safety_radius_m)
+
+    def check_parts(self, positions_m: Array, parts: NDArray[np.intp], safety_radii_m: Array, world: World,
+                    resolution: Resolution) -> list[CheckResult]:
+        """All parts in one pass (:meth:`FCLWorld.clearance_parts`): each part thinned to the clearance step of
+        its smallest radius; FCL asked only where a part may fail and for the smallest margin."""
+        n_parts = int(parts[-1]) + 1 if parts.size else 0
+        bounds = np.searchsorted(parts, np.arange(n_parts + 1))
+        keep = np.concatenate([a + resolution.thin(positions_m[a:b], resolution.clearance_step_m(
+            float(safety_radii_m[a:b].min()))) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+            or [np.zeros(0, np.intp)])
+        return self.fcl_world.clearance_parts(positions_m[keep], safety_radii_m[keep], parts[keep], n_parts)

@@ -448,6 +448,8 @@ class _Fleet:
     launch_s: float
     layer_m: float
     margin_m: float
+    _pairs: dict[tuple[str, str], tuple[Flight, Flight, float, float]] = field(default_factory=dict)
+    """Pairs measured with the allowance where each vehicle is (:func:`_pair_margin`), with the two flights."""
 
     def flight_of(self, f: VehicleFlight) -> Flight:
         """The vehicle as it would fly: its mission file's nominal flight where exported, else its setpoint
@@ -478,7 +480,13 @@ class _Fleet:
             if (i, j) not in short and m < best:
                 best, closest = m, (flights[i].id, flights[j].id)
         for c in report.conflicts:
-            m = _pair_margin(flights[c.i], flights[c.j], self.margin_m, self.resolution, self.launch_s, horizon)
+            a, b = flights[c.i], flights[c.j]
+            known = self._pairs.get((a.id, b.id))
+            if known is not None and known[0] is a and known[1] is b and known[2] == horizon:
+                m = known[3]  # neither flight changed since it was measured
+            else:
+                m = _pair_margin(a, b, self.margin_m, self.resolution, self.launch_s, horizon)
+                self._pairs[(a.id, b.id)] = (a, b, horizon, m)
             if m < best:
                 best, closest = m, (flights[c.i].id, flights[c.j].id)
             if m < 0:
@@ -506,7 +514,7 @@ class _Fleet:
             other = b if loser == a.id else a
             mends[loser] = mends.get(loser, 0) + 1
             before = {x: self.flights[x].path for x in (a.id, b.id)}
-            if mends[loser] <= MENDS_PER_VEHICLE and self.mend(loser, other, c.shortfall_m, fleet):
+            if mends[loser] <= MENDS_PER_VEHICLE and self.mend(loser, other, c.shortfall_m, kept):
                 for x, path in before.items():
                     if self.flights[x].path is not path:  # this vehicle flies another mission now
                         kept.update(flying.index(x), self.flight_of(self.flights[x]))
@@ -544,13 +552,15 @@ class _Fleet:
         out += [replace(form, layer_m=k * self.layer_m) for k in LAYERS if base.min() + k * self.layer_m >= floor]
         return out
 
-    def mend(self, loser: str, other: Flight, shortfall_m: float, fleet: list[Flight]) -> bool:
+    def mend(self, loser: str, other: Flight, shortfall_m: float, kept: FlownSeparation) -> bool:
         """Mend a conflict between ``loser`` (which has a mission file) and ``other`` at its instant: denser
         waypoints for the loser, then for the other (if it has a mission file: its timing may be what drifted),
         then holds (the loser's first), then altitude layers (the loser's first). The first form certified on
         its own that keeps every separation replaces that vehicle's flight. Every form tried is recorded on its
         vehicle's flight."""
-        mine = next(x for x in fleet if x.id == loser)
+        fleet = kept.flights
+        index = {x.id: k for k, x in enumerate(fleet)}
+        mine = fleet[index[loser]]
         t_c = _closest_instant(mine, other, self.launch_s)
         what = (f"comes {-shortfall_m:.2f} m closer to {{}} than the {self.margin_m:g} m margin allows at "
                 f"t = {t_c:.1f} s")
@@ -577,8 +587,10 @@ class _Fleet:
             flight = self.flight_of(trial)
             first = other.id if vid == loser else loser
             worst = None
-            for o in sorted((self.flight_of(self.flights[x.id]) for x in fleet if x.id != vid),
-                            key=lambda x: x.id != first):
+            near = kept.margins_with(index[vid], flight)  # the others within the pad under the largest allowances
+            others = [x for x in fleet if x.id != vid] if near is None else [
+                fleet[j] for j, m in near.items() if m < 0]  # the rest keep their separation under any allowance
+            for o in sorted(others, key=lambda x: x.id != first):
                 horizon = max(flight.motion.t_f, o.motion.t_f)
                 m = _pair_margin(flight, o, self.margin_m, self.resolution, self.launch_s, horizon)
                 if m < 0:

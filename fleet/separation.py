@@ -523,6 +523,40 @@ class FlownSeparation:
             self._measure_all()
         return self.report()
 
+    def margins_with(self, index: int, flight: Flight) -> dict[int, float] | None:
+        """What :meth:`update` would find for flight ``index`` flying ``flight``, without keeping it: the margin
+        (m: centre distance - required separation, each with its largest allowance) to every other flight j that
+        comes within the pad (the others are further apart than their separation + the pad, so they keep it),
+        keyed by j. None when ``flight`` would need a new grid (it flies longer or faster than the grid was
+        sampled for, or has a smaller radius or a longer window), as :meth:`update` would make: ask
+        :meth:`update` or measure the pairs another way then."""
+        if len(self.flights) < 2:
+            return {}
+        old_flight, old_speed = self.flights[index], self.speeds[index]
+        speed = self._speed(flight)
+        fastest, smallest, w_max = self.grid
+        if (flight.motion.t_f > self.t1_s or speed > fastest or flight.radius_m < smallest
+                or flight.window_s > w_max):
+            return None
+        old_pos = self.pos[index].copy()
+        old_rows = [b[index].copy() for b in self.boxes]
+        try:
+            self.flights[index], self.speeds[index] = flight, speed
+            self.pos[index] = flight.motion.positions(self.ts)
+            self._pair_terms()
+            row = block_boxes(self.pos[index:index + 1], self.reach[index:index + 1])
+            for whole, part in zip(self.boxes, row, strict=True):
+                whole[index] = part[0]
+            found = self._measure(self.grow_m, rows=np.array([index]))
+            return {int(j if i == index else i): float(d - self.need[i, j])
+                    for i, j, d in zip(found.i, found.j, found.distance_m, strict=True)}
+        finally:
+            self.flights[index], self.speeds[index] = old_flight, old_speed
+            self.pos[index] = old_pos
+            for whole, part in zip(self.boxes, old_rows, strict=True):
+                whole[index] = part
+            self._pair_terms()
+
     def report(self) -> SeparationReport:
         if len(self.flights) < 2 or not self.minima:
             return SeparationReport(math.inf, None, ())

@@ -580,7 +580,9 @@ class FlownCertificate:
     max_speed_mps: per-axis largest commanded speed (legs, climb, descent). max_timing_error_s: largest
     |nominal - plan| passing time over the waypoints. checks: every state check's result (clearance first).
     segment_margins_m: the smallest margin (m) of every check on each segment of the flown polyline (the climb,
-    each mission leg, the landing; negative where it fails), for a search that mends a mission where it fails.
+    each mission leg, the landing; negative where it fails), for a search that mends a mission where it fails;
+    exact where it fails and on the segment with the smallest margin, else possibly a lower bound that holds
+    (:meth:`uavplan.checks.StateCheck.check_parts`).
     """
 
     ok: bool
@@ -629,31 +631,45 @@ def certify_flown(path: FlownPath, problem: MissionProblem, *, plan_times_s: Arr
     n_seg = len(path.vertices_m) - 1
     seg = np.full(n_seg, math.inf)
     best: dict[str, CheckResult] = {}
-    bex = 0.0
+    samples = []
     for i in range(n_seg):
         a, b = float(path.arc_m[i]), float(path.arc_m[i + 1])
         s = np.linspace(a, b, max(2, int(math.ceil((b - a) / step)) + 1))
-        pts = path.points_at_arc(s)
-        allow = path.allowance_at_arc(s)
-        world = columns if i in (0, n_seg - 1) else problem.world
-        # the segment at its largest allowance first; where that fails, by the allowance of each part (in steps
-        # of ALLOWANCE_STEP_M, rounded up)
-        found = [c.check(pts, world, round(problem.safety_radius_m + float(allow.max()), 9), res) for c in checks]
-        if any(not r.ok for r in found):
-            level = np.ceil(allow / ALLOWANCE_STEP_M - 1e-9) * ALLOWANCE_STEP_M
-            found = []
-            for value in np.unique(level):
-                sel = level == value
-                radius = round(problem.safety_radius_m + float(value), 9)
-                found += [c.check(pts[sel], world, radius, res) for c in checks]
-        for r in found:
-            seg[i] = min(seg[i], r.margin_m)
-            if r.name not in best or r.margin_m < best[r.name].margin_m:
-                best[r.name] = r
-        if 0 < i < n_seg - 1:  # the flight volume holds between the columns
-            ex = float(problem.world.bounds_excess(pts).max())
-            seg[i] = min(seg[i], -ex)
-            bex = max(bex, ex)
+        samples.append((path.points_at_arc(s), path.allowance_at_arc(s)))
+    # the climb and the descent against the columns' world, the flight between against the problem's: each
+    # group's segments judged at once (StateCheck.check_parts), every segment at its largest allowance first;
+    # where that fails, by the allowance of each part (in steps of ALLOWANCE_STEP_M, rounded up)
+    ends = sorted({0, n_seg - 1})
+    for world, group in ((columns, ends), (problem.world, [i for i in range(n_seg) if i not in ends])):
+        if not group:
+            continue
+        pts = np.concatenate([samples[i][0] for i in group])
+        allow = np.concatenate([samples[i][1] for i in group])
+        parts = np.concatenate([np.full(len(samples[i][0]), k, np.intp) for k, i in enumerate(group)])
+        widest = np.concatenate([np.full(len(samples[i][0]), samples[i][1].max()) for i in group])
+        found = [c.check_parts(pts, parts, np.round(problem.safety_radius_m + widest, 9), world, res)
+                 for c in checks]
+        short = [k for k in range(len(group)) if any(not f[k].ok for f in found)]
+        if short:
+            sel = np.isin(parts, short)
+            level = np.ceil(allow[sel] / ALLOWANCE_STEP_M - 1e-9) * ALLOWANCE_STEP_M
+            sub = np.searchsorted(short, parts[sel]).astype(np.intp)  # renumbered 0 .. len(short) - 1
+            again = [c.check_parts(pts[sel], sub, np.round(problem.safety_radius_m + level, 9), world, res)
+                     for c in checks]
+            for f, g in zip(found, again, strict=True):
+                for q, r in zip(short, g, strict=True):
+                    f[q] = r
+        for f in found:
+            for q, r in enumerate(f):
+                i = group[q]
+                seg[i] = min(seg[i], r.margin_m)
+                if r.name not in best or r.margin_m < best[r.name].margin_m:
+                    best[r.name] = r
+    bex = 0.0
+    for i in range(1, n_seg - 1):  # the flight volume holds between the columns
+        ex = float(problem.world.bounds_excess(samples[i][0]).max())
+        seg[i] = min(seg[i], -ex)
+        bex = max(bex, ex)
     results = tuple(best[c.name] for c in checks if c.name in best)
     clear = best.get(CLEARANCE)
     d = np.diff(path.vertices_m[1:-1], axis=0)

@@ -59,6 +59,21 @@ class StateCheck(ABC):
         """Judge positions (N, 3) m (ENU) of a sphere of ``safety_radius_m`` in ``world``, consecutive samples no
         further apart than ``resolution.clearance_step_m(safety_radius_m)``."""
 
+    def check_parts(self, positions_m: Array, parts: NDArray[np.intp], safety_radii_m: Array, world: World,
+                    resolution: Resolution) -> list[CheckResult]:
+        """Judge consecutive parts of a polyline's samples at once (the segments of a flown mission): ``parts``
+        (N,) each sample's part, non-decreasing from 0; ``safety_radii_m`` (N,) the radius at each sample. One
+        result per part; whether it holds is exact, and so is its margin where it fails and for the part with
+        the smallest margin; a backend may report a lower bound of the others' margins, greater than the
+        smallest. This default is exact everywhere: :meth:`check` per part and radius."""
+        out: list[CheckResult] = []
+        bounds = np.searchsorted(parts, np.arange(int(parts[-1]) + 2 if parts.size else 1))
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            found = [self.check(positions_m[a:b][sel], world, float(r), resolution)
+                     for r in np.unique(safety_radii_m[a:b]) if (sel := safety_radii_m[a:b] == r).any()]
+            out.append(min(found, key=lambda x: x.margin_m))
+        return out
+
 
 class WorldClearance(StateCheck):
     """Clearance by the world's own signed distance (exact for primitives, conservative for mesh surrogates)."""

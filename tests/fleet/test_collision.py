@@ -74,3 +74,42 @@ def test_clearance_with_a_radius_per_point_equals_fcl_on_every_point(site, seed)
         assert got.margin_m == per_radius
     i, d = site.fcl.nearest(walk, radii)
     assert d == every[i] and every[i] - radii[i] == float((every - radii).min())
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_clearance_of_parts_at_once_equals_one_check_per_part(site, seed):
+    """A flown mission's segments judged at once (FCLClearance.check_parts, what certify_flown asks): each part
+    passes or fails as FCL on its every point says; a failing part's margin and the smallest margin over all
+    parts are exact; every other part reports no more than its own exact margin (a lower bound)."""
+    from uavplan.fleet.collision import FCLClearance
+    from uavplan.resolution import Resolution
+
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(site.world.bounds_min_m), np.asarray(site.world.bounds_max_m)
+    # a fine random walk (steps below the clearance step) from a point 0.5 - 2 m from an obstacle, cut into parts
+    # of random lengths
+    probes = rng.uniform(lo, hi, (400, 3))
+    d = site.fcl.distances(probes)
+    out = ~np.any([m.occupied(probes) for m in site.fcl.meshes], axis=0)
+    start = probes[np.flatnonzero((d > 0.5) & (d < 2.0) & out)[0]]
+    walk = np.clip(start + np.cumsum(rng.normal(0.0, 0.02, (3000, 3)), axis=0), lo, hi)
+    cuts = np.sort(rng.choice(np.arange(1, walk.shape[0]), 11, replace=False))
+    parts = np.searchsorted(cuts, np.arange(walk.shape[0]), side="right").astype(np.intp)
+    radii = rng.choice([0.3, 1.5, 4.0], 12)[parts] + rng.choice([0.0, 0.05], walk.shape[0])
+    res = Resolution()
+    got = FCLClearance(site.fcl).check_parts(walk, parts, radii, site.world, res)
+    every = site.fcl.distances(walk) - radii  # FCL on every point the check reads (thinned), no pruning
+    thinned = [np.flatnonzero(parts == p)[res.thin(walk[parts == p], res.clearance_step_m(
+        float(radii[parts == p].min())))] for p in range(12)]
+    inside = [any(m.occupied(walk[k]).any() for m in site.fcl.meshes) for k in thinned]
+    exact = [float(every[k].min()) for k in thinned]
+    assert len(got) == 12
+    for p, r in enumerate(got):
+        if inside[p]:
+            assert not r.ok and r.margin_m == -np.inf
+            continue
+        assert r.ok == (exact[p] >= 0) and r.margin_m <= exact[p]
+        if not r.ok:
+            assert r.margin_m == exact[p]
+    if not any(inside):
+        assert min(r.margin_m for r in got) == min(exact)
