@@ -216,11 +216,27 @@ def test_flown_separation_kept_up_to_date_equals_a_new_one(seed):
     flights = [line(k) for k in range(10)]
     horizon = 40.0
     kept = FlownSeparation(flights, 0.5, FLEET_RESOLUTION, t0_s=-1.0, t1_s=horizon)
+    before_fastest = kept.grid[0]
     for k in rng.choice(10, 4, replace=False):
         moved = line(int(k))
         flights[int(k)] = Flight(moved.id, moved.motion, 0.3, moved.allowance_m, min(moved.window_s, 1.0))
+        before, grid, dt = kept.report(), kept.grid, kept.dt
+        probe = kept.margins_with(int(k), flights[int(k)])  # what the update will find, kept nowhere
+        assert kept.report() == before
         got = kept.update(int(k), flights[int(k)])
         fresh = flown_separation(flights, 0.5, FLEET_RESOLUTION, t0_s=-1.0, t1_s=horizon)
         best, pair, conflicts = _exact_flown(flights, 0.5, FLEET_RESOLUTION, -1.0, horizon)
         assert got.min_margin_m == fresh.min_margin_m == best and got.closest == fresh.closest == pair
         assert [(c.i, c.j, c.shortfall_m) for c in got.conflicts] == conflicts
+        if probe is None:  # the moved flight is faster than any before: the update sampled a new grid
+            assert kept._speed(flights[int(k)]) > before_fastest
+        else:
+            mine = {(j if i == k else i): m for i, j, m in conflicts if k in (i, j)}
+            short = {j: m for j, m in probe.items() if m < 0}
+            if kept.grid == grid:  # the same grid: the same figures
+                assert short == mine
+            else:  # the update sampled anew (the fastest flight slowed): within a step of the probe's grid
+                assert short.keys() == mine.keys()
+                assert all(abs(short[j] - mine[j]) <= 2 * grid[0] * dt
+                           for j in mine)
+        before_fastest = kept.grid[0]
