@@ -3,7 +3,10 @@ the certificate (:class:`FCLClearance`, a :class:`uavplan.checks.StateCheck`).""
 
 from __future__ import annotations
 
+import hashlib
 import math
+import threading
+from collections import OrderedDict
 
 import fcl
 import numpy as np
@@ -42,8 +45,9 @@ def _fcl_object(o: Obstacle, z_span: tuple[float, float]) -> fcl.CollisionObject
 
 BOUND_SLACK_M = 1e-6
 """Taken off the world's signed distance before it bounds FCL's from below (round-off between the two)."""
-NEAREST_BATCH = 64
-"""Points measured by FCL at a time in :meth:`FCLWorld.nearest`."""
+NEAREST_FIRST, NEAREST_BATCH = 4, 64
+"""Points measured by FCL at a time in :meth:`FCLWorld.nearest`: the first batch, and the most (the batches
+double in between)."""
 
 
 class FCLWorld:
@@ -59,6 +63,9 @@ class FCLWorld:
             self.manager.registerObjects(self.objects)
             self.manager.setup()
         self.meshes = [o for o in world.obstacles if isinstance(o, MeshObstacle)]
+        # judgements of whole sample sets (FCLClearance.check_parts), kept for this process's certificates
+        self.known: OrderedDict[bytes, tuple[CheckResult, ...]] = OrderedDict()
+        self.known_lock = threading.Lock()
 
     def __reduce__(self) -> tuple[type[FCLWorld], tuple[World]]:
         # FCL objects do not pickle: a worker that receives the site rebuilds them from the same triangles
@@ -112,8 +119,10 @@ class FCLWorld:
         key = self.lower_bounds(points) - r
         order = np.argsort(key, kind="stable")
         best_i, best, best_d = int(order[0]), math.inf, math.inf
-        for c0 in range(0, order.size, NEAREST_BATCH):
-            idx = order[c0:c0 + NEAREST_BATCH]
+        c0, batch = 0, NEAREST_FIRST
+        while c0 < order.size:  # batches growing from NEAREST_FIRST to NEAREST_BATCH points: often the first
+            idx = order[c0:c0 + batch]  # few prove the nearest
+            c0, batch = c0 + batch, min(2 * batch, NEAREST_BATCH)
             if key[idx[0]] >= best:
                 break
             idx = idx[key[idx] < best]
@@ -178,6 +187,18 @@ class FCLWorld:
         return out
 
 
+KNOWN_PARTS = 256
+"""Judgements of whole sample sets kept by :meth:`FCLClearance.check_parts` (least recently used dropped)."""
+
+
+def _digest(positions_m: Array, parts: NDArray[np.intp], radii_m: Array, resolution: Resolution) -> bytes:
+    h = hashlib.blake2b(digest_size=16)
+    for a in (positions_m, parts, radii_m):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr(resolution).encode())
+    return h.digest()
+
+
 class FCLClearance(StateCheck):
     """Clearance by FCL on the original triangles and primitives (exact), at the resolution's clearance step."""
 
@@ -195,9 +216,21 @@ class FCLClearance(StateCheck):
                     resolution: Resolution) -> list[CheckResult]:
         """All parts in one pass (:meth:`FCLWorld.clearance_parts`): each part thinned to the clearance step of
         its smallest radius; FCL asked only where a part may fail and for the smallest margin."""
+        key = _digest(positions_m, parts, safety_radii_m, resolution)
+        w = self.fcl_world
+        with w.known_lock:
+            known = w.known.get(key)
+            if known is not None:  # the same samples again (a mission form that changes only the timing)
+                w.known.move_to_end(key)
+                return list(known)
         n_parts = int(parts[-1]) + 1 if parts.size else 0
         bounds = np.searchsorted(parts, np.arange(n_parts + 1))
         keep = np.concatenate([a + resolution.thin(positions_m[a:b], resolution.clearance_step_m(
             float(safety_radii_m[a:b].min()))) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
             or [np.zeros(0, np.intp)])
-        return self.fcl_world.clearance_parts(positions_m[keep], safety_radii_m[keep], parts[keep], n_parts)
+        found = self.fcl_world.clearance_parts(positions_m[keep], safety_radii_m[keep], parts[keep], n_parts)
+        with w.known_lock:
+            w.known[key] = tuple(found)
+            while len(w.known) > KNOWN_PARTS:
+                w.known.popitem(last=False)
+        return found

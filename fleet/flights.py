@@ -627,7 +627,8 @@ def _allowances(f: Flight, t_s: Array) -> Array:
     return np.full(t_s.shape, f.allowance_m)
 
 
-def _pair_margin(a: Flight, b: Flight, margin_m: float, resolution: Resolution, t0_s: float, t1_s: float) -> float:
+def _pair_margin(a: Flight, b: Flight, margin_m: float, resolution: Resolution, t0_s: float, t1_s: float, *,
+                 compiled: bool = True) -> float:
     """The smallest centre distance of two flights minus what they must keep (their safety radii, the margin and
     each one's allowance where it is then), over [t0_s, t1_s] and every relative time shift within the sum of
     their timing windows, on the separation grid of ``resolution`` (as
@@ -649,10 +650,22 @@ def _pair_margin(a: Flight, b: Flight, margin_m: float, resolution: Resolution, 
     # a shift moves b by at most its speed times the shift, and its allowance is at most its largest: only the
     # instants whose bound can beat the unshifted figure need every shift
     idx = np.flatnonzero(gap - speeds[1] * k_max * dt * 1.01 - float(ab.max()) <= best)
+    return _shifted_gap_min(pa, pb, aa, ab, idx, k_max, best, compiled=compiled) - need
+
+
+def _shifted_gap_min(pa: Array, pb: Array, aa: Array, ab: Array, idx: NDArray[np.intp], k_max: int, best: float,
+                     *, compiled: bool = True) -> float:
+    """The smallest |pa[i] - pb[i + k]| - aa[i] - ab[i + k] over the core samples i of ``idx`` (offset by k_max in
+    the arrays) and every shift |k| <= k_max, and ``best``: compiled (:func:`uavplan.kernels.shifted_gap_min`),
+    or this loop over the shifts (the reference)."""
+    from uavplan import kernels
+
+    if compiled and kernels.AVAILABLE:
+        return float(kernels.shifted_gap_min(pa, pb, aa, ab, idx.astype(np.intp), int(k_max), float(best)))
     for k in range(-k_max, k_max + 1):
         if idx.size == 0:
             break
         j = idx + k_max + k
         d = np.linalg.norm(pa[idx + k_max] - pb[j], axis=-1) - aa[idx + k_max] - ab[j]
         best = min(best, float(d.min()))
-    return best - need
+    return best

@@ -974,3 +974,22 @@ def _sift(key: Array, value: Array, root: int, n: int) -> None:  # pragma: no co
         key[root], key[child] = key[child], key[root]
         value[root], value[child] = value[child], value[root]
         root = child
+
+
+@_jit  # type: ignore[misc]
+def shifted_gap_min(pa: Array, pb: Array, aa: Array, ab: Array, idx: NDArray[np.intp], k_max: int,
+                    best: float) -> float:  # pragma: no cover - compiled
+    """The smallest |pa[i] - pb[i + k]| - aa[i] - ab[i + k] over the samples i of ``idx`` and the shifts
+    k = -k_max .. k_max (``pa``, ``aa`` indexed from k_max on: i is a sample of the core), starting from ``best``:
+    :func:`uavplan.fleet.flights._pair_margin`'s loop over shifts."""
+    for q in range(idx.size):
+        i = idx[q] + k_max
+        for k in range(-k_max, k_max + 1):
+            j = i + k
+            dx = pa[i, 0] - pb[j, 0]
+            dy = pa[i, 1] - pb[j, 1]
+            dz = pa[i, 2] - pb[j, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz) - aa[i] - ab[j]
+            if d < best:
+                best = d
+    return best

@@ -240,3 +240,25 @@ def test_flown_separation_kept_up_to_date_equals_a_new_one(seed):
                 assert all(abs(short[j] - mine[j]) <= 2 * grid[0] * dt
                            for j in mine)
         before_fastest = kept.grid[0]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_pairs_margin_with_its_allowances_equals_the_exact_loop(seed):
+    """One pair measured again with the allowance where each vehicle is (constant here, so the definition's
+    loop applies): the compiled shift loop and its reference both equal the loop over every shift."""
+    from uavplan.fleet.flights import _pair_margin
+    from uavplan.fleet.separation import Flight
+
+    rng = np.random.default_rng(seed + 40)
+    for _ in range(6):
+        a0, b0 = rng.uniform(-10, 10, 3) * (1, 1, 0.1) + (0, 0, 5), rng.uniform(-10, 10, 3) * (1, 1, 0.1) + (0, 0, 5)
+        a1, b1 = rng.uniform(-10, 10, 3) * (1, 1, 0.1) + (0, 0, 5), rng.uniform(-10, 10, 3) * (1, 1, 0.1) + (0, 0, 5)
+        fa = Flight("a", _Line(a0, b0, float(rng.uniform(5, 12))), 0.3, float(rng.uniform(0, 0.3)),
+                    float(rng.choice([0.0, 0.5, 1.0])))
+        fb = Flight("b", _Line(a1, b1, float(rng.uniform(5, 12))), 0.25, float(rng.uniform(0, 0.3)),
+                    float(rng.choice([0.4, 1.0])))
+        t1 = max(fa.motion.t_f, fb.motion.t_f)
+        best, _, _ = _exact_flown([fa, fb], 0.5, FLEET_RESOLUTION, -1.0, t1)
+        compiled = _pair_margin(fa, fb, 0.5, FLEET_RESOLUTION, -1.0, t1)
+        reference = _pair_margin(fa, fb, 0.5, FLEET_RESOLUTION, -1.0, t1, compiled=False)
+        assert compiled == pytest.approx(best, abs=1e-9) and reference == pytest.approx(best, abs=1e-9)
