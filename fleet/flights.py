@@ -196,9 +196,8 @@ class VehicleFlight:
 @dataclass(frozen=True)
 class FlightPlan:
     """The fleet's flights: the autopilot model, the mission clock (``start_at`` is t = 0; the take-offs begin
-    at ``launch_s``), every vehicle's flight, and the separation of the fleet as it would fly. ``messages``: the
-    final mission-file decision, one line per vehicle whose mission file was refused or needed more than its
-    first form (the others are certified as reduced: their summaries say so), for the console."""
+    at ``launch_s``), every vehicle's flight, and the separation of the fleet as it would fly. ``messages``: one
+    line per vehicle, its final mission-file decision."""
 
     model: AutopilotModel
     start_at: datetime
@@ -429,8 +428,7 @@ def flights_of(mission: Mission, site: Site, tasks: list[VehicleTask], result: F
     # 3. the fleet as it would fly
     fleet = _Fleet(mission, tasks, plans, vehicles, flights, model, res, launch_s, layer, margin)
     report = fleet.deconflict(rank)
-    messages = tuple(f.decision for t in tasks
-                     if not (f := fleet.flights[t.id]).mission_file or any(not a.certified for a in f.attempts))
+    messages = tuple(fleet.flights[t.id].decision for t in tasks)
     return FlightPlan(model, start_at, launch_s, dict(fleet.flights), report, messages)
 
 

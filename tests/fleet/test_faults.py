@@ -355,7 +355,8 @@ def test_a_surrogate_cache_that_cannot_be_created_only_costs_the_build(here, cap
     (here / "cachefile").write_text("")
     monkeypatch.setenv("UAVPLAN_CACHE", str(here / "cachefile" / "below"))
     code, err = cli(capfd, "plan", str(m), "-o", "out", "--no-publish")
-    assert code == 0 and err == []
+    # nothing but each vehicle's mission-file decision: no warning about the cache
+    assert code == 0 and [line for line in err if ": mission file " not in line] == []
     complete_run(here / "out")
 
 

@@ -130,7 +130,7 @@ FLOOR: dict[str, Any] = {
 
 def test_a_site_whose_flight_volume_starts_above_the_ground_keeps_its_mission_files(tmp_path: Path) -> None:
     """Issue 23: the take-off and landing columns cross the volume's floor; the flight between stays in it. Every
-    vehicle gets its mission file, and the console says each vehicle's decision at most once."""
+    vehicle gets its mission file, and the console says each vehicle's decision once."""
     mission = tmp_path / "terrace.yaml"
     mission.write_text(yaml.safe_dump(FLOOR))
     out = tmp_path / "out"
@@ -147,5 +147,4 @@ def test_a_site_whose_flight_volume_starts_above_the_ground_keeps_its_mission_fi
         items = json.loads((out / f"{v['id']}.plan").read_text())["mission"]["items"]
         assert items[0]["command"] == 22 and items[-1]["command"] == 21 and items[-1]["params"][6] == 0.0
         decisions = [line for line in proc.stderr.splitlines() if line.startswith(f"uavplan-fleet: {v['id']}: ")]
-        # at most one line (a mission certified as first reduced is not worth a line), never a contradiction
-        assert len(decisions) <= 1 and all("mission file certified" in d for d in decisions), proc.stderr
+        assert len(decisions) == 1 and "mission file certified" in decisions[0], proc.stderr
