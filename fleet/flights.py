@@ -316,21 +316,28 @@ class _Vehicle:
         i = np.clip(np.searchsorted(t, times, side="left"), 0, t.size - 1)
         return np.array([float(speed[i[k]:max(i[k + 1], i[k] + 1) + 1].max()) for k in range(len(times) - 1)])
 
-    def attempt(self, form: Form, launch_s: float | None) -> tuple[WaypointMission, FlownPath, FlownCertificate,
-                                                                    Array]:
-        """The mission of ``form``, its nominal flight from ``launch_s`` and that flight's certificate."""
+    def fly(self, form: Form, launch_s: float | None) -> tuple[WaypointMission, Array, FlownPath]:
+        """The mission of ``form``, the plan's times at its waypoints, its nominal flight from ``launch_s``."""
         wm, times = self.build(form)
-        path = fly(wm, self.model, launch_s=launch_s)
+        return wm, times, fly(wm, self.model, launch_s=launch_s)
+
+    def attempt(self, form: Form, launch_s: float | None,
+                flown: tuple[WaypointMission, Array, FlownPath] | None = None
+                ) -> tuple[WaypointMission, FlownPath, FlownCertificate, Array]:
+        """The mission of ``form``, its nominal flight from ``launch_s`` (``flown``: already at hand, from
+        :meth:`fly`) and that flight's certificate."""
+        wm, times, path = self.fly(form, launch_s) if flown is None else flown
         shift = np.concatenate([[wm.holds_s[0]], np.cumsum(wm.holds_s)[:-1]])  # the holds delay what follows
         cert = certify_flown(path, self.problem, plan_times_s=times + shift, resolution=self.resolution,
                              vertical_speeds_mps=(self.model.takeoff_speed_mps, self.model.landing_speed_mps))
         return wm, path, cert, times
 
     def flight(self, form: Form, tolerance_m: float, attempts: list[MissionAttempt], launch_s: float | None,
-               start_z_m: float) -> tuple[VehicleFlight, FlownCertificate]:
+               start_z_m: float, flown: tuple[WaypointMission, Array, FlownPath] | None = None
+               ) -> tuple[VehicleFlight, FlownCertificate]:
         """Try ``form``: the VehicleFlight it gives (refused with its certificate's reason) and the certificate;
         the attempt is appended to ``attempts``."""
-        wm, path, cert, times = self.attempt(form, launch_s)
+        wm, path, cert, times = self.attempt(form, launch_s, flown)
         why = None if cert.ok else f"{cert.reasons[0]} (model {cert.model})"
         attempts.append(MissionAttempt(form.describe(wm.holds_s), cert.ok, why))
         return VehicleFlight(self.id, self.system_id, tolerance_m, wm, path, cert, why, start_z_m, form.layer_m,
@@ -579,16 +586,31 @@ class _Fleet:
             if form in tried[vid]:
                 continue
             tried[vid].add(form)
-            trial, cert = self.vehicles[vid].flight(form, f.tolerance_m, attempts[vid], self.launch_s, f.start_z_m)
+            # the pair in conflict first (a form that does not part them is not certified at all), then the
+            # form's own certificate, then every other vehicle
+            v, partner = self.vehicles[vid], other if vid == loser else mine
+            flown = v.fly(form, self.launch_s)
+            path = flown[2]
+            quick = Flight(vid, path, self.mission.vehicle(vid).safety_radius_m, path.spatial_allowance_m,
+                           path.timing_allowance_s)
+            m = _pair_margin(quick, partner, self.margin_m, self.resolution, self.launch_s,
+                             max(path.t_f, partner.motion.t_f))
+            if m < 0:
+                attempts[vid].append(MissionAttempt(form.describe(flown[0].holds_s), False,
+                                                    f"comes {-m:.2f} m closer to {partner.id!r} than the "
+                                                    f"{self.margin_m:g} m margin allows"))
+                continue
+            trial, cert = v.flight(form, f.tolerance_m, attempts[vid], self.launch_s, f.start_z_m, flown)
             if not cert.ok:
                 continue
             flight = self.flight_of(trial)
-            first = other.id if vid == loser else loser
             worst = None
             near = kept.margins_with(index[vid], flight)  # the others within the pad under the largest allowances
             others = [x for x in fleet if x.id != vid] if near is None else [
                 fleet[j] for j, m in near.items() if m < 0]  # the rest keep their separation under any allowance
-            for o in sorted(others, key=lambda x: x.id != first):
+            for o in others:
+                if o.id == partner.id:
+                    continue  # measured above
                 horizon = max(flight.motion.t_f, o.motion.t_f)
                 m = _pair_margin(flight, o, self.margin_m, self.resolution, self.launch_s, horizon)
                 if m < 0:

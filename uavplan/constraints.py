@@ -304,12 +304,14 @@ class Separation(Constraint):
             padded[a, :tg.size], padded[a, tg.size:] = pg, pg[-1]
             suffixes[a, :tg.size], suffixes[a, tg.size:] = suffix, suffix[-1]
         # each track's box per window of MOVER_WINDOW samples (and the first sample of the next: interpolation
-        # between two windows reads both), so that a mover far from every candidate at the time is skipped
+        # between two windows reads both), so that a mover far from every candidate at the time is skipped; a
+        # track held at its end beyond its own windows is a point there
         n_w = -(-n // MOVER_WINDOW)
-        ext = np.concatenate([padded, np.repeat(padded[:, -1:], n_w * MOVER_WINDOW + 1 - n, axis=1)], axis=1)
-        win = ext[:, :-1].reshape(len(tables), n_w, MOVER_WINDOW, 3)
-        after = ext[:, MOVER_WINDOW::MOVER_WINDOW]  # (A, NW, 3) the next window's first sample
-        boxes = np.stack([np.minimum(win.min(axis=2), after), np.maximum(win.max(axis=2), after)], axis=2)
+        boxes = np.empty((len(tables), n_w, 2, 3))
+        for a, mo in enumerate(problem.moving_obstacles):
+            own = mo.window_boxes(MOVER_DT_S, MOVER_WINDOW)
+            boxes[a, :own.shape[0]] = own
+            boxes[a, own.shape[0]:] = padded[a, -1]
         return seps, sizes, padded, suffixes, boxes
 
     def penalty(self, s: SwarmSamples, prepared: Any) -> Array:

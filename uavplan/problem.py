@@ -167,15 +167,16 @@ class Weighting:
         return cls(preference=tuple(float(x) for x in lam), **kw)
 
 
-_TRACKS: OrderedDict[bytes, tuple[Array, Array]] = OrderedDict()
+_TRACKS: OrderedDict[bytes, dict[Any, Array]] = OrderedDict()
 _TRACKS_LOCK = threading.Lock()
 TRACK_CACHE_SIZE = 4096
 """Tabulated tracks a process keeps (:func:`_track`; about 40 kB each for a 30 s flight at 20 ms)."""
 
 
-def _track(trajectory: Trajectory, dt_s: float) -> tuple[Array, Array]:
-    """Times every dt_s over [0, t_f] and the positions there, read-only; kept per process by the trajectory's
-    content (a worker that plans many vehicles against the same others tabulates each of them once)."""
+def _track(trajectory: Trajectory, dt_s: float) -> dict[Any, Array]:
+    """Times every dt_s over [0, t_f] and the positions there (``"grid"``, ``"pos"``), read-only, and what is
+    derived from them alone (:meth:`MovingObstacle.window_boxes`); kept per process by the trajectory's content
+    (a worker that plans many vehicles against the same others tabulates each of them once)."""
     key = hashlib.blake2b(pickle.dumps((trajectory, dt_s), protocol=5), digest_size=16).digest()
     with _TRACKS_LOCK:
         hit = _TRACKS.get(key)
@@ -186,11 +187,12 @@ def _track(trajectory: Trajectory, dt_s: float) -> tuple[Array, Array]:
     pos = trajectory.positions(grid)
     grid.setflags(write=False)
     pos.setflags(write=False)
+    entry: dict[Any, Array] = {"grid": grid, "pos": pos}
     with _TRACKS_LOCK:
-        _TRACKS[key] = (grid, pos)
+        _TRACKS[key] = entry
         while len(_TRACKS) > TRACK_CACHE_SIZE:
             _TRACKS.popitem(last=False)
-    return grid, pos
+    return entry
 
 
 @dataclass(frozen=True)
@@ -201,7 +203,7 @@ class MovingObstacle:
     name: str
     trajectory: Trajectory
     separation_m: float
-    _tracks: dict[float, tuple[Array, Array]] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _tracks: dict[float, dict[Any, Array]] = field(default_factory=dict, init=False, repr=False, compare=False)
     """Positions tabulated per step (:meth:`tabulate`), kept for the evaluators and the certificate of one plan."""
 
     def __post_init__(self) -> None:
@@ -221,12 +223,33 @@ class MovingObstacle:
     def tabulate(self, point_m: ArrayLike, dt_s: float) -> tuple[Array, Array, Array]:
         """Times every dt_s over [0, t_f] (T,), positions there (T, 3), and the closest approach to a point
         from each of those times on (T,): min over t' >= t_k of |position(t') - point|."""
+        track = self._entry(dt_s)
+        grid, pos = track["grid"], track["pos"]
+        d = np.linalg.norm(pos - np.asarray(point_m, float), axis=-1)
+        return grid, pos, np.minimum.accumulate(d[::-1])[::-1]
+
+    def _entry(self, dt_s: float) -> dict[Any, Array]:
         track = self._tracks.get(dt_s)
         if track is None:
             track = self._tracks[dt_s] = _track(self.trajectory, dt_s)
-        grid, pos = track
-        d = np.linalg.norm(pos - np.asarray(point_m, float), axis=-1)
-        return grid, pos, np.minimum.accumulate(d[::-1])[::-1]
+        return track
+
+    def window_boxes(self, dt_s: float, window: int) -> Array:
+        """(NW, 2, 3) the box (min, max corner, m) of the track tabulated every dt_s over each window of
+        ``window`` samples and the first sample of the next (held at its end: NW = ceil(T / window)); kept with
+        the tabulation."""
+        track = self._entry(dt_s)
+        boxes = track.get(("boxes", window))
+        if boxes is None:
+            pos = track["pos"]
+            n_w = -(-pos.shape[0] // window)
+            ext = np.concatenate([pos, np.repeat(pos[-1:], n_w * window + 1 - pos.shape[0], axis=0)])
+            win = ext[:-1].reshape(n_w, window, 3)
+            after = ext[window::window]  # (NW, 3) the next window's first sample
+            boxes = np.stack([np.minimum(win.min(axis=1), after), np.maximum(win.max(axis=1), after)], axis=1)
+            boxes.setflags(write=False)
+            track[("boxes", window)] = boxes
+        return boxes
 
     def suffix_min_distance(self, point_m: ArrayLike, t_s: ArrayLike, dt_s: float = 0.01) -> Array:
         """min over t' >= t of |position(t') - point| for each t in t_s (s): how close this vehicle comes to a

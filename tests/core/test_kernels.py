@@ -340,7 +340,7 @@ def test_separation_penalty_with_many_movers_equals_every_mover_measured(rng):
     """Twelve other vehicles, some crossing the route at the swarm's time, some far away, some done early and
     hovering: the penalty (its time-window prescreen, compiled and array form) equals the mean shortfall against
     every mover measured directly (np.interp of each tabulated track at every sample's time, no prescreen)."""
-    from uavplan.constraints import MOVER_DT_S, Separation
+    from uavplan.constraints import MOVER_DT_S, MOVER_WINDOW, Separation
     from uavplan.problem import SwarmSamples
 
     base = _site()
@@ -373,6 +373,14 @@ def test_separation_penalty_with_many_movers_equals_every_mover_measured(rng):
     s: SwarmSamples = caught["s"]
     sep = Separation()
     prepared = sep.prepare(problem, s.clearance_margin_m, s.limit_margin)
+    # the window boxes kept with each track (tracks of different lengths) equal those of the padded tracks at once
+    _, _, padded, _, boxes = prepared
+    n, n_w = padded.shape[1], -(-padded.shape[1] // MOVER_WINDOW)
+    ext = np.concatenate([padded, np.repeat(padded[:, -1:], n_w * MOVER_WINDOW + 1 - n, axis=1)], axis=1)
+    win, after = ext[:, :-1].reshape(len(movers), n_w, MOVER_WINDOW, 3), ext[:, MOVER_WINDOW::MOVER_WINDOW]
+    assert len({mo.trajectory.t_f for mo in movers}) == len(movers)
+    np.testing.assert_array_equal(boxes[:, :, 0], np.minimum(win.min(axis=2), after))
+    np.testing.assert_array_equal(boxes[:, :, 1], np.maximum(win.max(axis=2), after))
     t = s.t_f[:, None] * s.positions_tau
     pos = np.stack(s.positions, axis=-1)  # (B, M, 3)
     direct = np.zeros(s.t_f.size)
