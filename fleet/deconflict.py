@@ -14,7 +14,8 @@ Deconfliction (plan, then repair by priority, in waves):
    wave as moving obstacles. The vehicles of one wave plan in parallel, and a conflict among them (two
    vehicles replanned in the same wave) is found by the next wave's check and repaired there. Waves repeat
    up to ``max_rounds``; if conflicts remain, a last pass replans the remaining vehicles in rank order against
-   every higher-ranked plan within reach (prioritised planning), in waves of vehicles out of each other's
+   every higher-ranked plan within reach (prioritised planning; repeated, up to LAST_PASSES, while the conflicts
+   fall: a replanned vehicle may meet a lower-ranked one it did not avoid), in waves of vehicles out of each other's
    reach (:meth:`Deconfliction.independent_waves`): each wave's inputs are fixed before it starts, so the
    plans stay the same whatever the executor or worker count, and the pass takes as many waves as the longest
    chain of vehicles within reach of each other, not one per vehicle.
@@ -89,6 +90,10 @@ class FleetResult:
             h.update(json.dumps([p.round, p.attempts, p.certified, checks], sort_keys=True, default=repr).encode())
         h.update(json.dumps([self.messages, repr(self.min_separation_m), self.rounds]).encode())
         return h.hexdigest()
+
+
+LAST_PASSES = 3
+"""Last passes at most (prioritised planning of what still conflicts), each only while the conflicts fall."""
 
 
 class Deconfliction:
@@ -227,11 +232,16 @@ class Deconfliction:
         timings["planning"] += time.perf_counter() - t0
         resolved, rounds = 0, 0
         t0 = time.perf_counter()
-        for round_ in range(1, self.max_rounds + 2):
+        left = math.inf  # conflicts before the latest last pass
+        for round_ in range(1, self.max_rounds + 1 + LAST_PASSES):
             current = self.fleet()
             conflicts = separation(current, self.margin_m, res, with_fcl=False).conflicts
             if not conflicts:
                 break
+            if round_ > self.max_rounds:  # a last pass replans a higher-ranked vehicle, which may then meet a
+                if len(conflicts) >= left:  # lower-ranked one it did not avoid: another pass while they fall
+                    break
+                left = len(conflicts)
             rounds = round_
             losers = sorted({max(current[c.i][0], current[c.j][0], key=self.rank.__getitem__) for c in conflicts},
                             key=self.rank.__getitem__)
