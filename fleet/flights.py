@@ -91,6 +91,9 @@ time of day in whole seconds)."""
 CONFLICT_WINDOW_S = 6.0
 """Half-width of the plan-time window around a conflict's instant in which denser waypoints keep the timing, s."""
 MENDS_PER_VEHICLE = 4
+LONGEST_FACTOR, LONGEST_EXTRA_S = 3.0, 120.0
+"""A mission form whose flight lasts more than LONGEST_FACTOR x its plan's t_f + LONGEST_EXTRA_S (s) is refused
+before it is measured (legs slowed to almost nothing)."""
 """A vehicle's mission file is mended for at most this many conflicts; one still conflicting is refused."""
 LAYERS = (1, -1, 2, -2)
 """Altitude layers a mission file may move to, in steps of :func:`_layer_step`, in this order."""
@@ -321,6 +324,15 @@ class _Vehicle:
         wm, times = self.build(form)
         return wm, times, fly(wm, self.model, launch_s=launch_s)
 
+    def too_long(self, path: FlownPath) -> str | None:
+        """Why a form's flight is not worth certifying: it lasts more than LONGEST_FACTOR x the plan's t_f +
+        LONGEST_EXTRA_S (a leg slowed to almost nothing), else None."""
+        limit = LONGEST_FACTOR * self.traj.t_f + LONGEST_EXTRA_S
+        if path.t_f - path.t0_s <= limit:
+            return None
+        return (f"the mission would fly {path.t_f - path.t0_s:.0f} s, more than {limit:.0f} s "
+                f"({LONGEST_FACTOR:g} x the plan's t_f + {LONGEST_EXTRA_S:g} s)")
+
     def attempt(self, form: Form, launch_s: float | None,
                 flown: tuple[WaypointMission, Array, FlownPath] | None = None
                 ) -> tuple[WaypointMission, FlownPath, FlownCertificate, Array]:
@@ -330,6 +342,8 @@ class _Vehicle:
         shift = np.concatenate([[wm.holds_s[0]], np.cumsum(wm.holds_s)[:-1]])  # the holds delay what follows
         cert = certify_flown(path, self.problem, plan_times_s=times + shift, resolution=self.resolution,
                              vertical_speeds_mps=(self.model.takeoff_speed_mps, self.model.landing_speed_mps))
+        if (why := self.too_long(path)) is not None:
+            cert = replace(cert, ok=False, reasons=(why, *cert.reasons))
         return wm, path, cert, times
 
     def flight(self, form: Form, tolerance_m: float, attempts: list[MissionAttempt], launch_s: float | None,
@@ -591,6 +605,9 @@ class _Fleet:
             v, partner = self.vehicles[vid], other if vid == loser else mine
             flown = v.fly(form, self.launch_s)
             path = flown[2]
+            if (why := v.too_long(path)) is not None:
+                attempts[vid].append(MissionAttempt(form.describe(flown[0].holds_s), False, why))
+                continue
             quick = Flight(vid, path, self.mission.vehicle(vid).safety_radius_m, path.spatial_allowance_m,
                            path.timing_allowance_s)
             m = _pair_margin(quick, partner, self.margin_m, self.resolution, self.launch_s,

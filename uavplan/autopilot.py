@@ -66,6 +66,8 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 MODEL_NAME = "uavplan-autopilot/1"
+MAX_LAG_SAMPLES = 200_000
+"""Samples of the turns' lag on one grid at most (about an hour of mission at 20 ms); beyond, per turn."""
 KERNEL_DECAYS = 5.0
 """A turn's excursion is followed for this many decay times 1 / (zeta omega) of the loop (then below 2 % of its
 peak)."""
@@ -548,7 +550,12 @@ def _with_allowance(path: FlownPath, mission: WaypointMission, model: AutopilotM
         u_max = float(max(np.max(path.leg_speeds_mps, initial=0.0), 1e-3))
         dt = min(0.02, ALLOWANCE_BIN_M / u_max)
         span = KERNEL_DECAYS * model.decay_time_s
-        t = np.arange(float(t_turn.min()), float(t_turn.max()) + span + dt, dt)
+        t0, t1 = float(t_turn.min()), float(t_turn.max()) + span + dt
+        if (t1 - t0) / dt <= MAX_LAG_SAMPLES:
+            t = np.arange(t0, t1, dt)
+        else:  # legs slowed to almost nothing: the turns' windows only (the responses are zero before their turn
+            # and below 2 % of their peak after span), so that the samples stay bounded by the turns
+            t = np.unique(np.concatenate([np.arange(a, a + span + dt, dt) for a in np.asarray(t_turn, float)]))
         per = dv[turns][None, :] * model.step_response_m(t[:, None] - t_turn[None, :])  # (T, turns)
         e = per.sum(axis=1)
         k = int(np.argmax(e))
