@@ -5,7 +5,6 @@ subscriber written from rmw_zenoh's rules, tests/ros2_listener.py), its PX4 offb
 
 from __future__ import annotations
 
-import socket
 import time
 from datetime import UTC, datetime
 from pathlib import Path
@@ -21,6 +20,8 @@ from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader
 
 from tests import ros2_listener as rmw
+from tests.net import free_port as _free_port
+from tests.net import wait_until
 from uavplan.fleet.mission import load_mission
 from uavplan.fleet.outputs import OUTPUTS, Rosbag2Bag
 from uavplan.fleet.pipeline import plan_and_deliver
@@ -38,20 +39,8 @@ SP, MODE = "px4_msgs/msg/TrajectorySetpoint", "px4_msgs/msg/OffboardControlMode"
 TIME_SCALE = 20.0
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _wait(pred, timeout_s: float = 30.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.05)
-    return True
-
+    return wait_until(pred, timeout_s, 0.05)
 
 def _px4_prefix(system_id: int) -> str:  # PX4's multi-vehicle rule: instance = MAV_SYS_ID - 1
     return "" if system_id == 1 else f"/px4_{system_id - 1}"

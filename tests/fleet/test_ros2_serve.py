@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -17,6 +16,8 @@ import pytest
 import zenoh
 
 from tests import ros2_listener as rmw
+from tests.net import free_port as _free_port
+from tests.net import wait_until
 from uavplan.fleet.archive import write_run_archive
 from uavplan.fleet.mission import load_mission
 from uavplan.fleet.pipeline import run_mission
@@ -27,20 +28,8 @@ PATH = "nav_msgs/msg/Path"
 TOPIC = "/uavplan/paper/uav1/path"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _wait(pred, timeout_s: float = 30.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.05)
-    return True
-
+    return wait_until(pred, timeout_s, 0.05)
 
 @pytest.mark.e2e
 def test_serve_ros2_keeps_the_plan_for_a_late_ros2_subscriber(tmp_path):

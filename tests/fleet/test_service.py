@@ -14,18 +14,13 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from tests.net import free_port
 from uavplan.io.archive import read_archive
 from uavplan.io.zenoh_io import PlanPublisher, request_key, session_config, wait_for_peers
 
 pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _alive(session: zenoh.Session, key: str) -> bool:

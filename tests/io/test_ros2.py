@@ -3,7 +3,6 @@ independent subscriber reads them (tests/ros2_listener.py), rosbags, mcap_ros2 a
 
 from __future__ import annotations
 
-import socket
 import time
 from pathlib import Path
 
@@ -16,24 +15,13 @@ from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader
 
 from tests import ros2_listener as rmw
+from tests.net import free_port, wait_until
 from uavplan.io import ros2
 from uavplan.io.zenoh_io import session_config, wait_for_peers
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _wait(pred, timeout_s: float = 10.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.02)
-    return True
-
+    return wait_until(pred, timeout_s, 0.02)
 
 @pytest.mark.parametrize("msgtype", [ros2.PATH, ros2.MULTIDOF, ros2.MARKERS, ros2.TF, ros2.SETPOINT, ros2.OFFBOARD])
 def test_type_hashes_are_rosbags_and_the_published_ones(msgtype):

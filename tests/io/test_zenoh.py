@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import jsonschema
@@ -17,17 +15,15 @@ import yaml
 import zenoh
 import zenoh.ext as zx
 
+from tests.net import free_port, wait_until
 from uavplan.io.messages import PLAN_SCHEMA, plan_json_schema
 from uavplan.io.zenoh_io import PlanPublisher, open_rendezvous, request_key, session_config, wait_for_peers
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
+def _wait(pred, timeout_s: float = 5.0) -> bool:
+    return wait_until(pred, timeout_s, 0.02)
 
 def test_default_session_is_loopback_only_and_quiet():
     conf = session_config()
@@ -58,15 +54,6 @@ def test_late_joiner_gets_the_latest_plan_from_the_queryable():
         pub.close()
     finally:
         a.close()
-
-
-def _wait(pred, timeout_s: float = 5.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.02)
-    return True
 
 
 def test_advanced_subscriber_with_history_gets_the_latest_plan_of_every_vehicle():
