@@ -20,20 +20,26 @@ def serial_of(site: str, vehicle: VehicleSpec, airframe: AirframeSpec | None) ->
     return f"{site}/{vehicle.id}"
 
 
+MAX_SYSTEM_ID = 254
+"""Vehicle system ids of one MAVLink network: 1 .. 254 (255 is the ground station's by convention)."""
+
+
 def system_ids(vehicles: Sequence[VehicleSpec]) -> dict[str, int]:
-    """Each vehicle's MAVLink system id: its own ``mavlink_system_id``, else the smallest id from its position
-    in the file (1, 2, ...) on that no other vehicle takes. Unique (the file's rules refuse a repeated id)."""
+    """Each vehicle's MAVLink system id: its own ``mavlink_system_id``, else the next id in file order (1, 2,
+    ...) that no vehicle takes by its own. A fleet larger than one MAVLink network (254 vehicles) takes the free
+    ids again from the smallest for every further 254 or so vehicles: vehicles that share an id must fly on
+    different MAVLink networks (links, radios or ROS domains), as any fleet that size does. The ids a file
+    gives are unique (the file's rules refuse a repeated one)."""
     taken = {v.mavlink_system_id for v in vehicles if v.mavlink_system_id is not None}
+    free = [i for i in range(1, MAX_SYSTEM_ID + 1) if i not in taken] or list(range(1, MAX_SYSTEM_ID + 1))
     out: dict[str, int] = {}
-    nxt = 1
+    k = 0
     for v in vehicles:
         if v.mavlink_system_id is not None:
             out[v.id] = v.mavlink_system_id
-            continue
-        while nxt in taken:
-            nxt += 1
-        out[v.id] = nxt
-        taken.add(nxt)
+        else:
+            out[v.id] = free[k % len(free)]
+            k += 1
     return out
 
 

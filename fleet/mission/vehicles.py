@@ -218,7 +218,8 @@ class VehicleSpec(BaseModel):
     """Preference used to select this vehicle's plan."""
     mavlink_system_id: Int | None = Field(default=None, ge=1, le=254)
     """MAVLink system id of this vehicle, the target of its setpoint stream, in [1, 254], unique; null: its
-    position in the file (1, 2, ...), skipping ids other vehicles take."""
+    position in the file (1, 2, ...), skipping ids other vehicles take, from 1 again after 254 (vehicles that share
+    an id fly on different MAVLink networks)."""
 
     @model_validator(mode="after")
     def _level(self) -> Self:

@@ -272,3 +272,25 @@ def test_readme_documents_every_aging_coefficient() -> None:
         unit, doc = FIELD_DOCS[f.name]
         assert f"| `{f.name}` | {unit} | {f.default:g} |" in text, f.name
         assert doc in text
+
+
+def test_system_ids_of_a_fleet_larger_than_one_mavlink_network_stay_valid() -> None:
+    """600 vehicles, two with ids of their own: every id a valid vehicle id (1..254), the given ones kept and
+    never handed out again, and the automatic ones distinct within each run of 252 (the free ids), so vehicles
+    that share an id are a whole network apart."""
+    from types import SimpleNamespace
+
+    from uavplan.fleet.mission.identity import system_ids
+
+    given = {"v10": 7, "v400": 254}
+    vehicles = [SimpleNamespace(id=f"v{k}", mavlink_system_id=given.get(f"v{k}")) for k in range(600)]
+    ids = system_ids(typing.cast(list, vehicles))
+    assert all(1 <= i <= 254 for i in ids.values())
+    assert ids["v10"] == 7 and ids["v400"] == 254
+    auto = [ids[v.id] for v in vehicles if v.id not in given]
+    assert 7 not in auto and 254 not in auto
+    free = 252
+    for start in range(0, len(auto), free):
+        run = auto[start:start + free]
+        assert len(set(run)) == len(run)
+    assert auto[:3] == [1, 2, 3] and auto[free] == 1  # the second network starts again from the smallest
