@@ -26,13 +26,10 @@ from typing import Any
 import zenoh
 import zenoh.ext as zx
 
+from .endpoints import RENDEZVOUS, ROUTER
+from .endpoints import RENDEZVOUS_PORT as RENDEZVOUS_PORT  # re-exported: the endpoints live in a module without imports
 from .messages import FLEET_SCHEMA, PLAN_SCHEMA
 
-RENDEZVOUS_PORT = 7457
-RENDEZVOUS = f"tcp/127.0.0.1:{RENDEZVOUS_PORT}"
-"""Where ``serve``/``watch`` host the default rendezvous (a Zenoh router on loopback) and ``plan`` finds it."""
-ROUTER = "tcp/127.0.0.1:7447"
-"""A local ``zenohd`` (its default port), used when it runs."""
 MATCH_WAIT_S = 1.0
 """How long a new publisher waits for Zenoh's matching status before its first put, s (a client learns of
 remote subscribers a few ms after declaring)."""

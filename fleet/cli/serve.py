@@ -7,7 +7,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from uavplan.io.zenoh_io import RENDEZVOUS, ROUTER
+from uavplan.io.endpoints import RENDEZVOUS, ROUTER
 
 from .common import STATE_HELP, Parser, fail, zenoh_session
 from .plan import add_ros2_arguments
@@ -46,7 +46,7 @@ def _seconds(text: str) -> float:
 
 
 def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
-    from ..service import Limits
+    from ..limits import Limits
 
     d = Limits()
     srv = sub.add_parser("serve", help="a long-running planner service over Zenoh",

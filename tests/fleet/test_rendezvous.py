@@ -28,7 +28,8 @@ from uavplan.io.archive import read_archive
 from uavplan.io.messages import PLAN_SCHEMA, plan_json_schema
 from uavplan.io.zenoh_io import RENDEZVOUS, RENDEZVOUS_PORT, request_key, session_config
 
-pytestmark = pytest.mark.e2e  # plans missions end to end (deselect with -m 'not e2e')
+pytestmark = [pytest.mark.e2e,  # plans missions end to end (deselect with -m "not e2e")
+              pytest.mark.xdist_group("rendezvous")]  # one worker runs these in turn: they share the port
 
 ROOT = Path(__file__).resolve().parents[2]
 SITE = ROOT / "missions" / "site.yaml"
