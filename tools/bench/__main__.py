@@ -15,6 +15,7 @@
     serve     the planner service under 50 concurrent clients (good, malformed, oversized, escaping, slow), SIGTERM
     limits    peak memory and wall time of a plan at the mission limits, and the error just beyond each
     timeopt   time-weighted t_f against the minimum-time OCP at default settings (suite and a time-only mission file)
+    delays    departure delays against replanning: the fleet's first-wave conflicts resolved by a hold at the start
     faults    a fuzz and fault run of uavplan-fleet: cases tried, clear errors, tracebacks, hangs, partial outputs
 """
 
@@ -27,7 +28,7 @@ from importlib import import_module
 SUBCOMMANDS = {"peers": "run", "plan": "plan", "plantime": "plan_time", "fleet": "fleet", "cluster": "cluster",
                "outputs": "outputs", "latency": "latency", "aging": "aging", "paper": "paper", "hash": "planhash",
                "flown": "flown", "serve": "serveload", "faults": "faults", "limits": "limits",
-               "separation": "separation", "timeopt": "timeopt"}
+               "separation": "separation", "timeopt": "timeopt", "delays": "delays"}
 
 
 def entry(name: str) -> Callable[[list[str] | None], int]:
