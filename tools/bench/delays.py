@@ -68,7 +68,8 @@ def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_de
                 ) -> DelayResult:
     """Each vehicle's shortest departure delay (module docstring), in rank order against the higher-ranked ones
     as delayed; the candidates of a vehicle are the higher-ranked ones whose whole-flight boxes come within
-    their separation of its own (a delay does not move the path), checked over every candidate delay at once."""
+    their separation of its own (a delay does not move the path), all checked at once for each delay, shortest
+    first."""
     t0 = time.perf_counter()
     n = len(fleet)
     grid = np.arange(0.0, max(t.t_f for _, t, _ in fleet) + max_delay_s + 1.0, SEARCH_DT_S)
@@ -92,11 +93,12 @@ def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_de
         if others:
             o = np.array(others)
             theirs = pos[o[:, None], np.clip(index[None] - shift[o][:, None], 0, None)]  # (m, samples, 3)
-            mine = pos[v][np.clip(index[None] - steps[:, None], 0, None)]  # (delays, samples, 3)
-            gap = np.linalg.norm(theirs[None] - mine[:, None], axis=-1).min(axis=-1)  # (delays, m)
-            ok = np.flatnonzero(np.all(gap >= (radius[o] + radius[v] + margin_m)[None], axis=1))
-            if ok.size:
-                shift[v] = steps[ok[0]]
+            need = (radius[o] + radius[v] + margin_m)[:, None]
+            for k in steps:  # the shortest delay first: most vehicles need none or a few seconds
+                mine = pos[v][np.clip(index - k, 0, None)]  # (samples, 3)
+                if np.all(np.linalg.norm(theirs - mine[None], axis=-1) >= need):
+                    shift[v] = k
+                    break
             else:
                 unresolved.append(fleet[v][0])
         placed[v] = True
