@@ -64,15 +64,16 @@ class DelayResult:
     search_s: float
 
 
-def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_delay_s: float, step_s: float
-                ) -> DelayResult:
+def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_delay_s: float, step_s: float,
+                dt_s: float = SEARCH_DT_S) -> DelayResult:
     """Each vehicle's shortest departure delay (module docstring), in rank order against the higher-ranked ones
     as delayed; the candidates of a vehicle are the higher-ranked ones whose whole-flight boxes come within
     their separation of its own (a delay does not move the path), all checked at once for each delay, shortest
-    first."""
+    first. Sampled every ``dt_s`` from t = 0, delays rounded to whole samples: on the separation certificate's
+    own grid the search sees exactly the samples the certificate checks."""
     t0 = time.perf_counter()
     n = len(fleet)
-    grid = np.arange(0.0, max(t.t_f for _, t, _ in fleet) + max_delay_s + 1.0, SEARCH_DT_S)
+    grid = np.arange(int(math.ceil((max(t.t_f for _, t, _ in fleet) + max_delay_s) / dt_s)) + 2) * dt_s
     pos = np.stack([t.positions(grid) for _, t, _ in fleet])  # (n, samples, 3), held at the ends
     radius = np.array([r for _, _, r in fleet])
     reach = radius.max() * 2 + margin_m
@@ -82,7 +83,7 @@ def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_de
     for a, b in zip(pi.tolist(), pj.tolist(), strict=True):
         near[a].append(b)
         near[b].append(a)
-    steps = np.round(np.arange(0.0, max_delay_s + 1e-9, step_s) / SEARCH_DT_S).astype(int)
+    steps = np.unique(np.round(np.arange(0.0, max_delay_s + 1e-9, step_s) / dt_s).astype(int))
     index = np.arange(grid.size)
     order = sorted(range(n), key=lambda k: rank[fleet[k][0]])
     placed = np.zeros(n, bool)
@@ -102,7 +103,7 @@ def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_de
             else:
                 unresolved.append(fleet[v][0])
         placed[v] = True
-    return DelayResult(shift * SEARCH_DT_S, unresolved, time.perf_counter() - t0)
+    return DelayResult(shift * dt_s, unresolved, time.perf_counter() - t0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,20 +131,25 @@ def main(argv: list[str] | None = None) -> int:
     first = separation(fleet, MARGIN_M, site.resolution, with_fcl=False)
     check_s = time.perf_counter() - t0
     losers = {max(fleet[c.i][0], fleet[c.j][0], key=d.rank.__getitem__) for c in first.conflicts}
-    got = find_delays(fleet, d.rank, MARGIN_M, args.max_delay, args.step)
+    vmax = max(float(np.max(np.linalg.norm(t.derivatives(np.linspace(0, t.t_f, 400))[1, :, :3], axis=-1)))
+               for _, t, _ in fleet)  # the certificate's own grid (fleet/separation.py, separation)
+    dt = site.resolution.separation_dt_s(min(r for _, _, r in fleet), vmax)
+    got = find_delays(fleet, d.rank, MARGIN_M, args.max_delay, args.step, dt)
     delayed: list[Plan] = [(vid, Delayed(t, float(s)), r)  # type: ignore[misc]
                            for (vid, t, r), s in zip(fleet, got.delays_s, strict=True)]
     final = separation(delayed, MARGIN_M, site.resolution, with_fcl=False)
-    left = {x for c in final.conflicts for x in (delayed[c.i][0], delayed[c.j][0])}
+    unres = set(got.unresolved)
+    own = [c for c in final.conflicts if delayed[c.i][0] not in unres and delayed[c.j][0] not in unres]
     moved = got.delays_s[got.delays_s > 0]
     med, top = (float(np.median(moved)), float(moved.max())) if moved.size else (0.0, 0.0)
     print(f"{args.vehicles} vehicles, wave 0 planned in {plan_s:.1f} s wall ({args.workers} workers); "
           f"separation check {check_s:.1f} s")
     print(f"wave 0: {len(first.conflicts)} conflicting pairs, {len(losers)} vehicles to repair")
+    print(f"search grid {dt:.3f} s (the certificate's)")
     print(f"delays (<= {args.max_delay:g} s, step {args.step:g} s): {moved.size} vehicles delayed, median "
           f"{med:.1f} s, max {top:.1f} s; "
           f"{len(got.unresolved)} not separable by a delay (would be replanned); search {got.search_s:.1f} s")
     print(f"separation certificate of the delayed fleet: {len(final.conflicts)} conflicting pairs "
-          f"({len(left - set(got.unresolved))} of them involve no unresolved vehicle), min margin "
+          f"({len(own)} between vehicles the delays separated), min margin "
           f"{final.min_margin_m:.3f} m; t_f grows by {float(np.mean(got.delays_s)):.2f} s on average")
     return 0 if math.isfinite(final.min_margin_m) else 1
