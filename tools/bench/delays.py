@@ -33,7 +33,8 @@ from .fleet import generate_site, generate_vehicles
 
 MARGIN_M = 0.5  # the fleet benchmark's separation margin
 MESHES, TRIANGLES, PITCH_M = 20, 5000, 0.15  # the fleet benchmark's site (python -m tools.bench fleet)
-SEARCH_DT_S = 0.1  # the search's own time grid, s
+SEARCH_DT_S = 0.1  # the search's time grid when none is given, s
+COARSE_DT_S = 0.1  # the first, coarse check of each delay, s (exact where it is not conclusive)
 
 
 @dataclass(frozen=True)
@@ -69,8 +70,9 @@ def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_de
     """Each vehicle's shortest departure delay (module docstring), in rank order against the higher-ranked ones
     as delayed; the candidates of a vehicle are the higher-ranked ones whose whole-flight boxes come within
     their separation of its own (a delay does not move the path), all checked at once for each delay, shortest
-    first. Sampled every ``dt_s`` from t = 0, delays rounded to whole samples: on the separation certificate's
-    own grid the search sees exactly the samples the certificate checks."""
+    first: every COARSE_DT_S, then every sample for the pairs whose gap could dip below their separation between
+    two coarse samples (at their speeds). Sampled every ``dt_s`` from t = 0, delays rounded to whole samples:
+    on the separation certificate's own grid the search sees exactly the samples the certificate checks."""
     t0 = time.perf_counter()
     n = len(fleet)
     grid = np.arange(int(math.ceil((max(t.t_f for _, t, _ in fleet) + max_delay_s) / dt_s)) + 2) * dt_s
@@ -85,21 +87,36 @@ def find_delays(fleet: list[Plan], rank: dict[str, int], margin_m: float, max_de
         near[b].append(a)
     steps = np.unique(np.round(np.arange(0.0, max_delay_s + 1e-9, step_s) / dt_s).astype(int))
     index = np.arange(grid.size)
+    stride = max(1, round(COARSE_DT_S / dt_s))  # the coarse check: every stride-th sample of the fine grid
+    speed = np.linalg.norm(np.diff(pos, axis=1), axis=-1).max(axis=1) / dt_s  # per vehicle, m/s (sampled)
     order = sorted(range(n), key=lambda k: rank[fleet[k][0]])
     placed = np.zeros(n, bool)
     shift = np.zeros(n, int)  # chosen delay of each placed vehicle, in search samples
     unresolved: list[str] = []
+
+    def theirs(o: NDArray[np.intp], at: NDArray[np.intp]) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = pos[o[:, None], np.clip(at[None] - shift[o][:, None], 0, None)]
+        return out
+
     for v in order:  # prioritised: each vehicle against the higher-ranked ones, as they were delayed
         others = [u for u in near[v] if placed[u]]
         if others:
             o = np.array(others)
-            theirs = pos[o[:, None], np.clip(index[None] - shift[o][:, None], 0, None)]  # (m, samples, 3)
-            need = (radius[o] + radius[v] + margin_m)[:, None]
+            coarse = index[::stride]
+            them = theirs(o, coarse)  # (m, coarse samples, 3)
+            need = radius[o] + radius[v] + margin_m
+            pad = (speed[o] + speed[v]) * stride * dt_s / 2  # how far a gap can dip between coarse samples
             for k in steps:  # the shortest delay first: most vehicles need none or a few seconds
-                mine = pos[v][np.clip(index - k, 0, None)]  # (samples, 3)
-                if np.all(np.linalg.norm(theirs - mine[None], axis=-1) >= need):
-                    shift[v] = k
-                    break
+                gap = np.linalg.norm(them - pos[v][np.clip(coarse - k, 0, None)][None], axis=-1).min(axis=1) - need
+                if np.any(gap < 0):
+                    continue  # too close at a sample of the certificate's grid
+                close = o[gap < pad]  # the gap may dip below between coarse samples: every fine sample
+                if close.size:
+                    fine = np.linalg.norm(theirs(close, index) - pos[v][np.clip(index - k, 0, None)][None], axis=-1)
+                    if np.any(fine.min(axis=1) < radius[close] + radius[v] + margin_m):
+                        continue
+                shift[v] = k
+                break
             else:
                 unresolved.append(fleet[v][0])
         placed[v] = True
