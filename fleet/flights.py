@@ -91,10 +91,10 @@ time of day in whole seconds)."""
 CONFLICT_WINDOW_S = 6.0
 """Half-width of the plan-time window around a conflict's instant in which denser waypoints keep the timing, s."""
 MENDS_PER_VEHICLE = 4
+"""A vehicle's mission file is mended for at most this many conflicts; one still conflicting is refused."""
 LONGEST_FACTOR, LONGEST_EXTRA_S = 3.0, 120.0
 """A mission form whose flight lasts more than LONGEST_FACTOR x its plan's t_f + LONGEST_EXTRA_S (s) is refused
-before it is measured (legs slowed to almost nothing)."""
-"""A vehicle's mission file is mended for at most this many conflicts; one still conflicting is refused."""
+(legs slowed to almost nothing): by the fleet's mending before its separation is measured."""
 LAYERS = (1, -1, 2, -2)
 """Altitude layers a mission file may move to, in steps of :func:`_layer_step`, in this order."""
 MIN_LAYER_HEIGHT_M = 2.0

@@ -42,6 +42,7 @@ TIME_SCALE = 20.0
 def _wait(pred, timeout_s: float = 30.0) -> bool:
     return wait_until(pred, timeout_s, 0.05)
 
+
 def _px4_prefix(system_id: int) -> str:  # PX4's multi-vehicle rule: instance = MAV_SYS_ID - 1
     return "" if system_id == 1 else f"/px4_{system_id - 1}"
 
